@@ -1,0 +1,21 @@
+"""scopt: smooth, collision-free joint trajectories by sequential convex optimization.
+
+The public surface: load a robot or a scene, plan, validate.
+"""
+
+from .collision import CollisionWorld, ContactSet, Obstacle
+from .errors import PlanningError, RobotModelError, SceneError, ScoptError, SolverNotFound
+from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
+from .problem import Problem
+from .robot import Robot
+from .urdf import load_robot, shipped_robots
+from .validate import ValidationReport, validate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "Obstacle",
+    "PlanningError", "Problem", "Robot", "RobotModelError", "SceneError", "ScoptError",
+    "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot",
+    "pose_matrix", "shipped_robots", "validate",
+]

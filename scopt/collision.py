@@ -1,0 +1,345 @@
+"""CollisionWorld: signed distances between a robot and obstacles (and itself) through FCL.
+
+Distances are in m, positive when apart and negative when penetrating. Every reported pair
+carries witness points on both bodies and the unit normal pointing from the other body to
+the robot body, so that d(q + dq) ~ d(q) + n^T J(q) dq.
+
+Exact FCL calls are made only for pairs whose bounding volumes (a sphere around each robot
+body, an oriented box around each obstacle) can be within the query distance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import fcl
+import numpy as np
+
+from .geometry import ConvexMesh, Shape, Sphere, Capsule, pose_matrix
+
+_REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """A named obstacle: a shape placed in the world by `pose` (4, 4)."""
+
+    name: str
+    shape: Shape
+    pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    @staticmethod
+    def at(name: str, shape: Shape, position=(0, 0, 0), quaternion_xyzw=(0, 0, 0, 1)) -> "Obstacle":
+        """Obstacle placed by position (m) and quaternion (x, y, z, w), ROS order."""
+        return Obstacle(name, shape, pose_matrix(position, quaternion_xyzw))
+
+
+@dataclass
+class ContactSet:
+    """Pairs reported by a distance query, one row each (P rows).
+
+    config: waypoint index (for swept pairs, the segment's first waypoint k);
+    body, other_body: robot collision body indices (other_body = -1 for world pairs);
+    obstacle: obstacle index (-1 for self pairs); distance (P,), m;
+    point: witness point on the robot body (P, 3), world; other_point (P, 3) on the other body;
+    normal (P, 3) unit, from the other body to the robot body;
+    alpha (P,): weight of waypoint k (1 for discrete pairs; for swept pairs the witness is
+    alpha * p(q_k) + (1 - alpha) * p(q_{k+1})); point_next (P, 3): the robot witness at q_{k+1}
+    (swept pairs; equals `point` for discrete ones).
+    """
+
+    config: np.ndarray
+    body: np.ndarray
+    other_body: np.ndarray
+    obstacle: np.ndarray
+    distance: np.ndarray
+    point: np.ndarray
+    other_point: np.ndarray
+    normal: np.ndarray
+    alpha: np.ndarray
+    point_next: np.ndarray
+    swept: bool = False
+
+    def __len__(self) -> int:
+        return len(self.distance)
+
+    @staticmethod
+    def empty(swept: bool = False) -> "ContactSet":
+        z = np.zeros(0)
+        zi = np.zeros(0, dtype=int)
+        z3 = np.zeros((0, 3))
+        return ContactSet(zi, zi, zi, zi, z, z3, z3, z3, z, z3, swept)
+
+    @staticmethod
+    def concatenate(sets: list) -> "ContactSet":
+        sets = [s for s in sets if len(s)]
+        if not sets:
+            return ContactSet.empty()
+        return ContactSet(*(np.concatenate([getattr(s, f) for s in sets]) for f in
+                            ("config", "body", "other_body", "obstacle", "distance", "point",
+                             "other_point", "normal", "alpha", "point_next")), swept=sets[0].swept)
+
+    def select(self, mask) -> "ContactSet":
+        return ContactSet(self.config[mask], self.body[mask], self.other_body[mask], self.obstacle[mask],
+                          self.distance[mask], self.point[mask], self.other_point[mask], self.normal[mask],
+                          self.alpha[mask], self.point_next[mask], self.swept)
+
+
+class CollisionWorld:
+    """A robot among obstacles: signed distances for configurations and trajectories.
+
+    `links` limits which robot links collide (default: every link with geometry);
+    `allowed_pairs` adds link pairs (or link-obstacle pairs) that are never checked;
+    `self_collision` turns robot-vs-robot checks on or off.
+    """
+
+    def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=()):
+        self.robot = robot
+        self.obstacles = list(obstacles)
+        names = [o.name for o in self.obstacles]
+        if len(set(names)) != len(names):
+            raise ValueError(f"obstacle names must be unique, got {names}")
+        allowed = {frozenset(p) for p in allowed_pairs}
+        if links is None:
+            links = robot.collision_links
+        unknown = [l for l in links if l not in robot.collision_links]
+        if unknown:
+            raise KeyError(f"links without collision geometry: {unknown}; links with geometry: {robot.collision_links}")
+        self.links = list(links)
+        self.body_indices = np.array([i for i, b in enumerate(robot.collision_bodies) if b.link in self.links], dtype=int)
+        bodies = robot.collision_bodies
+        self._body_fcl = [fcl.CollisionObject(b.shape.to_fcl(), fcl.Transform()) for b in bodies]
+        self._body_link = np.array([b.link_index for b in bodies], dtype=int)
+        self._body_origin = np.array([b.origin for b in bodies]).reshape(-1, 4, 4)
+        self._body_centre = np.array([b.sphere_center for b in bodies]).reshape(-1, 3)
+        self._body_radius = np.array([b.sphere_radius for b in bodies])
+        # Obstacles: FCL objects (static) and oriented bounding boxes.
+        self._obs_fcl = []
+        for o in self.obstacles:
+            obj = fcl.CollisionObject(o.shape.to_fcl(), fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
+            self._obs_fcl.append(obj)
+        self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
+        self._obs_bounds = np.array([o.shape.local_bounds() for o in self.obstacles]).reshape(-1, 2, 3)
+        # World pairs (body, obstacle) that may be checked.
+        self.world_pairs = np.array(
+            [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
+             if frozenset((bodies[b].link, o.name)) not in allowed], dtype=int).reshape(-1, 2)
+        # Self pairs (body_a, body_b).
+        link_pairs = robot.self_collision_pairs(extra_allowed=allowed_pairs) if self_collision else []
+        link_pairs = {frozenset(p) for p in link_pairs if p[0] in self.links and p[1] in self.links}
+        self.self_pairs = np.array(
+            [(a, b) for ai, a in enumerate(self.body_indices) for b in self.body_indices[ai + 1:]
+             if frozenset((bodies[a].link, bodies[b].link)) in link_pairs], dtype=int).reshape(-1, 2)
+        self.exact_calls = 0  # running count of exact FCL distance calls
+
+    # ----------------------------------------------------------------- poses
+
+    def body_poses(self, frames: np.ndarray) -> np.ndarray:
+        """World poses (M, B, 4, 4) of every collision body, from link frames (M, L, 4, 4)."""
+        return frames[:, self._body_link] @ self._body_origin
+
+    def _sphere_centres(self, poses):
+        return np.einsum("mbij,bj->mbi", poses[..., :3, :3], self._body_centre) + poses[..., :3, 3]
+
+    def _obstacle_gap(self, centres, radius, obstacle_index):
+        """Lower bound (K,) on the distance between spheres (K, 3)/(K,) and obstacle boxes (K,)."""
+        T = self._obs_pose[obstacle_index]
+        local = np.einsum("kji,kj->ki", T[:, :3, :3], centres - T[:, :3, 3])
+        lo, hi = self._obs_bounds[obstacle_index, 0], self._obs_bounds[obstacle_index, 1]
+        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
+        return outside - radius
+
+    # ----------------------------------------------------------------- exact queries
+
+    def _exact(self, obj_a, obj_b):
+        result = fcl.DistanceResult()
+        d = fcl.distance(obj_a, obj_b, _REQUEST, result)
+        self.exact_calls += 1
+        pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+        return d, pa, pb
+
+    @staticmethod
+    def _normal(d, pa, pb, fallback):
+        v = pa - pb
+        norm = np.linalg.norm(v)
+        if norm > 1e-9:
+            n = v / norm
+            return n if d >= 0 else -n
+        norm = np.linalg.norm(fallback)
+        return fallback / norm if norm > 1e-12 else np.array([0.0, 0.0, 1.0])
+
+    def _set_pose(self, b, T):
+        obj = self._body_fcl[b]
+        obj.setRotation(T[:3, :3])
+        obj.setTranslation(T[:3, 3])
+        return obj
+
+    # ----------------------------------------------------------------- public queries
+
+    def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True) -> ContactSet:
+        """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n)."""
+        q = np.atleast_2d(np.asarray(positions, dtype=float))
+        frames = self.robot.kinematics(q).frames
+        return self.distances_from_frames(frames, query_distance, world, self_collision)
+
+    def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True) -> ContactSet:
+        """As `distances`, from precomputed link frames (M, L, 4, 4)."""
+        poses = self.body_poses(frames)
+        centres = self._sphere_centres(poses)
+        M = poses.shape[0]
+        rows = []
+        if world and len(self.world_pairs):
+            m_idx, p_idx = np.divmod(np.arange(M * len(self.world_pairs)), len(self.world_pairs))
+            b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
+            gap = self._obstacle_gap(centres[m_idx, b_idx], self._body_radius[b_idx], o_idx)
+            for k in np.nonzero(gap < query_distance)[0]:
+                m, b, o = m_idx[k], b_idx[k], o_idx[k]
+                T = poses[m, b]
+                d, pa, pb = self._exact(self._set_pose(b, T), self._obs_fcl[o])
+                if d < query_distance:
+                    n = self._normal(d, pa, pb, centres[m, b] - self._obs_pose[o, :3, 3])
+                    rows.append((m, b, -1, o, d, pa, pb, n))
+        if self_collision and len(self.self_pairs):
+            m_idx, p_idx = np.divmod(np.arange(M * len(self.self_pairs)), len(self.self_pairs))
+            a_idx, c_idx = self.self_pairs[p_idx, 0], self.self_pairs[p_idx, 1]
+            gap = (np.linalg.norm(centres[m_idx, a_idx] - centres[m_idx, c_idx], axis=1)
+                   - self._body_radius[a_idx] - self._body_radius[c_idx])
+            for k in np.nonzero(gap < query_distance)[0]:
+                m, a, c = m_idx[k], a_idx[k], c_idx[k]
+                obj_a = self._set_pose(a, poses[m, a])
+                obj_c = self._set_pose(c, poses[m, c])
+                d, pa, pc = self._exact(obj_a, obj_c)
+                if d < query_distance:
+                    n = self._normal(d, pa, pc, centres[m, a] - centres[m, c])
+                    rows.append((m, a, c, -1, d, pa, pc, n))
+        return _rows_to_set(rows, swept=False)
+
+    def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
+        """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
+
+        Each body is replaced by the convex hull of its geometry at both ends of the segment
+        (a sphere by the exact capsule). `alpha` splits the witness point between the two
+        waypoints, so an optimizer can split the gradient between them.
+        """
+        q = np.atleast_2d(np.asarray(positions, dtype=float))
+        frames = self.robot.kinematics(q).frames
+        return self.swept_distances_from_frames(frames, query_distance)
+
+    def swept_distances_from_frames(self, frames, query_distance=np.inf) -> ContactSet:
+        """As `swept_distances`, from precomputed link frames (M, L, 4, 4)."""
+        poses = self.body_poses(frames)
+        centres = self._sphere_centres(poses)
+        M = poses.shape[0]
+        if M < 2 or not len(self.world_pairs):
+            return ContactSet.empty(swept=True)
+        S, P = M - 1, len(self.world_pairs)
+        s_idx, p_idx = np.divmod(np.arange(S * P), P)
+        b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
+        c0, c1 = centres[s_idx, b_idx], centres[s_idx + 1, b_idx]
+        radius = self._body_radius[b_idx] + 0.5 * np.linalg.norm(c1 - c0, axis=1)
+        gap = self._obstacle_gap(0.5 * (c0 + c1), radius, o_idx)
+        rows = []
+        hulls = {}
+        bodies = self.robot.collision_bodies
+        for k in np.nonzero(gap < query_distance)[0]:
+            s, b, o = s_idx[k], b_idx[k], o_idx[k]
+            T0, T1 = poses[s, b], poses[s + 1, b]
+            key = (s, b)
+            if key not in hulls:
+                hulls[key] = self._swept_object(bodies[b], T0, T1)
+            obj = hulls[key]
+            if obj is None:  # the body did not move: the discrete query is the swept one
+                obj = self._set_pose(b, T0)
+            d, pa, pb = self._exact(obj, self._obs_fcl[o])
+            if d >= query_distance:
+                continue
+            n = self._normal(d, pa, pb, 0.5 * (c0[k] + c1[k]) - self._obs_pose[o, :3, 3])
+            alpha, w0, w1 = _split_witness(bodies[b], T0, T1, n, pa)
+            rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
+        return _rows_to_set(rows, swept=True)
+
+    def _swept_object(self, body, T0, T1):
+        delta = np.abs(T1 - T0).max()
+        if delta < 1e-9:
+            return None
+        if isinstance(body.shape, Sphere):
+            a = T0[:3, :3] @ body.sphere_center + T0[:3, 3]
+            b = T1[:3, :3] @ body.sphere_center + T1[:3, 3]
+            axis = b - a
+            length = np.linalg.norm(axis)
+            if length < 1e-9:
+                return None
+            R = _rotation_z_to(axis / length)
+            return fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
+        pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
+        pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
+        try:
+            mesh = ConvexMesh.from_points(np.vstack([pts0, pts1]))
+        except ValueError:
+            return None
+        return fcl.CollisionObject(mesh.to_fcl(), fcl.Transform())
+
+    # ----------------------------------------------------------------- summaries
+
+    def describe_pair(self, contacts: ContactSet, i: int) -> str:
+        """Human-readable name of pair `i` of `contacts`, e.g. 'panda_hand - shelf_top'."""
+        a = self.robot.collision_bodies[contacts.body[i]].link
+        if contacts.obstacle[i] >= 0:
+            return f"{a} - {self.obstacles[contacts.obstacle[i]].name}"
+        return f"{a} - {self.robot.collision_bodies[contacts.other_body[i]].link} (self)"
+
+    def is_collision_free(self, positions, margin: float = 0.0) -> np.ndarray:
+        """Mask (M,) of configurations whose every checked pair is at least `margin` (m) apart."""
+        q = np.atleast_2d(np.asarray(positions, dtype=float))
+        contacts = self.distances(q, query_distance=margin)
+        ok = np.ones(len(q), dtype=bool)
+        ok[contacts.config[contacts.distance < margin]] = False
+        return ok
+
+
+def _rows_to_set(rows, swept: bool) -> ContactSet:
+    if not rows:
+        return ContactSet.empty(swept)
+    if not swept:
+        m, b, c, o, d, pa, pb, n = zip(*rows)
+        pa = np.array(pa)
+        return ContactSet(np.array(m), np.array(b), np.array(c), np.array(o), np.array(d), pa,
+                          np.array(pb), np.array(n), np.ones(len(rows)), pa.copy(), False)
+    s, b, c, o, d, w0, pb, n, alpha, w1 = zip(*rows)
+    return ContactSet(np.array(s), np.array(b), np.array(c), np.array(o), np.array(d), np.array(w0),
+                      np.array(pb), np.array(n), np.array(alpha), np.array(w1), True)
+
+
+def _rotation_z_to(direction: np.ndarray) -> np.ndarray:
+    """A rotation (3, 3) taking the z axis to the unit `direction`."""
+    z = direction
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+def _split_witness(body, T0, T1, normal, witness):
+    """Weight alpha of waypoint k and the robot witness points at both waypoints.
+
+    The support points of the body in direction -normal at q_k and q_{k+1} (p0, p1) bound the
+    swept hull towards the obstacle; alpha interpolates between them so that the witness
+    satisfies n.w = alpha n.p0 + (1 - alpha) n.p1 (TrajOpt, Schulman et al. 2014, sec. V).
+    """
+    if isinstance(body.shape, (Sphere, Capsule)) and isinstance(body.shape, Sphere):
+        local = body.sphere_center[None, :]
+        r = body.shape.radius
+        p0 = T0[:3, :3] @ local[0] + T0[:3, 3] - r * normal
+        p1 = T1[:3, :3] @ local[0] + T1[:3, 3] - r * normal
+    else:
+        pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
+        pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
+        p0 = pts0[np.argmin(pts0 @ normal)]
+        p1 = pts1[np.argmin(pts1 @ normal)]
+    s0, s1, sw = p0 @ normal, p1 @ normal, witness @ normal
+    if abs(s1 - s0) < 1e-9:
+        alpha = 0.5
+    else:
+        alpha = float(np.clip((s1 - sw) / (s1 - s0), 0.0, 1.0))
+    return alpha, p0, p1

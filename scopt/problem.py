@@ -1,0 +1,48 @@
+"""Problem: what to plan — a robot among obstacles, a start, a goal and planner options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .collision import CollisionWorld
+from .errors import PlanningError
+from .robot import Robot
+
+
+@dataclass
+class Problem:
+    """A planning problem in joint space.
+
+    start, goal: (n,) joint positions (rad or m) in the order of `robot.joint_names`;
+    options: planner options from the scene file (names of `PlannerOptions` fields), which
+    keyword arguments to `scopt.plan` override.
+    """
+
+    robot: Robot
+    world: CollisionWorld
+    start: np.ndarray
+    goal: np.ndarray
+    options: dict = field(default_factory=dict)
+    name: str = ""
+    source: str = ""
+
+    def __post_init__(self):
+        n = self.robot.dof
+        for label in ("start", "goal"):
+            value = np.asarray(getattr(self, label), dtype=float).reshape(-1)
+            if value.shape != (n,):
+                raise PlanningError(
+                    f"{label} must have {n} values ({', '.join(self.robot.joint_names)}), got {value.shape[0]}"
+                )
+            if not np.all(np.isfinite(value)):
+                raise PlanningError(f"{label} must be finite, got {value.tolist()}")
+            setattr(self, label, value)
+        if self.world.robot is not self.robot:
+            raise PlanningError("the collision world was built for another robot object")
+
+    @property
+    def joint_names(self) -> list:
+        """The planning group's joints, in the order of start, goal and trajectories."""
+        return list(self.robot.joint_names)

@@ -1,0 +1,315 @@
+"""Robot model: a kinematic tree with a planning group, batched kinematics and collision bodies.
+
+Positions are joint values in rad (revolute, continuous) or m (prismatic), ordered as
+`robot.joint_names`, the planning group's joints. Joints outside the group are held at
+`robot.fixed_positions`. Link frames are 4x4 homogeneous transforms in the robot's base
+(world) frame, ordered as `robot.link_names`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import Shape, shape_bounding_sphere
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One URDF joint: `origin` (4, 4) places the child frame in the parent at zero motion."""
+
+    name: str
+    type: str  # revolute | continuous | prismatic | fixed
+    parent: str
+    child: str
+    origin: np.ndarray
+    axis: np.ndarray
+    lower: float = -np.inf
+    upper: float = np.inf
+    velocity: float = np.inf
+    mimic: tuple | None = None  # (master joint name, multiplier, offset)
+
+    @property
+    def movable(self) -> bool:
+        return self.type in ("revolute", "continuous", "prismatic")
+
+
+@dataclass(frozen=True)
+class CollisionBody:
+    """A convex collision shape fixed in a link: `origin` (4, 4) places it in the link frame."""
+
+    link: str
+    link_index: int
+    shape: Shape
+    origin: np.ndarray
+    sphere_center: np.ndarray  # (3,) in the link frame, m
+    sphere_radius: float  # m
+    hull_points: np.ndarray  # (P, 3) in the link frame: their hull contains the shape
+
+
+@dataclass
+class Kinematics:
+    """Link frames and joint axes of a batch of configurations, for Jacobians of many points.
+
+    frames: (M, L, 4, 4) link frames; axes, origins: (M, K, 3) world axis and point of each
+    movable joint of the tree.
+    """
+
+    robot: "Robot"
+    frames: np.ndarray
+    axes: np.ndarray
+    origins: np.ndarray
+
+    def point_jacobians(self, config_index, link_index, points_world) -> np.ndarray:
+        """Positional Jacobians (P, 3, n) of world points (P, 3) moving with links (P,) at configs (P,)."""
+        r = self.robot
+        ci = np.asarray(config_index, dtype=int)
+        li = np.asarray(link_index, dtype=int)
+        p = np.asarray(points_world, dtype=float).reshape(-1, 3)
+        axes = self.axes[ci]  # (P, K, 3)
+        lever = p[:, None, :] - self.origins[ci]  # (P, K, 3)
+        cols = np.where(r._tree_prismatic[None, :, None], axes, np.cross(axes, lever))  # (P, K, 3)
+        cols = cols * r._ancestor[li][:, :, None]  # (P, K, 3), zero for non-ancestors
+        # Map tree joints to group columns (with mimic multipliers): (K, n).
+        J = np.einsum("pkc,kn->pcn", cols, r._tree_to_group)
+        return J
+
+
+@dataclass
+class Robot:
+    """A kinematic tree with a planning group and its collision bodies.
+
+    Build it with `scopt.load_robot(...)`; the constructor takes already-parsed joints.
+    """
+
+    name: str
+    root: str
+    links: list  # link names in topological order (parents first)
+    joints: list  # list[Joint], one per non-root link, in `links` order
+    joint_names: list  # planning group, in order
+    collision_bodies: list = field(default_factory=list)
+    disabled_collisions: set = field(default_factory=set)  # frozenset({link_a, link_b})
+    fixed_positions: dict = field(default_factory=dict)
+    group_states: dict = field(default_factory=dict)  # name -> {joint: value}
+    source: str = ""
+
+    def __post_init__(self):
+        self.link_names = list(self.links)
+        self._link_index = {name: i for i, name in enumerate(self.link_names)}
+        self._joint_by_name = {j.name: j for j in self.joints}
+        for name in self.joint_names:
+            if name not in self._joint_by_name or not self._joint_by_name[name].movable:
+                raise ValueError(f"planning group joint {name!r} is not a movable joint of {self.name}")
+        group_index = {name: i for i, name in enumerate(self.joint_names)}
+        self.lower = np.array([self._joint_by_name[n].lower for n in self.joint_names], float)
+        self.upper = np.array([self._joint_by_name[n].upper for n in self.joint_names], float)
+        self.velocity_limits = np.array([self._joint_by_name[n].velocity for n in self.joint_names], float)
+        # Per link: parent link index, joint origin, motion kind.
+        child_joint = {j.child: j for j in self.joints}
+        self._parent = np.array([self._link_index[child_joint[l].parent] if l in child_joint else -1 for l in self.link_names])
+        self._link_joint = [child_joint.get(l) for l in self.link_names]
+        tree = [j for j in (child_joint.get(l) for l in self.link_names) if j is not None and j.movable]
+        self._tree_joints = tree
+        self._tree_index = {j.name: k for k, j in enumerate(tree)}
+        K, n = len(tree), len(self.joint_names)
+        self._tree_prismatic = np.array([j.type == "prismatic" for j in tree], bool)
+        self._tree_to_group = np.zeros((K, n))
+        self._tree_offset = np.zeros(K)
+        for k, j in enumerate(tree):
+            if j.name in group_index:
+                self._tree_to_group[k, group_index[j.name]] = 1.0
+            elif j.mimic is not None and j.mimic[0] in group_index:
+                self._tree_to_group[k, group_index[j.mimic[0]]] = j.mimic[1]
+                self._tree_offset[k] = j.mimic[2]
+        # Ancestor mask: link l moves with tree joint k.
+        self._ancestor = np.zeros((len(self.link_names), K))
+        for li, lname in enumerate(self.link_names):
+            cur = li
+            while cur >= 0:
+                j = self._link_joint[cur]
+                if j is not None and j.movable:
+                    self._ancestor[li, self._tree_index[j.name]] = 1.0
+                cur = self._parent[cur]
+        self._refresh_fixed()
+        self._index_bodies()
+
+    # ----------------------------------------------------------------- configuration
+
+    @property
+    def dof(self) -> int:
+        """Number of joints in the planning group."""
+        return len(self.joint_names)
+
+    def link_index(self, link: str) -> int:
+        """Index of `link` in `link_names`; KeyError listing the valid names otherwise."""
+        try:
+            return self._link_index[link]
+        except KeyError:
+            raise KeyError(f"unknown link {link!r}; links of {self.name}: {', '.join(self.link_names)}") from None
+
+    def joint(self, name: str) -> Joint:
+        """The joint called `name`."""
+        return self._joint_by_name[name]
+
+    @property
+    def all_joint_names(self) -> list:
+        """Every joint of the URDF tree, movable or fixed."""
+        return [j.name for j in self.joints]
+
+    def set_fixed_positions(self, positions: dict) -> None:
+        """Hold joints outside the planning group at `positions` (name -> rad or m)."""
+        for name, value in positions.items():
+            if name not in self._joint_by_name:
+                raise KeyError(f"unknown joint {name!r}; joints of {self.name}: {', '.join(self.all_joint_names)}")
+            if name in self.joint_names:
+                continue
+            self.fixed_positions[name] = float(value)
+        self._refresh_fixed()
+
+    def _refresh_fixed(self):
+        K = len(self._tree_joints)
+        self._tree_fixed = np.zeros(K)
+        for k, j in enumerate(self._tree_joints):
+            if j.name in self.joint_names:
+                continue
+            if j.mimic is not None and j.mimic[0] in self.joint_names:
+                self._tree_fixed[k] = self._tree_offset[k]
+            elif j.mimic is not None:
+                master = self.fixed_positions.get(j.mimic[0], 0.0)
+                self._tree_fixed[k] = j.mimic[1] * master + j.mimic[2]
+            else:
+                self._tree_fixed[k] = self.fixed_positions.get(j.name, 0.0)
+
+    def within_limits(self, positions, tolerance: float = 1e-9) -> np.ndarray:
+        """Boolean mask (M,) (or scalar) of configurations inside the joint limits."""
+        q = np.asarray(positions, dtype=float)
+        return np.all((q >= self.lower - tolerance) & (q <= self.upper + tolerance), axis=-1)
+
+    # ----------------------------------------------------------------- kinematics
+
+    def kinematics(self, positions) -> Kinematics:
+        """Link frames and joint axes for configurations (M, n); see `Kinematics`."""
+        q = np.atleast_2d(np.asarray(positions, dtype=float))
+        if q.shape[-1] != self.dof:
+            raise ValueError(f"positions must have {self.dof} columns ({', '.join(self.joint_names)}), got shape {q.shape}")
+        M, L, K = q.shape[0], len(self.link_names), len(self._tree_joints)
+        tree_q = q @ self._tree_to_group.T + self._tree_fixed  # (M, K)
+        frames = np.empty((M, L, 4, 4))
+        axes = np.zeros((M, K, 3))
+        origins = np.zeros((M, K, 3))
+        eye = np.eye(4)
+        for li in range(L):
+            pi = self._parent[li]
+            j = self._link_joint[li]
+            if pi < 0:
+                frames[:, li] = eye
+                continue
+            base = frames[:, pi] @ j.origin  # joint frame at zero motion, (M, 4, 4)
+            if not j.movable:
+                frames[:, li] = base
+                continue
+            k = self._tree_index[j.name]
+            axis_w = base[:, :3, :3] @ j.axis
+            axes[:, k] = axis_w
+            origins[:, k] = base[:, :3, 3]
+            if j.type == "prismatic":
+                motion = np.broadcast_to(eye, (M, 4, 4)).copy()
+                motion[:, :3, 3] = tree_q[:, k, None] * j.axis
+            else:
+                motion = _axis_angle_transforms(j.axis, tree_q[:, k])
+            frames[:, li] = base @ motion
+        return Kinematics(self, frames, axes, origins)
+
+    def forward_kinematics(self, positions) -> np.ndarray:
+        """Every link frame: positions (M, n) -> (M, L, 4, 4); a single (n,) gives (L, 4, 4)."""
+        q = np.asarray(positions, dtype=float)
+        frames = self.kinematics(q).frames
+        return frames[0] if q.ndim == 1 else frames
+
+    def point_jacobian(self, positions, link: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Positional Jacobian d p / d q of `point` (3,), m, fixed in `link`'s frame.
+
+        positions (M, n) -> (M, 3, n); a single (n,) gives (3, n).
+        """
+        q = np.asarray(positions, dtype=float)
+        kin = self.kinematics(q)
+        li = self.link_index(link)
+        M = kin.frames.shape[0]
+        T = kin.frames[:, li]
+        p_world = T[:, :3, :3] @ np.asarray(point, float) + T[:, :3, 3]
+        J = kin.point_jacobians(np.arange(M), np.full(M, li), p_world)
+        return J[0] if q.ndim == 1 else J
+
+    def link_position(self, positions, link: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """World position (M, 3) (or (3,)) of `point` fixed in `link`."""
+        frames = self.forward_kinematics(positions)
+        T = frames[..., self.link_index(link), :, :]
+        return T[..., :3, :3] @ np.asarray(point, float) + T[..., :3, 3]
+
+    # ----------------------------------------------------------------- collision bodies
+
+    def _index_bodies(self):
+        self.collision_links = sorted({b.link for b in self.collision_bodies}, key=self._link_index.get)
+
+    def moves_rigidly_with(self, link_a: str, link_b: str) -> bool:
+        """True when no group joint (or mimic of one) lies between the two links."""
+        a, b = self._ancestor[self._link_index[link_a]], self._ancestor[self._link_index[link_b]]
+        differing = np.abs(a - b) > 0
+        return not np.any(np.abs(self._tree_to_group[differing]).sum(axis=1) > 0)
+
+    def adjacent(self, link_a: str, link_b: str) -> bool:
+        """True when a joint connects the two links directly, or through links without geometry."""
+        with_geometry = set(self.collision_links)
+
+        def parent_with_geometry(link):
+            cur = self._parent[self._link_index[link]]
+            while cur >= 0 and self.link_names[cur] not in with_geometry:
+                cur = self._parent[cur]
+            return self.link_names[cur] if cur >= 0 else None
+
+        return parent_with_geometry(link_a) == link_b or parent_with_geometry(link_b) == link_a
+
+    def self_collision_pairs(self, extra_allowed=()) -> list:
+        """Link pairs checked for self-collision: all pairs of links with geometry, less the
+        SRDF's disabled pairs, adjacent links, links that move rigidly together and `extra_allowed`."""
+        allowed = set(self.disabled_collisions) | {frozenset(p) for p in extra_allowed}
+        links = self.collision_links
+        pairs = []
+        for i, a in enumerate(links):
+            for b in links[i + 1 :]:
+                if frozenset((a, b)) in allowed or self.adjacent(a, b) or self.moves_rigidly_with(a, b):
+                    continue
+                pairs.append((a, b))
+        return pairs
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, links={len(self.link_names)}, bodies={len(self.collision_bodies)})"
+
+
+def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotations about a unit `axis` (3,) by `angles` (M,) rad, as (M, 4, 4) transforms."""
+    x, y, z = axis
+    c, s = np.cos(angles), np.sin(angles)
+    C = 1 - c
+    M = len(angles)
+    T = np.zeros((M, 4, 4))
+    T[:, 0, 0] = c + x * x * C
+    T[:, 0, 1] = x * y * C - z * s
+    T[:, 0, 2] = x * z * C + y * s
+    T[:, 1, 0] = y * x * C + z * s
+    T[:, 1, 1] = c + y * y * C
+    T[:, 1, 2] = y * z * C - x * s
+    T[:, 2, 0] = z * x * C - y * s
+    T[:, 2, 1] = z * y * C + x * s
+    T[:, 2, 2] = c + z * z * C
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def make_collision_body(link: str, link_index: int, shape: Shape, origin: np.ndarray) -> CollisionBody:
+    """A CollisionBody with its bounding sphere and hull points precomputed (link frame)."""
+    centre, radius = shape_bounding_sphere(shape)
+    R, t = origin[:3, :3], origin[:3, 3]
+    hull = shape.hull_points() @ R.T + t
+    return CollisionBody(link, link_index, shape, origin, R @ centre + t, radius, hull)

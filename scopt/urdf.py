@@ -1,0 +1,261 @@
+"""URDF and SRDF reading: robot descriptions -> `Robot`.
+
+Collision meshes become convex hulls (FCL returns penetration depths only for convex
+bodies). `package://` and relative mesh paths resolve against the URDF's folder.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RobotModelError
+from .geometry import Box, Capsule, Cylinder, Sphere, load_convex_mesh, rpy_to_matrix
+from .robot import Joint, Robot, make_collision_body
+
+ROBOTS_DIR = Path(__file__).parent / "robots"
+
+
+def shipped_robots() -> list:
+    """Names of the robots shipped with scopt (loadable with `load_robot(name)`)."""
+    return sorted(p.name for p in ROBOTS_DIR.iterdir() if (p / f"{p.name}.urdf").is_file())
+
+
+def load_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: str | None = None) -> Robot:
+    """A shipped robot by name ("panda", "planar2r", "point2d") or any robot from a URDF path.
+
+    `srdf` adds disabled collision pairs, planning groups and named states; `group` picks a
+    planning group by name (default: the SRDF's first chain group, else every movable joint).
+    """
+    text = str(name_or_urdf)
+    if text in shipped_robots():
+        folder = ROBOTS_DIR / text
+        urdf_path = folder / f"{text}.urdf"
+        if srdf is None and (folder / f"{text}.srdf").is_file():
+            srdf = folder / f"{text}.srdf"
+    else:
+        urdf_path = Path(text)
+        if not urdf_path.suffix and not urdf_path.exists():
+            raise RobotModelError(
+                f"unknown robot {text!r}; shipped robots: {', '.join(shipped_robots())}, or give a URDF path"
+            )
+        if not urdf_path.is_file():
+            raise RobotModelError("URDF file not found", path=str(urdf_path))
+    return parse_urdf(urdf_path, srdf_path=srdf, group=group)
+
+
+def _floats(text: str | None, count: int, default, path, field) -> np.ndarray:
+    if text is None:
+        return np.array(default, dtype=float)
+    try:
+        values = np.array([float(v) for v in text.split()], dtype=float)
+    except ValueError:
+        raise RobotModelError(f"expected {count} numbers, got {text!r}", path=path, field=field) from None
+    if len(values) != count or not np.all(np.isfinite(values)):
+        raise RobotModelError(f"expected {count} finite numbers, got {text!r}", path=path, field=field)
+    return values
+
+
+def _origin(elem, path, field) -> np.ndarray:
+    T = np.eye(4)
+    o = elem.find("origin") if elem is not None else None
+    if o is not None:
+        T[:3, 3] = _floats(o.get("xyz"), 3, [0, 0, 0], path, f"{field}/origin/xyz")
+        T[:3, :3] = rpy_to_matrix(_floats(o.get("rpy"), 3, [0, 0, 0], path, f"{field}/origin/rpy"))
+    return T
+
+
+def resolve_mesh_path(filename: str, urdf_dir: Path) -> Path:
+    """File for a URDF mesh reference: `package://pkg/rest`, `file://...` or a relative path."""
+    if filename.startswith("file://"):
+        p = Path(filename[len("file://") :])
+        return p if p.is_absolute() else urdf_dir / p
+    if filename.startswith("package://"):
+        rest = filename[len("package://") :]
+        candidates = [urdf_dir / rest]
+        parts = Path(rest).parts
+        if len(parts) > 1:
+            package, tail = parts[0], Path(*parts[1:])
+            candidates.append(urdf_dir / tail)
+            for parent in [urdf_dir, *urdf_dir.parents]:
+                if parent.name == package:
+                    candidates.append(parent / tail)
+                if (parent / package).is_dir():
+                    candidates.append(parent / package / tail)
+        for c in candidates:
+            if c.is_file():
+                return c
+        return candidates[0]
+    p = Path(filename)
+    return p if p.is_absolute() else urdf_dir / p
+
+
+def _geometry(geom, urdf_dir: Path, path: str, field: str):
+    if geom is None or len(geom) == 0:
+        raise RobotModelError("collision element has no geometry", path=path, field=field)
+    g = geom[0]
+    try:
+        if g.tag == "box":
+            return Box(tuple(_floats(g.get("size"), 3, None, path, f"{field}/box/size")))
+        if g.tag == "sphere":
+            return Sphere(float(g.get("radius")))
+        if g.tag == "cylinder":
+            return Cylinder(float(g.get("radius")), float(g.get("length")))
+        if g.tag == "capsule":
+            return Capsule(float(g.get("radius")), float(g.get("length")))
+    except (TypeError, ValueError) as exc:
+        raise RobotModelError(f"bad {g.tag} dimensions ({exc})", path=path, field=f"{field}/{g.tag}") from None
+    if g.tag == "mesh":
+        filename = g.get("filename")
+        if not filename:
+            raise RobotModelError("mesh has no filename", path=path, field=f"{field}/mesh")
+        scale = _floats(g.get("scale"), 3, [1, 1, 1], path, f"{field}/mesh/scale")
+        return load_convex_mesh(resolve_mesh_path(filename, urdf_dir), scale=scale)
+    raise RobotModelError(
+        f"unsupported geometry <{g.tag}>; expected box, sphere, cylinder, capsule or mesh", path=path, field=field
+    )
+
+
+def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None) -> Robot:
+    """Robot from a URDF file (and optionally an SRDF)."""
+    urdf_path = Path(urdf_path)
+    path = str(urdf_path)
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise RobotModelError(f"not a readable URDF XML file ({exc})", path=path) from None
+    if root.tag != "robot":
+        raise RobotModelError(f"root element is <{root.tag}>, expected <robot>", path=path)
+    link_elems = {l.get("name"): l for l in root.findall("link")}
+    joints = []
+    for je in root.findall("joint"):
+        name = je.get("name")
+        jtype = je.get("type")
+        field = f"joint[{name}]"
+        if jtype not in ("revolute", "continuous", "prismatic", "fixed"):
+            raise RobotModelError(
+                f"unsupported joint type {jtype!r}; expected revolute, continuous, prismatic or fixed", path=path, field=field
+            )
+        parent, child = je.find("parent"), je.find("child")
+        if parent is None or child is None:
+            raise RobotModelError("joint needs <parent> and <child>", path=path, field=field)
+        parent, child = parent.get("link"), child.get("link")
+        for l in (parent, child):
+            if l not in link_elems:
+                raise RobotModelError(f"joint names unknown link {l!r}", path=path, field=field)
+        axis_e = je.find("axis")
+        axis = _floats(axis_e.get("xyz") if axis_e is not None else None, 3, [1, 0, 0], path, f"{field}/axis")
+        if jtype != "fixed":
+            norm = np.linalg.norm(axis)
+            if norm < 1e-12:
+                raise RobotModelError("joint axis is zero", path=path, field=f"{field}/axis")
+            axis = axis / norm
+        lower, upper, velocity = -np.inf, np.inf, np.inf
+        lim = je.find("limit")
+        if lim is not None:
+            try:
+                velocity = float(lim.get("velocity", "inf"))
+                if jtype != "continuous":
+                    lower = float(lim.get("lower", "0"))
+                    upper = float(lim.get("upper", "0"))
+            except ValueError:
+                raise RobotModelError("limit values must be numbers", path=path, field=f"{field}/limit") from None
+        elif jtype in ("revolute", "prismatic"):
+            raise RobotModelError("revolute and prismatic joints need <limit>", path=path, field=field)
+        if jtype in ("revolute", "prismatic") and not lower <= upper:
+            raise RobotModelError(f"lower limit {lower} > upper limit {upper}", path=path, field=f"{field}/limit")
+        mimic = None
+        me = je.find("mimic")
+        if me is not None:
+            mimic = (me.get("joint"), float(me.get("multiplier", "1")), float(me.get("offset", "0")))
+        joints.append(Joint(name, jtype, parent, child, _origin(je, path, field), axis, lower, upper, velocity, mimic))
+
+    children = {j.child for j in joints}
+    roots = [name for name in link_elems if name not in children]
+    if len(roots) != 1:
+        raise RobotModelError(f"expected one root link, found {roots}", path=path)
+    by_parent: dict = {}
+    for j in joints:
+        by_parent.setdefault(j.parent, []).append(j)
+    order, ordered_joints, stack = [], [], [roots[0]]
+    while stack:
+        link = stack.pop(0)
+        order.append(link)
+        for j in by_parent.get(link, []):
+            ordered_joints.append(j)
+            stack.append(j.child)
+    if len(order) != len(link_elems):
+        raise RobotModelError("the links do not form one tree (a cycle or a disconnected link)", path=path)
+    link_index = {n: i for i, n in enumerate(order)}
+
+    bodies = []
+    for lname in order:
+        for ci, ce in enumerate(link_elems[lname].findall("collision")):
+            field = f"link[{lname}]/collision[{ci}]"
+            shape = _geometry(ce.find("geometry"), urdf_path.parent, path, field)
+            bodies.append(make_collision_body(lname, link_index[lname], shape, _origin(ce, path, field)))
+
+    movable = [j.name for j in ordered_joints if j.movable and j.mimic is None]
+    disabled, group_joints, states = set(), None, {}
+    if srdf_path is not None:
+        disabled, groups, states = parse_srdf(srdf_path, ordered_joints)
+        if group is not None:
+            if group not in groups:
+                raise RobotModelError(f"unknown group {group!r}; groups: {', '.join(groups)}", path=str(srdf_path))
+            group_joints = groups[group]
+        elif groups:
+            group_joints = next(iter(groups.values()))
+    elif group is not None:
+        raise RobotModelError(f"group {group!r} asked for but no SRDF given", path=path)
+    if group_joints is None:
+        group_joints = movable
+    if not group_joints:
+        raise RobotModelError("the robot has no movable joints to plan for", path=path)
+    robot = Robot(
+        name=root.get("name", urdf_path.stem),
+        root=roots[0],
+        links=order,
+        joints=ordered_joints,
+        joint_names=group_joints,
+        collision_bodies=bodies,
+        disabled_collisions=disabled,
+        group_states=states,
+        source=path,
+    )
+    return robot
+
+
+def parse_srdf(srdf_path, joints) -> tuple:
+    """Disabled collision pairs, planning groups (name -> joint names) and group states."""
+    path = str(srdf_path)
+    try:
+        root = ET.parse(srdf_path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise RobotModelError(f"not a readable SRDF XML file ({exc})", path=path) from None
+    disabled = {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
+    by_child = {j.child: j for j in joints}
+    joint_by_name = {j.name: j for j in joints}
+    groups: dict = {}
+    for g in root.findall("group"):
+        names = []
+        for chain in g.findall("chain"):
+            base, tip = chain.get("base_link"), chain.get("tip_link")
+            seq, cur = [], tip
+            while cur != base and cur in by_child:
+                seq.append(by_child[cur])
+                cur = by_child[cur].parent
+            if cur != base:
+                raise RobotModelError(f"chain {base} -> {tip} is not a chain of the URDF", path=path, field=f"group[{g.get('name')}]")
+            names += [j.name for j in reversed(seq) if j.movable and j.mimic is None]
+        for je in g.findall("joint"):
+            j = joint_by_name.get(je.get("name"))
+            if j is not None and j.movable and j.mimic is None:
+                names.append(j.name)
+        if names:
+            groups[g.get("name")] = list(dict.fromkeys(names))
+    states = {}
+    for s in root.findall("group_state"):
+        states[s.get("name")] = {j.get("name"): float(j.get("value")) for j in s.findall("joint")}
+    return disabled, groups, states
