@@ -1,0 +1,74 @@
+"""Result: the planned trajectory, its status, metrics and JSON export."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: statuses a Result can carry
+STATUSES = ("converged", "infeasible", "max_iterations", "time_limit", "qp_failure")
+
+
+@dataclass
+class Result:
+    """A planned trajectory.
+
+    positions: (N+1, n) joint positions (rad or m) in the order of `joint_names`;
+    success: valid under the dense check (collision-free along the whole path, inside the
+    joint limits, endpoints exact); status: how the optimizer ended (`STATUSES`);
+    metrics: planning_time_s, iterations, qp_solves, costs, max_violation_m, kkt_residual,
+    min_distance_m, timings and more; log: the per-iteration table of the winning run.
+    """
+
+    positions: np.ndarray
+    joint_names: list
+    status: str
+    success: bool
+    message: str = ""
+    metrics: dict = field(default_factory=dict)
+    log: list = field(default_factory=list)
+    validation: object = None
+
+    def to_dict(self) -> dict:
+        """The JSON layout: joint_names, positions, success, status, message, metrics."""
+        return {
+            "joint_names": list(self.joint_names),
+            "positions": np.asarray(self.positions, float).tolist(),
+            "success": bool(self.success),
+            "status": self.status,
+            "message": self.message,
+            "metrics": _plain(self.metrics),
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """JSON text of `to_dict()`; written to `path` when given."""
+        text = json.dumps(self.to_dict(), indent=2)
+        if path is not None:
+            Path(path).write_text(text + "\n")
+        return text
+
+    def __repr__(self) -> str:
+        m = self.metrics
+        return (f"Result(success={self.success}, status={self.status!r}, waypoints={len(self.positions)}, "
+                f"time={m.get('planning_time_s', float('nan')):.3f}s, min_distance={m.get('min_distance_m', float('nan')):.4f}m)")
+
+
+def _plain(value):
+    """Convert numpy scalars/arrays (and nan/inf) into JSON-friendly values."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if np.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value

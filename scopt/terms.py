@@ -1,0 +1,334 @@
+"""Cost and constraint terms of the trajectory problem, each with its value and linearization.
+
+The decision vector x stacks the internal waypoints q_1..q_{N-1} (waypoint-major, n joints
+each); q_0 = start and q_N = goal are fixed. A term sees the full trajectory (N+1, n).
+Three kinds, which the SQP loop treats generically:
+- `QuadraticCost`: exact convex quadratic 1/2 x^T H x + g^T x + c (smoothness).
+- `HingePenalty`: sum_i max(0, h_i(x)); `linearize` gives h(x0 + dx) ~ h(x0) + A dx.
+  Collision clearance is one: h_i = d_required_i - sd_i.
+- `LinearConstraint`: hard rows G x <= h (per-step velocity limits).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+# --------------------------------------------------------------------------- smoothness math
+
+
+def difference_matrix(num_waypoints: int, order: int) -> sp.csr_matrix:
+    """Finite-difference operator of `order` (1, 2, 3) over waypoints: (M - order, M)."""
+    stencils = {1: [-1.0, 1.0], 2: [1.0, -2.0, 1.0], 3: [-1.0, 3.0, -3.0, 1.0]}
+    stencil = stencils[order]
+    rows = num_waypoints - order
+    if rows <= 0:
+        return sp.csr_matrix((0, num_waypoints))
+    diags = [np.full(rows, c) for c in stencil]
+    return sp.diags(diags, offsets=list(range(order + 1)), shape=(rows, num_waypoints), format="csr")
+
+
+def smoothness_hessian_full(num_waypoints: int, weights: dict) -> sp.csr_matrix:
+    """Banded Hessian (M, M) of sum_order w/2 ||D_order q||^2 over all M waypoints of one joint."""
+    H = sp.csr_matrix((num_waypoints, num_waypoints))
+    for order, w in weights.items():
+        if w:
+            D = difference_matrix(num_waypoints, order)
+            H = H + w * (D.T @ D)
+    return H.tocsr()
+
+
+def reduced_smoothness(num_waypoints: int, weights: dict):
+    """Hessian on the internal waypoints and the coupling to the fixed endpoints.
+
+    Returns (H_int (M-2, M-2), H_ie (M-2, 2)) for one joint: with endpoints e = (q_0, q_N),
+    cost = 1/2 x^T H_int x + x^T H_ie e + const.
+    """
+    H = smoothness_hessian_full(num_waypoints, weights).tocsc()
+    interior = np.arange(1, num_waypoints - 1)
+    ends = np.array([0, num_waypoints - 1])
+    return H[interior][:, interior].tocsc(), H[interior][:, ends].toarray()
+
+
+def smoothness_value(positions: np.ndarray, weights: dict) -> float:
+    """sum_order w/2 ||D_order Q||^2 of a trajectory (M, n)."""
+    total = 0.0
+    for order, w in weights.items():
+        if w and len(positions) > order:
+            d = np.diff(positions, n=order, axis=0)
+            total += 0.5 * w * float(np.sum(d * d))
+    return total
+
+
+# --------------------------------------------------------------------------- term kinds
+
+
+@dataclass
+class Quadratic:
+    """1/2 x^T H x + g^T x + c over the decision vector."""
+
+    H: sp.csc_matrix
+    g: np.ndarray
+    c: float
+
+
+@dataclass
+class HingeLinearization:
+    """h(x) ~ A x + b (rows of hinge arguments, linearized at x0; sum max(0, .) is the penalty)."""
+
+    A: sp.csr_matrix
+    b: np.ndarray
+
+
+class QuadraticCost:
+    """Base of exact quadratic costs."""
+
+    name = "quadratic"
+
+    def quadratic(self) -> Quadratic:
+        raise NotImplementedError
+
+    def value(self, trajectory: np.ndarray) -> float:
+        raise NotImplementedError
+
+
+class HingePenalty:
+    """Base of penalties sum_i max(0, h_i(x)); subclasses give h and its Jacobian."""
+
+    name = "hinge"
+
+    def value(self, trajectory: np.ndarray) -> float:
+        """sum_i max(0, h_i) at the trajectory."""
+        return float(np.sum(np.maximum(0.0, self.residuals(trajectory))))
+
+    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def linearize(self, trajectory: np.ndarray) -> HingeLinearization:
+        raise NotImplementedError
+
+
+class LinearConstraint:
+    """Base of hard linear inequality rows G x <= h."""
+
+    name = "linear"
+
+    def rows(self):
+        raise NotImplementedError
+
+
+# --------------------------------------------------------------------------- smoothness
+
+
+class SmoothnessCost(QuadraticCost):
+    """Velocity, acceleration and jerk cost (finite differences) with fixed endpoints folded in."""
+
+    name = "smoothness"
+
+    def __init__(self, num_waypoints: int, dof: int, start, goal, velocity=0.0, acceleration=1.0, jerk=0.0):
+        self.weights = {1: float(velocity), 2: float(acceleration), 3: float(jerk)}
+        if not any(self.weights.values()):
+            raise ValueError("at least one smoothness weight must be positive")
+        self.num_waypoints, self.dof = num_waypoints, dof
+        self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
+        H_int, H_ie = reduced_smoothness(num_waypoints, self.weights)
+        eye = sp.identity(dof, format="csc")
+        self._H = sp.kron(H_int, eye, format="csc")
+        ends = np.stack([self.start, self.goal])  # (2, n)
+        self._g = (H_ie @ ends).reshape(-1)  # waypoint-major
+        full = np.vstack([self.start, np.zeros((num_waypoints - 2, dof)), self.goal])
+        self._c = smoothness_value(full, self.weights)
+
+    def quadratic(self) -> Quadratic:
+        return Quadratic(self._H, self._g, self._c)
+
+    def value(self, trajectory: np.ndarray) -> float:
+        return smoothness_value(trajectory, self.weights)
+
+    def gradient(self, trajectory: np.ndarray) -> np.ndarray:
+        """d cost / d x at the trajectory's internal waypoints, (n(N-1),)."""
+        x = trajectory[1:-1].reshape(-1)
+        return self._H @ x + self._g
+
+
+# --------------------------------------------------------------------------- limits
+
+
+class VelocityLimits(LinearConstraint):
+    """|q_{k+1} - q_k| <= v_max * dt for every step, as hard rows (endpoints folded into h)."""
+
+    name = "velocity_limits"
+
+    def __init__(self, num_waypoints: int, dof: int, start, goal, max_step):
+        self.max_step = np.broadcast_to(np.asarray(max_step, float), (dof,))
+        D = difference_matrix(num_waypoints, 1)  # (N, N+1)
+        Dx = sp.kron(D[:, 1:-1], sp.identity(dof), format="csr")
+        offset = (np.outer(D[:, 0].toarray().ravel(), start) + np.outer(D[:, -1].toarray().ravel(), goal)).ravel()
+        step = np.tile(self.max_step, num_waypoints - 1)
+        finite = np.isfinite(step)
+        self._G = sp.vstack([Dx[finite], -Dx[finite]], format="csr")
+        self._h = np.concatenate([step[finite] - offset[finite], step[finite] + offset[finite]])
+
+    def rows(self):
+        return self._G, self._h
+
+
+def project_to_limits(positions: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Clamp every waypoint (M, n) into [lower, upper] (a non-expansive projection)."""
+    return np.minimum(upper, np.maximum(lower, positions))
+
+
+# --------------------------------------------------------------------------- collision
+
+
+class CollisionPenalty(HingePenalty):
+    """l1 hinge on d_required - sd for every near pair: discrete at waypoints, swept between them.
+
+    d_required is the safety margin, relaxed near an endpoint that is itself closer than the
+    margin: a pair's requirement rises linearly from its clearance at the endpoint to the
+    margin over `ramp` waypoints, so grasps a few millimetres from an object stay feasible.
+    Pairs with sd > d_required + buffer are not linearized (their hinge is zero nearby).
+    """
+
+    name = "collision"
+
+    def __init__(self, world, start, goal, num_waypoints: int, margin: float, buffer: float,
+                 swept: bool = True, self_collision: bool = True, ramp: int = 3):
+        self.world, self.robot = world, world.robot
+        self.num_waypoints = num_waypoints
+        self.margin, self.buffer = float(margin), float(buffer)
+        self.swept, self.self_collision, self.ramp = swept, self_collision, max(1, int(ramp))
+        self.dof = self.robot.dof
+        self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
+        # Endpoint clearance of every pair that is closer than the margin at an endpoint.
+        self._end_clearance = [{}, {}]
+        for e, q in enumerate((self.start, self.goal)):
+            c = world.distances(q, query_distance=self.margin, self_collision=self_collision)
+            for i in range(len(c)):
+                key = (int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
+                self._end_clearance[e][key] = min(self._end_clearance[e].get(key, np.inf), float(c.distance[i]))
+        self._cache_key = None
+        self._cache = None
+
+    # -- requirements
+    def _required(self, positions_k: np.ndarray, keys: list, swept: bool) -> np.ndarray:
+        """Required clearance per pair: `positions_k` (P,) waypoint index (segment start if swept)."""
+        N = self.num_waypoints - 1
+        req = np.full(len(keys), self.margin)
+        for i, (k, key) in enumerate(zip(positions_k, keys)):
+            r = self.margin
+            c0 = self._end_clearance[0].get(key)
+            cN = self._end_clearance[1].get(key)
+            steps_from_start = k + (0.5 if swept else 0.0)
+            steps_from_goal = N - k - (0.5 if swept else 0.0)
+            if c0 is not None:
+                r = min(r, max(0.0, c0) * 0.5 + self.margin * steps_from_start / self.ramp)
+            if cN is not None:
+                r = min(r, max(0.0, cN) * 0.5 + self.margin * steps_from_goal / self.ramp)
+            req[i] = r
+        return req
+
+    # -- queries
+    def _query(self, trajectory: np.ndarray):
+        key = trajectory.tobytes()
+        if key == self._cache_key:
+            return self._cache
+        world = self.world
+        N1 = len(trajectory)
+        mids = 0.5 * (trajectory[:-1] + trajectory[1:])
+        kin = self.robot.kinematics(np.vstack([trajectory, mids]) if self.swept else trajectory)
+        frames = kin.frames[:N1]
+        query = self.margin + self.buffer
+        parts = []
+        # Discrete pairs at internal waypoints (world and self).
+        d = world.distances_from_frames(frames[1:-1], query, world=True, self_collision=self.self_collision)
+        d.config = d.config + 1
+        parts.append(("discrete", d))
+        if self.swept:
+            s = world.swept_distances_from_frames(frames, query)
+            parts.append(("swept", s))
+            if self.self_collision and len(world.self_pairs):
+                m = world.distances_from_frames(kin.frames[N1:], query, world=False, self_collision=True)
+                parts.append(("midpoint", m))
+        self._cache_key, self._cache = key, (kin, parts)
+        return self._cache
+
+    def _rows(self, trajectory):
+        """Residuals h = d_required - sd and, lazily, their gradients."""
+        kin, parts = self._query(trajectory)
+        out = []
+        for kind, c in parts:
+            if not len(c):
+                continue
+            keys = list(zip(c.body.tolist(), c.obstacle.tolist(), c.other_body.tolist()))
+            req = self._required(c.config, keys, swept=kind != "discrete")
+            out.append((kind, c, req - c.distance))
+        return kin, out
+
+    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        _, rows = self._rows(trajectory)
+        if not rows:
+            return np.zeros(0)
+        return np.concatenate([h for _, _, h in rows])
+
+    def contacts(self, trajectory: np.ndarray):
+        """The (kind, ContactSet, residual) triples found at the trajectory."""
+        return self._rows(trajectory)[1]
+
+    def linearize(self, trajectory: np.ndarray) -> HingeLinearization:
+        kin, rows = self._rows(trajectory)
+        n, N1 = self.dof, len(trajectory)
+        nx = n * (N1 - 2)
+        data_r, data_c, data_v, b_all = [], [], [], []
+        row0 = 0
+        bodies = self.robot.collision_bodies
+        link_of = np.array([b.link_index for b in bodies])
+        for kind, c, h in rows:
+            P = len(c)
+            r = row0 + np.arange(P)
+            if kind == "discrete":
+                grads = self._pair_gradients(kin, c.config, c, link_of)
+                self._scatter(data_r, data_c, data_v, r, c.config, -grads, N1)
+            elif kind == "swept":
+                J0 = kin.point_jacobians(c.config, link_of[c.body], c.point)
+                J1 = kin.point_jacobians(c.config + 1, link_of[c.body], c.point_next)
+                g0 = c.alpha[:, None] * np.einsum("pc,pcn->pn", c.normal, J0)
+                g1 = (1 - c.alpha)[:, None] * np.einsum("pc,pcn->pn", c.normal, J1)
+                self._scatter(data_r, data_c, data_v, r, c.config, -g0, N1)
+                self._scatter(data_r, data_c, data_v, r, c.config + 1, -g1, N1)
+            else:  # midpoint self pairs: q_mid = (q_k + q_{k+1}) / 2
+                grads = self._pair_gradients(kin, N1 + c.config, c, link_of)
+                self._scatter(data_r, data_c, data_v, r, c.config, -0.5 * grads, N1)
+                self._scatter(data_r, data_c, data_v, r, c.config + 1, -0.5 * grads, N1)
+            b_all.append(h)
+            row0 += P
+        if row0 == 0:
+            return HingeLinearization(sp.csr_matrix((0, nx)), np.zeros(0))
+        A = sp.csr_matrix((np.concatenate(data_v), (np.concatenate(data_r), np.concatenate(data_c))), shape=(row0, nx))
+        h = np.concatenate(b_all)
+        x0 = trajectory[1:-1].reshape(-1)
+        return HingeLinearization(A, h - A @ x0)
+
+    @staticmethod
+    def _pair_gradients(kin, config_rows, c, link_of):
+        """d sd / d q (P, n) of discrete pairs at kinematics rows `config_rows`."""
+        J = kin.point_jacobians(config_rows, link_of[c.body], c.point)
+        g = np.einsum("pc,pcn->pn", c.normal, J)
+        selfp = c.other_body >= 0
+        if np.any(selfp):
+            Jo = kin.point_jacobians(np.asarray(config_rows)[selfp], link_of[c.other_body[selfp]], c.other_point[selfp])
+            g[selfp] -= np.einsum("pc,pcn->pn", c.normal[selfp], Jo)
+        return g
+
+    def _scatter(self, rr, cc, vv, rows, waypoint, grads, N1):
+        inside = (waypoint >= 1) & (waypoint <= N1 - 2)
+        if not np.any(inside):
+            return
+        n = self.dof
+        rows, waypoint, grads = rows[inside], waypoint[inside], grads[inside]
+        cols = (waypoint[:, None] - 1) * n + np.arange(n)[None, :]
+        rr.append(np.repeat(rows, n))
+        cc.append(cols.ravel())
+        vv.append(grads.ravel())
