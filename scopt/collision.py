@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 
 import fcl
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
-from .geometry import ConvexMesh, Shape, Sphere, Capsule, pose_matrix
+from .geometry import Capsule, ConvexMesh, Cylinder, Shape, Sphere, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
@@ -124,6 +125,9 @@ class CollisionWorld:
         self.world_pairs = np.array(
             [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
              if frozenset((bodies[b].link, o.name)) not in allowed], dtype=int).reshape(-1, 2)
+        self._pair_id = np.full((len(bodies), max(1, len(self.obstacles))), -1, dtype=int)
+        self._pair_id[self.world_pairs[:, 0], self.world_pairs[:, 1]] = np.arange(len(self.world_pairs))
+        self._hull_excess = np.array([_hull_excess(b.shape) for b in bodies])
         # Self pairs (body_a, body_b).
         link_pairs = robot.self_collision_pairs(extra_allowed=allowed_pairs) if self_collision else []
         link_pairs = {frozenset(p) for p in link_pairs if p[0] in self.links and p[1] in self.links}
@@ -225,8 +229,16 @@ class CollisionWorld:
         frames = self.robot.kinematics(q).frames
         return self.swept_distances_from_frames(frames, query_distance)
 
-    def swept_distances_from_frames(self, frames, query_distance=np.inf) -> ContactSet:
-        """As `swept_distances`, from precomputed link frames (M, L, 4, 4)."""
+    def swept_distances_from_frames(self, frames, query_distance=np.inf, discrete=None, midpoints=None) -> ContactSet:
+        """As `swept_distances`, from precomputed link frames (M, L, 4, 4).
+
+        Optional discrete results sharpen the prefilter so that most hulls need not be built:
+        `discrete` = (ContactSet of these frames, the query distance it used) and
+        `midpoints` = (frames (M-1, L, 4, 4) of the segment midpoints q_k/2 + q_{k+1}/2, their
+        ContactSet, its query distance). The swept hull of a body lies within D of the body
+        at either end and within D_m of it at the midpoint (D, D_m: largest displacements of
+        its hull points), so its distance is at least max(d_k - D, d_{k+1} - D, d_mid - D_m).
+        """
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
         M = poses.shape[0]
@@ -238,6 +250,19 @@ class CollisionWorld:
         c0, c1 = centres[s_idx, b_idx], centres[s_idx + 1, b_idx]
         radius = self._body_radius[b_idx] + 0.5 * np.linalg.norm(c1 - c0, axis=1)
         gap = self._obstacle_gap(0.5 * (c0 + c1), radius, o_idx)
+        excess = self._hull_excess[b_idx]
+        if discrete is not None:
+            contacts, used_query = discrete
+            bound = self._pair_bounds(contacts, used_query, M)
+            motion = self._hull_motion(poses[:-1], poses[1:])  # (S, B)
+            lower = np.maximum(bound[s_idx, p_idx], bound[s_idx + 1, p_idx]) - motion[s_idx, b_idx] - excess
+            gap = np.maximum(gap, lower)
+        if midpoints is not None:
+            mid_frames, contacts, used_query = midpoints
+            mid_poses = self.body_poses(mid_frames)
+            bound = self._pair_bounds(contacts, used_query, S)
+            motion = np.maximum(self._hull_motion(poses[:-1], mid_poses), self._hull_motion(mid_poses, poses[1:]))
+            gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
         rows = []
         hulls = {}
         bodies = self.robot.collision_bodies
@@ -258,6 +283,27 @@ class CollisionWorld:
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
 
+    def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
+        """Lower bounds (M, P) on every world pair's distance from a discrete query's result."""
+        bound = np.full((M, len(self.world_pairs)), used_query)
+        world_rows = contacts.obstacle >= 0
+        pid = self._pair_id[contacts.body[world_rows], contacts.obstacle[world_rows]]
+        ok = pid >= 0
+        np.minimum.at(bound, (contacts.config[world_rows][ok], pid[ok]), contacts.distance[world_rows][ok])
+        return bound
+
+    def _hull_motion(self, poses_a, poses_b) -> np.ndarray:
+        """Upper bound (S, B) on the displacement of any point of each body between two poses, m.
+
+        A point at distance <= r from the bounding-sphere centre c moves by at most
+        |c_b - c_a| + 2 sin(theta / 2) r, theta the rotation angle between the poses.
+        """
+        ca = np.einsum("mbij,bj->mbi", poses_a[..., :3, :3], self._body_centre) + poses_a[..., :3, 3]
+        cb = np.einsum("mbij,bj->mbi", poses_b[..., :3, :3], self._body_centre) + poses_b[..., :3, 3]
+        cos_theta = 0.5 * (np.einsum("mbij,mbij->mb", poses_a[..., :3, :3], poses_b[..., :3, :3]) - 1.0)
+        chord = np.sqrt(np.clip(2.0 - 2.0 * cos_theta, 0.0, 4.0))  # = 2 sin(theta / 2)
+        return np.linalg.norm(cb - ca, axis=-1) + chord * self._body_radius
+
     def _swept_object(self, body, T0, T1):
         delta = np.abs(T1 - T0).max()
         if delta < 1e-9:
@@ -273,11 +319,8 @@ class CollisionWorld:
             return fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
         pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
         pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
-        try:
-            mesh = ConvexMesh.from_points(np.vstack([pts0, pts1]))
-        except ValueError:
-            return None
-        return fcl.CollisionObject(mesh.to_fcl(), fcl.Transform())
+        convex = _fcl_hull(np.vstack([pts0, pts1]))
+        return None if convex is None else fcl.CollisionObject(convex, fcl.Transform())
 
     # ----------------------------------------------------------------- summaries
 
@@ -295,6 +338,35 @@ class CollisionWorld:
         ok = np.ones(len(q), dtype=bool)
         ok[contacts.config[contacts.distance < margin]] = False
         return ok
+
+
+def _fcl_hull(points: np.ndarray):
+    """FCL convex of the hull of points (P, 3), or None when they span no volume.
+
+    Faster than ConvexMesh.from_points: FCL needs the hull's vertices and face connectivity
+    (for its support-point walk), not an outward face order.
+    """
+    try:
+        hull = ConvexHull(points, qhull_options="Qt")
+    except QhullError:
+        return None
+    used = np.sort(hull.vertices)
+    remap = np.empty(len(points), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    tri = remap[hull.simplices]
+    faces = np.empty((len(tri), 4), dtype=np.int64)
+    faces[:, 0] = 3
+    faces[:, 1:] = tri
+    return fcl.Convex(np.ascontiguousarray(points[used]), len(tri), faces.ravel())
+
+
+def _hull_excess(shape) -> float:
+    """How far the hull of a shape's `hull_points` may stick out of the shape itself, m."""
+    if isinstance(shape, Capsule):
+        return 0.26 * shape.radius
+    if isinstance(shape, Cylinder):
+        return shape.radius * (1 / np.cos(np.pi / 16) - 1)
+    return 0.0  # polytopes are exact; a swept sphere is an exact capsule
 
 
 def _rows_to_set(rows, swept: bool) -> ContactSet:

@@ -39,9 +39,11 @@ class PlannerOptions:
     cost_tolerance: float = 1e-4  #: converged when the model improvement is below this (absolute)
     relative_cost_tolerance: float = 1e-4  #: ... or below this fraction of the merit
     constraint_tolerance: float = 1e-4  #: constraint violation counted as satisfied, m
+    stuck_violation: float = 0.02  #: give up an initialization whose violation stays above this after a penalty level converges, m
     max_iterations: int = 60  #: budget of QP solves per initialization
     time_limit: float = 30.0  #: wall-time budget of the whole plan call, s
     # --- QP solver
+    qp_regularization: float = 1e-2  #: proximal weight rho/2 ||x - x_k||^2 added to each QP (conditioning)
     solver: str = "osqp"  #: any sparse solver qpsolvers knows: osqp, clarabel, proxqp, piqp, highs, scs
     # --- restarts
     restarts: int = 8  #: extra initializations tried when the straight line does not end valid

@@ -71,20 +71,31 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", **options) 
 
     best = None
     attempts = 0
+    totals: dict = {}
     for name, init in initializations(problem, opts):
         if attempts > 0 and time.perf_counter() > deadline:
             break
         attempts += 1
         outcome = runner(init, deadline)
+        t_val = time.perf_counter()
         report = validate(problem, outcome.positions, opts.validation_resolution)
+        for key, value in outcome.timings.items():
+            totals[key] = totals.get(key, 0.0) + value
+        totals["validation_s"] = totals.get("validation_s", 0.0) + time.perf_counter() - t_val
+        if opts.verbose:
+            print(f"[{name}] {outcome.status}: {report.summary()}")
         score = (report.valid, outcome.status == "converged", -outcome.violation_sum, -outcome.cost)
         if best is None or score > best[0]:
             best = (score, name, outcome, report)
         if report.valid:
             break
     _, name, outcome, report = best
-    return _result(problem, outcome.positions, outcome.status, report.valid, outcome.message, opts,
-                   optimizer, t0, outcome, report, name, attempts)
+    result = _result(problem, outcome.positions, outcome.status, report.valid, outcome.message, opts,
+                     optimizer, t0, outcome, report, name, attempts)
+    totals.pop("total_s", None)
+    totals["other_s"] = max(0.0, result.metrics["planning_time_s"] - sum(totals.values()))
+    result.metrics["timings"] = totals
+    return result
 
 
 def straight_line(start, goal, waypoints: int) -> np.ndarray:

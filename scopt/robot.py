@@ -43,9 +43,9 @@ class CollisionBody:
     link_index: int
     shape: Shape
     origin: np.ndarray
-    sphere_center: np.ndarray  # (3,) in the link frame, m
+    sphere_center: np.ndarray  # (3,) in the shape's frame (link frame @ origin), m
     sphere_radius: float  # m
-    hull_points: np.ndarray  # (P, 3) in the link frame: their hull contains the shape
+    hull_points: np.ndarray  # (P, 3) in the shape's frame: their hull contains the shape
 
 
 @dataclass
@@ -308,8 +308,6 @@ def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 
 
 def make_collision_body(link: str, link_index: int, shape: Shape, origin: np.ndarray) -> CollisionBody:
-    """A CollisionBody with its bounding sphere and hull points precomputed (link frame)."""
+    """A CollisionBody with its bounding sphere and hull points precomputed (shape frame)."""
     centre, radius = shape_bounding_sphere(shape)
-    R, t = origin[:3, :3], origin[:3, 3]
-    hull = shape.hull_points() @ R.T + t
-    return CollisionBody(link, link_index, shape, origin, R @ centre + t, radius, hull)
+    return CollisionBody(link, link_index, shape, np.asarray(origin, float), centre, radius, shape.hull_points())

@@ -56,6 +56,10 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
         quad = term.quadratic()
         H, g, c = H + quad.H, g + quad.g, c + quad.c
     H = sp.csc_matrix(H)
+    # Proximal term rho/2 ||x - x0||^2 in each QP (not in the merit): the smoothness Hessian
+    # alone has eigenvalues down to ~1e-4, so its QPs are flat and first-order solvers crawl.
+    rho = options.qp_regularization
+    H_prox = (H + rho * sp.identity(nx, format="csc")).tocsc()
     lb_lim = np.tile(lower, N1 - 2)
     ub_lim = np.tile(upper, N1 - 2)
     traj[1:-1] = np.clip(traj[1:-1], lower, upper)
@@ -105,8 +109,8 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                     status, message = "max_iterations", f"{qp_solves} QP solves without convergence"
                     break
                 t0 = time.perf_counter()
-                P = sp.block_diag([H, sp.csc_matrix((m, m))], format="csc")
-                q = np.concatenate([g, np.full(m, mu)])
+                P = sp.block_diag([H_prox, sp.csc_matrix((m, m))], format="csc")
+                q = np.concatenate([g - rho * x, np.full(m, mu)])
                 Gs = [sp.hstack([A, -sp.identity(m)], format="csc")] if m else []
                 hs = [-b] if m else []
                 if G_hard is not None:
@@ -164,6 +168,10 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
             break
         if vmax0 <= options.constraint_tolerance:
             status, message = "converged", "converged with every constraint satisfied"
+            break
+        if vmax0 > options.stuck_violation:
+            status, message = "infeasible", (f"stuck in a local minimum: constraints violated by {vmax0 * 1000:.1f} mm "
+                                             f"after convergence at penalty {mu:g}")
             break
         if mu * options.penalty_scale > options.penalty_max:
             status, message = "infeasible", f"constraints still violated by {vmax0 * 1000:.2f} mm at the largest penalty"

@@ -200,6 +200,7 @@ class CollisionPenalty(HingePenalty):
         self.num_waypoints = num_waypoints
         self.margin, self.buffer = float(margin), float(buffer)
         self.swept, self.self_collision, self.ramp = swept, self_collision, max(1, int(ramp))
+        self.swept_buffer = 0.25 * self.buffer
         self.dof = self.robot.dof
         self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
         # Endpoint clearance of every pair that is closer than the margin at an endpoint.
@@ -243,15 +244,20 @@ class CollisionPenalty(HingePenalty):
         query = self.margin + self.buffer
         parts = []
         # Discrete pairs at internal waypoints (world and self).
-        d = world.distances_from_frames(frames[1:-1], query, world=True, self_collision=self.self_collision)
-        d.config = d.config + 1
-        parts.append(("discrete", d))
+        d_all = world.distances_from_frames(frames, query, world=True, self_collision=self.self_collision)
+        internal = (d_all.config >= 1) & (d_all.config <= N1 - 2)
+        parts.append(("discrete", d_all.select(internal)))
         if self.swept:
-            s = world.swept_distances_from_frames(frames, query)
+            mid_frames = kin.frames[N1:]
+            m = world.distances_from_frames(mid_frames, query, world=True, self_collision=self.self_collision)
+            # Swept rows only where a hull may come within the margin plus a small buffer:
+            # beyond it their hinge is exactly zero, so the merit stays exact, and hulls are
+            # the expensive part of a query.
+            s = world.swept_distances_from_frames(frames, self.margin + self.swept_buffer,
+                                                  discrete=(d_all, query), midpoints=(mid_frames, m, query))
             parts.append(("swept", s))
             if self.self_collision and len(world.self_pairs):
-                m = world.distances_from_frames(kin.frames[N1:], query, world=False, self_collision=True)
-                parts.append(("midpoint", m))
+                parts.append(("midpoint", m.select(m.other_body >= 0)))
         self._cache_key, self._cache = key, (kin, parts)
         return self._cache
 

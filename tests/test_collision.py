@@ -1,0 +1,144 @@
+"""Signed distances against analytic answers; swept and self-collision queries."""
+
+import numpy as np
+import pytest
+
+import scopt
+from scopt import Box, Capsule, CollisionWorld, Obstacle, Sphere
+from robots_for_tests import write_gantry
+
+
+def gantry(tmp_path, geometry):
+    return scopt.load_robot(write_gantry(tmp_path, geometry))
+
+
+def single_pair(world, q):
+    c = world.distances(q)
+    assert len(c) == 1
+    return c
+
+
+def check_contact(c, expected, on_robot, on_other):
+    assert c.distance[0] == pytest.approx(expected, abs=1e-5)
+    assert np.linalg.norm(c.normal[0]) == pytest.approx(1.0, abs=1e-9)
+    assert on_robot(c.point[0]) == pytest.approx(0.0, abs=1e-5)
+    assert on_other(c.other_point[0]) == pytest.approx(0.0, abs=1e-5)
+
+
+@pytest.mark.parametrize("z", [1.0, 0.35, 0.25])  # separated, separated, penetrating
+def test_sphere_sphere(tmp_path, z):
+    robot = gantry(tmp_path, '<sphere radius="0.1"/>')
+    world = CollisionWorld(robot, [Obstacle("ball", Sphere(0.2))])
+    c = single_pair(world, [0.0, 0.0, z])
+    centre = np.array([0, 0, z])
+    check_contact(c, z - 0.3, lambda p: np.linalg.norm(p - centre) - 0.1, lambda p: np.linalg.norm(p) - 0.2)
+    assert np.allclose(c.normal[0], [0, 0, 1], atol=2e-3)  # from the obstacle to the robot (GJK on curved shapes: ~1e-3)
+
+
+def box_surface(p, centre, half):
+    """Signed distance of p to an axis-aligned box (0 on its surface)."""
+    d = np.abs(p - centre) - half
+    return np.linalg.norm(np.maximum(d, 0)) + min(d.max(), 0)
+
+
+@pytest.mark.parametrize("q, expected", [([0.0, 0.0, 0.9], 0.3), ([0.7, 0.0, 0.8], np.hypot(0.2, 0.3) - 0.1),
+                                         ([0.1, 0.2, 0.55], -0.05)])
+def test_sphere_box(tmp_path, q, expected):
+    robot = gantry(tmp_path, '<sphere radius="0.1"/>')
+    box = Obstacle.at("table", Box((1.0, 1.0, 1.0)), position=(0, 0, 0))
+    world = CollisionWorld(robot, [box])
+    c = single_pair(world, q)
+    check_contact(c, expected, lambda p: np.linalg.norm(p - np.array(q)) - 0.1,
+                  lambda p: box_surface(p, np.zeros(3), np.full(3, 0.5)))
+    # the normal is the gradient of the distance with respect to the robot's position
+    eps = 1e-3  # FCL distances carry ~1e-8 m of noise: keep the step well above it
+    grad = [(world.distances(np.add(q, dq)).distance[0] - world.distances(np.subtract(q, dq)).distance[0]) / (2 * eps)
+            for dq in np.eye(3) * eps]
+    assert np.allclose(grad, c.normal[0], atol=2e-3)
+
+
+@pytest.mark.parametrize("height, expected", [(1.0, 0.1), (0.85, -0.05)])
+def test_capsule_box_rotated(tmp_path, height, expected):
+    # Capsule of radius 0.05 and length 0.4 along z, lying on its side over a rotated box.
+    robot = gantry(tmp_path, '<capsule radius="0.05" length="0.4"/>')
+    yaw = np.pi / 5
+    box = Obstacle.at("slab", Box((2.0, 2.0, 1.3)), position=(0, 0, 0), quaternion_xyzw=(0, 0, np.sin(yaw / 2), np.cos(yaw / 2)))
+    world = CollisionWorld(robot, [box])
+    # Box top at z = 0.65; the capsule stands upright: its lowest point is height - 0.25.
+    c = single_pair(world, [0.1, -0.2, height])
+    assert c.distance[0] == pytest.approx(expected, abs=1e-5)
+    assert np.allclose(c.normal[0], [0, 0, 1], atol=1e-4)
+    assert c.other_point[0][2] == pytest.approx(0.65, abs=1e-5)
+
+
+def test_query_distance_filters_pairs(tmp_path):
+    robot = gantry(tmp_path, '<sphere radius="0.1"/>')
+    obstacles = [Obstacle.at(f"s{i}", Sphere(0.1), position=(i, 0, 0)) for i in range(5)]
+    world = CollisionWorld(robot, obstacles)
+    world.exact_calls = 0
+    c = world.distances([0.0, 0.0, 0.5], query_distance=0.4)
+    assert len(c) == 1 and world.describe_pair(c, 0) == "body - s0"
+    assert world.exact_calls == 1  # the bounding volumes rule out the far spheres without FCL
+
+
+def test_trajectory_query_reports_each_waypoint(tmp_path):
+    robot = gantry(tmp_path, '<sphere radius="0.1"/>')
+    world = CollisionWorld(robot, [Obstacle("ball", Sphere(0.2))])
+    Q = np.array([[0, 0, z] for z in (0.35, 0.5, 0.9, 5.0)])
+    c = world.distances(Q, query_distance=0.5)
+    assert sorted(c.config.tolist()) == [0, 1]  # 0.6 m and 4.7 m are beyond the query distance
+    assert np.allclose(np.sort(c.distance), [0.05, 0.2], atol=1e-5)
+
+
+def test_swept_query_detects_a_thin_wall_between_waypoints(tmp_path):
+    robot = gantry(tmp_path, '<box size="0.05 0.05 0.05"/>')
+    wall = Obstacle.at("wall", Box((0.01, 2.0, 2.0)), position=(0.0, 0, 0))
+    world = CollisionWorld(robot, [wall])
+    Q = np.array([[-0.3, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    assert np.all(world.distances(Q).distance > 0.2)  # both waypoints are clear
+    swept = world.swept_distances(Q)
+    assert len(swept) == 1 and swept.distance[0] < 0
+    assert 0.0 <= swept.alpha[0] <= 1.0
+
+
+def test_swept_alpha_points_to_the_nearer_waypoint(tmp_path):
+    robot = gantry(tmp_path, '<box size="0.05 0.05 0.05"/>')
+    wall = Obstacle.at("wall", Box((0.01, 2.0, 2.0)), position=(0.0, 0, 0))
+    world = CollisionWorld(robot, [wall])
+    # Moving parallel to the wall, first near it, then away from it.
+    Q = np.array([[-0.1, -0.2, 0.0], [-0.4, 0.2, 0.0]])
+    s = world.swept_distances(Q)
+    assert s.distance[0] == pytest.approx(0.1 - 0.025 - 0.005, abs=1e-5)
+    assert s.alpha[0] == pytest.approx(1.0)
+
+
+def test_swept_sphere_is_an_exact_capsule(tmp_path):
+    robot = gantry(tmp_path, '<sphere radius="0.1"/>')
+    world = CollisionWorld(robot, [Obstacle.at("ball", Sphere(0.1), position=(0, 0.3, 0))])
+    s = world.swept_distances(np.array([[-1.0, 0, 0], [1.0, 0, 0]]))
+    assert s.distance[0] == pytest.approx(0.1, abs=1e-5)
+    assert s.alpha[0] == pytest.approx(0.5)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return scopt.load_robot("panda")
+
+
+def test_panda_ready_pose_is_free_and_folded_pose_self_collides(panda):
+    world = CollisionWorld(panda, [])
+    ready = [panda.group_states["ready"][j] for j in panda.joint_names]
+    assert world.is_collision_free(ready)[0]
+    folded = [0.0, 0.3, 0.0, -3.0, 0.0, 0.3, 0.785]  # forearm folded back onto the upper arm / base
+    c = world.distances(folded, query_distance=0.0)
+    assert len(c) and c.distance.min() < 0
+    assert np.all(c.other_body >= 0)  # self pairs only: there are no obstacles
+
+
+def test_self_pair_normal_is_the_distance_gradient(panda):
+    world = CollisionWorld(panda, [])
+    q = np.array([0.0, 0.3, 0.0, -2.9, 0.0, 0.6, 0.785])
+    c = world.distances(q, query_distance=0.05)
+    assert len(c)
+    i = int(np.argmin(c.distance))
+    assert np.linalg.norm(c.normal[i]) == pytest.approx(1.0)

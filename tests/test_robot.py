@@ -1,0 +1,150 @@
+"""Robot model: FK against hand-composed transforms, Jacobians against finite differences."""
+
+import numpy as np
+import pytest
+
+import scopt
+from scopt.geometry import rpy_to_matrix
+from robots_for_tests import write_tree
+
+
+def rot(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    T = np.eye(4)
+    T[:3, :3] = R
+    return T
+
+
+def trans(xyz):
+    T = np.eye(4)
+    T[:3, 3] = xyz
+    return T
+
+
+def origin(xyz, rpy):
+    T = trans(xyz)
+    T[:3, :3] = rpy_to_matrix(rpy)
+    return T
+
+
+# Panda joint origins copied from the URDF by hand (xyz, rpy).
+PANDA_ORIGINS = [
+    ([0, 0, 0.333], [0, 0, 0]),
+    ([0, 0, 0], [-np.pi / 2, 0, 0]),
+    ([0, -0.316, 0], [np.pi / 2, 0, 0]),
+    ([0.0825, 0, 0], [np.pi / 2, 0, 0]),
+    ([-0.0825, 0.384, 0], [-np.pi / 2, 0, 0]),
+    ([0, 0, 0], [np.pi / 2, 0, 0]),
+    ([0.088, 0, 0], [np.pi / 2, 0, 0]),
+]
+
+
+def panda_hand_by_hand(q):
+    T = np.eye(4)
+    for (xyz, rpy), qi in zip(PANDA_ORIGINS, q):
+        T = T @ origin(xyz, rpy) @ rot([0, 0, 1], qi)
+    T = T @ trans([0, 0, 0.107])  # link8
+    return T @ rot([0, 0, 1], -np.pi / 4)  # hand
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return scopt.load_robot("panda")
+
+
+def test_panda_group_and_limits(panda):
+    assert panda.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    assert np.allclose(panda.lower[:4], [-2.9671, -1.8326, -2.9671, -3.1416])
+    assert np.allclose(panda.upper[3], 0.0873)
+    assert np.allclose(panda.velocity_limits, [2.3925] * 4 + [2.8710] * 3)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_panda_fk_matches_hand_composition(panda, seed):
+    q = np.random.default_rng(seed).uniform(panda.lower, panda.upper)
+    frames = panda.forward_kinematics(q)
+    assert frames.shape == (len(panda.link_names), 4, 4)
+    hand = frames[panda.link_index("panda_hand")]
+    assert np.allclose(hand, panda_hand_by_hand(q), atol=1e-9)
+
+
+def test_panda_ready_pose_hand_position(panda):
+    ready = [panda.group_states["ready"][j] for j in panda.joint_names]
+    p = panda.link_position(ready, "panda_hand")
+    assert np.allclose(p, [0.3069, 0.0, 0.5903], atol=2e-3)
+
+
+def test_batched_fk_equals_single_calls(panda):
+    Q = np.random.default_rng(3).uniform(panda.lower, panda.upper, size=(5, 7))
+    batch = panda.forward_kinematics(Q)
+    assert batch.shape == (5, len(panda.link_names), 4, 4)
+    for k in range(5):
+        assert np.allclose(batch[k], panda.forward_kinematics(Q[k]))
+
+
+def _fd_jacobian(robot, q, link, point, eps=1e-6):
+    J = np.zeros((3, robot.dof))
+    for j in range(robot.dof):
+        dq = np.zeros(robot.dof)
+        dq[j] = eps
+        J[:, j] = (robot.link_position(q + dq, link, point) - robot.link_position(q - dq, link, point)) / (2 * eps)
+    return J
+
+
+@pytest.mark.parametrize("link", ["panda_link3", "panda_link6", "panda_hand", "panda_rightfinger"])
+def test_panda_jacobian_matches_finite_differences(panda, link):
+    rng = np.random.default_rng(7)
+    Q = rng.uniform(panda.lower, panda.upper, size=(3, 7))
+    point = [0.03, -0.02, 0.05]
+    J = panda.point_jacobian(Q, link, point)
+    assert J.shape == (3, 3, 7)
+    for k in range(3):
+        assert np.allclose(J[k], _fd_jacobian(panda, Q[k], link, point), atol=1e-6)
+
+
+def test_tree_with_prismatic_continuous_fixed_and_mimic(tmp_path):
+    robot = scopt.load_robot(write_tree(tmp_path))
+    assert robot.joint_names == ["waist", "shoulder_l", "shoulder_r", "slider"]
+    assert np.isinf(robot.lower[0])  # continuous
+    q = np.array([0.4, -0.7, 0.9, 0.2])
+    # Left branch by hand.
+    torso = trans([0, 0, 0.5]) @ rot([0, 0, 1], q[0])
+    left = torso @ origin([0, 0.2, 0.1], [0.3, 0, 0]) @ rot([0, 1, 0], q[1])
+    left_tip = left @ origin([0.4, 0, 0], [0, 0, 0.5])
+    # Right branch: revolute, then prismatic, then the mimic joint (2 * shoulder_l + 0.1).
+    right = torso @ origin([0, -0.2, 0.1], [0, 0.2, 0]) @ rot([1, 0, 0], q[2])
+    slide = right @ trans([0.1, 0, 0]) @ trans([0, 0, q[3]])
+    mimic = slide @ trans([0, 0, 0.1]) @ rot([1, 0, 0], 2.0 * q[1] + 0.1)
+    frames = robot.forward_kinematics(q)
+    for name, T in [("left_tip", left_tip), ("slide", slide), ("mimic_link", mimic)]:
+        assert np.allclose(frames[robot.link_index(name)], T, atol=1e-12), name
+    for link in ("left_tip", "slide", "mimic_link"):
+        J = robot.point_jacobian(q, link, [0.1, 0.05, -0.02])
+        assert np.allclose(J, _fd_jacobian(robot, q, link, [0.1, 0.05, -0.02]), atol=1e-6), link
+
+
+def test_unknown_link_lists_the_valid_ones(panda):
+    with pytest.raises(KeyError, match="panda_hand"):
+        panda.link_index("gripper")
+
+
+def test_shipped_panda_kinematics_equal_the_source_urdf(panda, shared_data):
+    source = scopt.load_robot(shared_data / "panda" / "panda.urdf", srdf=shared_data / "panda" / "panda.srdf")
+    assert source.link_names == panda.link_names
+    assert source.all_joint_names == panda.all_joint_names
+    for name in panda.all_joint_names:
+        a, b = source.joint(name), panda.joint(name)
+        assert a.type == b.type and a.parent == b.parent and a.child == b.child
+        assert np.allclose(a.origin, b.origin) and np.allclose(a.axis, b.axis)
+        assert (a.lower, a.upper, a.velocity) == (b.lower, b.upper, b.velocity)
+    assert panda.disabled_collisions == source.disabled_collisions
+
+
+def test_self_collision_pairs_exclude_srdf_and_adjacent(panda):
+    pairs = {frozenset(p) for p in panda.self_collision_pairs()}
+    assert frozenset(("panda_link0", "panda_link1")) not in pairs  # adjacent and in the SRDF
+    assert frozenset(("panda_hand", "panda_link7")) not in pairs  # SRDF
+    assert frozenset(("panda_hand", "panda_leftfinger")) not in pairs  # rigidly attached
+    assert frozenset(("panda_link0", "panda_hand")) in pairs

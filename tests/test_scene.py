@@ -1,0 +1,422 @@
+"""Scene loading: the shipped scenes, the MoveIt import, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import SCENES, shared_data
+from scopt import Box, Capsule, ConvexMesh, Cylinder, Problem, SceneError, Sphere, validate
+from scopt.collision import CollisionWorld
+from scopt.scene import load_scene
+
+SHIPPED_SCENES = ["lesson_2r", "lesson_point", "planar2r_links", "panda_shelf"]
+
+
+def straight_line(problem, n=101):
+    return np.linspace(problem.start, problem.goal, n)
+
+
+def min_distance(problem, q):
+    contacts = problem.world.distances(q, query_distance=np.inf)
+    return float(contacts.distance.min()) if len(contacts) else np.inf
+
+
+# =========================================================================== shipped scenes
+
+
+@pytest.mark.parametrize("name", SHIPPED_SCENES)
+def test_shipped_scene_loads_with_valid_endpoints(name):
+    problem = load_scene(SCENES / f"{name}.yaml")
+    assert isinstance(problem, Problem)
+    assert problem.name == name
+    assert problem.start.shape == problem.goal.shape == (problem.robot.dof,)
+    for q in (problem.start, problem.goal):
+        assert problem.robot.within_limits(q)
+        assert min_distance(problem, q) > 0
+    text = (SCENES / f"{name}.yaml").read_text()
+    assert text.startswith("#"), "each scene starts with a comment saying what it is"
+
+
+def test_lesson_2r():
+    p = load_scene(SCENES / "lesson_2r.yaml")
+    assert p.robot.name == "planar2r" and p.robot.dof == 2
+    assert p.world.links == ["tool"]
+    np.testing.assert_allclose(p.start, [-0.5, 1.0])
+    np.testing.assert_allclose(p.goal, [1.0, -0.5])
+    (disc,) = p.world.obstacles
+    assert isinstance(disc.shape, Cylinder) and disc.shape.radius == 0.25
+    np.testing.assert_allclose(disc.pose[:3, 3], [0.5, 0, 0])
+    assert p.options == {"waypoints": 41, "safety_margin": 0.05}
+
+
+def test_lesson_point_straight_line_collides():
+    p = load_scene(SCENES / "lesson_point.yaml")
+    assert p.robot.name == "point2d" and p.world.links == ["point"]
+    np.testing.assert_allclose(p.start, [-0.5, 0.0])
+    np.testing.assert_allclose(p.goal, [1.0, 0.0])
+    assert p.options == {"waypoints": 41, "safety_margin": 0.05}
+    report = validate(p, straight_line(p))
+    assert not report.collision_free
+
+
+def test_planar2r_links_straight_line_hits_a_link_not_the_tool():
+    p = load_scene(SCENES / "planar2r_links.yaml")
+    assert set(p.world.links) == set(p.robot.collision_links)
+    assert len(p.world.links) >= 3
+    line = straight_line(p)
+    report = validate(p, line)
+    assert not report.collision_free
+    assert "tool" not in report.first_collision["pair"]
+    # The tool alone stays clear: a tool-only check (the lesson's) misses this collision.
+    tool_only = Problem(p.robot, CollisionWorld(p.robot, p.world.obstacles, links=["tool"]), p.start, p.goal)
+    assert validate(tool_only, line).collision_free
+
+
+def test_panda_shelf():
+    p = load_scene(SCENES / "panda_shelf.yaml")
+    assert p.robot.name == "panda" and p.robot.dof == 7
+    ready = p.robot.group_states["ready"]
+    np.testing.assert_allclose(p.start, [ready[j] for j in p.robot.joint_names])
+    assert len(p.world.obstacles) == 7 and all(isinstance(o.shape, Box) for o in p.world.obstacles)
+    for q in (p.start, p.goal):
+        assert min_distance(p, q) >= 0.01  # at least 1 cm of clearance, world and self
+    # The hand is inside the shelf (past its front edge at x = 0.55) at the goal.
+    hand = p.robot.link_position(p.goal, "panda_hand")
+    assert 0.55 < hand[0] < 0.95 and 0.43 < hand[2] < 0.71
+    assert not validate(p, straight_line(p)).collision_free
+
+
+def test_readme_example_parses(tmp_path):
+    """The complete example of scenes/README.md loads (with a mesh file made up for it)."""
+    import trimesh
+
+    text = (SCENES / "README.md").read_text()
+    block = text.split("A complete example", 1)[1].split("```yaml", 1)[1].split("```", 1)[0]
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box(extents=(100, 100, 100)).export(tmp_path / "meshes" / "box.stl")
+    (tmp_path / "example.yaml").write_text(block)
+    p = load_scene(tmp_path / "example.yaml")
+    kinds = [type(o.shape) for o in p.world.obstacles]
+    assert kinds == [Box, Sphere, Cylinder, Capsule, ConvexMesh]
+    mesh = p.world.obstacles[-1].shape
+    np.testing.assert_allclose(mesh.local_bounds(), [[-0.05] * 3, [0.05] * 3], atol=1e-9)
+    assert p.world.links == ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
+    assert p.options == {"waypoints": 32, "safety_margin": 0.01, "duration": None}
+
+
+# =========================================================================== native format: features
+
+
+def write(tmp_path, text, name="scene.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+POINT = """\
+robot: point2d
+start: [-0.5, 0]
+goal: [1, 0]
+"""
+
+
+def test_configuration_forms_and_obstacle_pose(tmp_path):
+    path = write(tmp_path, """\
+robot: planar2r
+start: {joint2: 0.5, joint1: -0.25}
+goal: [1, 1e-3]
+self_collision: false
+obstacles:
+  - {name: b, type: box, size: [1, 2, 3], position: [2, 0, 0], orientation: [0, 0, 2, 2]}
+""")
+    p = load_scene(path)
+    names = p.robot.joint_names
+    np.testing.assert_allclose(p.start, [{"joint1": -0.25, "joint2": 0.5}[n] for n in names])
+    np.testing.assert_allclose(p.goal, [1.0, 1e-3])
+    R = p.world.obstacles[0].pose[:3, :3]
+    np.testing.assert_allclose(R, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)  # 90 deg about z, normalized
+    assert len(p.world.self_pairs) == 0
+
+
+def test_allowed_collisions_remove_pairs(tmp_path):
+    base = POINT + "obstacles:\n  - {name: disc, type: sphere, radius: 0.1}\n"
+    p = load_scene(write(tmp_path, base))
+    assert len(p.world.world_pairs) == 1
+    p = load_scene(write(tmp_path, base + "allowed_collisions: [[point, disc]]\n"))
+    assert len(p.world.world_pairs) == 0
+
+
+def test_urdf_override_and_relative_robot_paths(tmp_path):
+    from scopt.urdf import ROBOTS_DIR
+
+    urdf = (ROBOTS_DIR / "point2d" / "point2d.urdf").read_text()
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "mine.urdf").write_text(urdf)
+    p = load_scene(write(tmp_path, POINT.replace("robot: point2d", "robot: {urdf: robots/mine.urdf}")))
+    assert p.robot.source.endswith("mine.urdf")
+    p = load_scene(write(tmp_path, POINT.replace("robot: point2d", "robot: nonexistent")),
+                   urdf=tmp_path / "robots" / "mine.urdf")
+    assert p.robot.dof == 2
+
+
+# =========================================================================== native format: errors
+
+
+def scene_error(path, request=None, **kwargs) -> str:
+    with pytest.raises(SceneError) as info:
+        load_scene(path, request, **kwargs)
+    message = str(info.value)
+    assert "\n" not in message, message
+    assert str(path) in message or (request is not None and str(request) in message), message
+    return message
+
+
+BAD_SCENES = {
+    # name: (scene text, field expected in the message, words expected in the message)
+    "malformed_yaml": ("robot: point2d\nstart: [1, 2\ngoal: [0, 0]\n", None, "malformed YAML"),
+    "not_a_mapping": ("- 1\n- 2\n", None, "mapping"),
+    "duplicate_key": (POINT + "start: [0, 0]\n", None, "duplicate key 'start'"),
+    "unknown_key": (POINT + "obstacle: []\n", "obstacle", "valid fields: name, description, robot"),
+    "missing_goal": ("robot: point2d\nstart: [0, 0]\n", "goal", "missing"),
+    "unknown_robot": (POINT.replace("point2d", "ur5"), "robot", "shipped robots: "),
+    "wrong_joint_count": (POINT.replace("[1, 0]", "[1, 0, 0]"), "goal", "expected 2 joint values"),
+    "nan": (POINT.replace("[1, 0]", "[.nan, 0]"), "goal[0]", "finite"),
+    "inf_position": (POINT + "obstacles: [{name: a, type: sphere, radius: 1, position: [0, .inf, 0]}]\n",
+                     "obstacles[0].position[1]", "finite"),
+    "string_number": (POINT.replace("[1, 0]", "[one, 0]"), "goal[0]", "expected a number"),
+    "outside_limits": (POINT.replace("[-0.5, 0]", "[-0.5, 99]"), "start[1]", "outside its limits"),
+    "unknown_group_state": (POINT.replace("[-0.5, 0]", "home"), "start", "unknown group state 'home'"),
+    "mapping_missing_joint": (POINT.replace("[1, 0]", "{x: 1}"), "goal", "missing joint values"),
+    "mapping_unknown_joint": (POINT.replace("[1, 0]", "{x: 1, y: 0, z: 0}"), "goal.z", "not a joint"),
+    "pose_goal": (POINT.replace("[1, 0]", "{pose: {position: [1, 0, 0]}}"), "goal.pose",
+                  "pose goals are not supported yet; give joint values"),
+    "unknown_link": (POINT + "collision_links: [hand]\n", "collision_links[0]", "links with geometry: point"),
+    "zero_quaternion": (POINT + "obstacles: [{name: a, type: box, size: [1, 1, 1], orientation: [0, 0, 0, 0]}]\n",
+                        "obstacles[0].orientation", "non-zero"),
+    "short_size": (POINT + "obstacles: [{name: a, type: box, size: [1, 1]}]\n", "obstacles[0].size", "3 values"),
+    "negative_radius": (POINT + "obstacles: [{name: a, type: sphere, radius: -1}]\n", "obstacles[0].radius", "positive"),
+    "unknown_type": (POINT + "obstacles: [{name: a, type: cone, radius: 1}]\n", "obstacles[0].type", "box, sphere"),
+    "key_of_other_type": (POINT + "obstacles: [{name: a, type: sphere, radius: 1, size: [1, 1, 1]}]\n",
+                          "obstacles[0].size", "unknown field"),
+    "missing_dimension": (POINT + "obstacles: [{name: a, type: cylinder, radius: 1}]\n", "obstacles[0].length", "missing"),
+    "duplicate_obstacle": (POINT + "obstacles: [{name: a, type: sphere, radius: 1}, {name: a, type: sphere, radius: 2}]\n",
+                           "obstacles[1].name", "twice"),
+    "missing_mesh": (POINT + "obstacles: [{name: m, type: mesh, file: nowhere.stl}]\n", "obstacles[0].file", "not found"),
+    "unknown_allowed_name": (POINT + "allowed_collisions: [[point, wall]]\n", "allowed_collisions[0][1]", "unknown link or obstacle"),
+    "self_collision_type": (POINT + "self_collision: yes please\n", "self_collision", "true or false"),
+    "unknown_option": (POINT + "planner: {waypoint: 10}\n", "planner.waypoint", "unknown planner option"),
+    "int_option_float": (POINT + "planner: {waypoints: 10.5}\n", "planner.waypoints", "integer"),
+    "bool_option_int": (POINT + "planner: {verbose: 1}\n", "planner.verbose", "true or false"),
+    "float_option_bool": (POINT + "planner: {safety_margin: true}\n", "planner.safety_margin", "number"),
+    "str_option": (POINT + "planner: {solver: 3}\n", "planner.solver", "string"),
+    "null_option": (POINT + "planner: {safety_margin: null}\n", "planner.safety_margin", "number"),
+    "fixed_joint_in_group": (POINT + "fixed_joints: {x: 0}\n", "fixed_joints.x", "planning group"),
+    "fixed_joint_unknown": (POINT + "fixed_joints: {elbow: 0}\n", "fixed_joints.elbow", "unknown joint"),
+    "robot_mapping_both": (POINT.replace("robot: point2d", "robot: {name: point2d, urdf: a.urdf}"), "robot", "not both"),
+    "missing_urdf": (POINT.replace("robot: point2d", "robot: {urdf: nowhere.urdf}"), "robot.urdf", "not found"),
+    "moveit_scene_alone": ("robot_model_name: panda\nworld: {}\n", None, "MotionPlanRequest"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENES))
+def test_bad_scene_gives_one_line_error_naming_file_and_field(tmp_path, case):
+    text, field, words = BAD_SCENES[case]
+    path = write(tmp_path, text)
+    message = scene_error(path)
+    if field is not None:
+        assert f"{path}: {field}: " in message, message
+    assert words in message, message
+
+
+def test_missing_and_empty_files(tmp_path):
+    assert "not found" in scene_error(tmp_path / "nope.yaml")
+    assert "empty" in scene_error(write(tmp_path, ""))
+
+
+def test_unreadable_mesh(tmp_path):
+    (tmp_path / "junk.stl").write_bytes(b"this is not a mesh")
+    message = scene_error(write(tmp_path, POINT + "obstacles: [{name: m, type: mesh, file: junk.stl}]\n"))
+    assert "obstacles[0].file" in message and "junk.stl" in message
+
+
+def test_flat_mesh(tmp_path):
+    import trimesh
+
+    trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], faces=[[0, 1, 2], [1, 3, 2]]).export(
+        tmp_path / "flat.stl")
+    message = scene_error(write(tmp_path, POINT + "obstacles: [{name: m, type: mesh, file: flat.stl}]\n"))
+    assert "obstacles[0].file" in message and "convex" in message
+
+
+def test_goal_outside_limits_names_joint_value_and_limits(tmp_path):
+    message = scene_error(write(tmp_path, "robot: planar2r\nstart: [0, 0]\ngoal: [0, 7]\n"))
+    assert re.search(r"goal\[1\]: joint joint2 = 7 is outside its limits \[-?[\d.]+, [\d.]+\]", message), message
+
+
+# =========================================================================== MoveIt: every MotionBenchMaker problem
+
+
+def mbm_pairs():
+    root = shared_data("mbm-dev")
+    pairs = []
+    for scene in sorted(root.glob("*/scene*.yaml")):
+        request = scene.with_name(scene.name.replace("scene", "request"))
+        pairs.append((scene, request))
+    return pairs
+
+
+def test_moveit_import_of_every_mbm_problem():
+    pairs = mbm_pairs()
+    assert len(pairs) == 70
+    for scene_path, request_path in pairs:
+        scene = yaml.safe_load(scene_path.read_text())
+        request = yaml.safe_load(request_path.read_text())
+        p = load_scene(scene_path, request_path)
+        assert p.name == f"{scene_path.parent.name}/{scene_path.stem}"
+        assert p.robot.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+        js = request["start_state"]["joint_state"]
+        start = dict(zip(js["name"], js["position"]))
+        np.testing.assert_allclose(p.start, [start[j] for j in p.robot.joint_names])
+        goal = {c["joint_name"]: c["position"] for c in request["goal_constraints"][0]["joint_constraints"]}
+        assert len(goal) == 7
+        np.testing.assert_allclose(p.goal, [goal[j] for j in p.robot.joint_names])
+        primitives = sum(len(o["primitives"]) for o in scene["world"]["collision_objects"])
+        assert len(p.world.obstacles) == primitives
+        assert {o.name for o in p.world.obstacles} == {o["id"] for o in scene["world"]["collision_objects"]}
+        # Start and goal are collision-free (dataset facts), with the fingers open as in the URDF.
+        d = p.world.distances(np.stack([p.start, p.goal]), query_distance=0.0)
+        assert len(d) == 0, (p.name, [p.world.describe_pair(d, i) for i in range(len(d))])
+
+
+def test_moveit_import_with_explicit_urdf_and_srdf():
+    scene, request = mbm_pairs()[0]
+    urdf, srdf = shared_data("panda", "panda.urdf"), shared_data("panda", "panda.srdf")
+    p = load_scene(scene, request, urdf=urdf, srdf=srdf)
+    assert p.robot.source == str(urdf)
+    shipped = load_scene(scene, request)
+    np.testing.assert_allclose(p.start, shipped.start)
+    np.testing.assert_allclose(p.goal, shipped.goal)
+
+
+# =========================================================================== MoveIt: synthetic files
+
+MOVEIT_SCENE = {
+    "robot_model_name": "panda",
+    "fixed_frame_transforms": [{"transform": {"translation": [0, 0, 0], "rotation": [0, 0, 0, 1]},
+                                "child_frame_id": "world"}],
+    "world": {"collision_objects": [
+        {"id": "table", "primitives": [{"type": "box", "dimensions": [1, 1, 0.1]}],
+         "primitive_poses": [{"position": [0.6, 0, -0.2], "orientation": [0, 0, 0, 1]}]},
+        {"id": "can", "pose": {"position": {"x": 0.5, "y": 0.3, "z": 0.1}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+         "primitives": [{"type": "cylinder", "dimensions": [0.2, 0.03]}, {"type": 2, "dimensions": [0.02]}],
+         "primitive_poses": [{"position": [0, 0, 0], "orientation": [0, 0, 0, 1]},
+                             {"position": [0, 0, 0.15], "orientation": [0, 0, 0, 1]}],
+         "meshes": [{"vertices": [{"x": 0, "y": 0, "z": 0}, [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]],
+                     "triangles": [{"vertex_indices": [0, 1, 2]}, {"vertex_indices": [0, 1, 3]}]}],
+         "mesh_poses": [{"position": [0, 0, 0.3], "orientation": [0, 0, 0, 1]}]},
+    ]},
+    "allowed_collision_matrix": {"entry_names": ["panda_hand", "can"],
+                                 "entry_values": [[False, True], [True, False]]},
+}
+MOVEIT_REQUEST = {
+    "group_name": "panda_arm",
+    "start_state": {"joint_state": {
+        "name": [f"panda_joint{i}" for i in range(1, 8)] + ["panda_finger_joint1", "panda_finger_joint2"],
+        "position": [0, -0.785, 0, -2.356, 0, 1.571, 0.785, 0.065, 0.065]}},
+    "goal_constraints": [{"joint_constraints": [{"joint_name": f"panda_joint{i}", "position": v}
+                                                for i, v in zip(range(1, 8), [0.5, 0, 0, -1.5, 0, 1.5, 0.785])]}],
+}
+
+
+def moveit_files(tmp_path, scene=None, request=None):
+    s, r = tmp_path / "scene0001.yaml", tmp_path / "request0001.yaml"
+    s.write_text(yaml.safe_dump(scene if scene is not None else MOVEIT_SCENE))
+    r.write_text(yaml.safe_dump(request if request is not None else MOVEIT_REQUEST))
+    return s, r
+
+
+def test_moveit_synthetic_object_pose_meshes_and_acm(tmp_path):
+    s, r = moveit_files(tmp_path)
+    p = load_scene(s, r)
+    names = [o.name for o in p.world.obstacles]
+    assert names == ["table", "can", "can/1", "can/2"]
+    np.testing.assert_allclose(p.world.obstacles[2].pose[:3, 3], [0.5, 0.3, 0.25])  # object pose @ primitive pose
+    np.testing.assert_allclose(p.world.obstacles[3].pose[:3, 3], [0.5, 0.3, 0.4])
+    assert isinstance(p.world.obstacles[1].shape, Cylinder) and p.world.obstacles[1].shape.length == 0.2
+    assert isinstance(p.world.obstacles[3].shape, ConvexMesh)
+    hand = p.robot.collision_links.index("panda_hand")
+    pairs = {(p.robot.collision_bodies[b].link, p.world.obstacles[o].name) for b, o in p.world.world_pairs}
+    assert not any(link == "panda_hand" and obs.startswith("can") for link, obs in pairs)
+    assert ("panda_hand", "table") in pairs and hand >= 0
+    assert p.name == f"{tmp_path.name}/scene0001"
+
+
+def _modified(base, path, value):
+    import copy
+
+    data = copy.deepcopy(base)
+    cur = data
+    for key in path[:-1]:
+        cur = cur[key]
+    if value is _DELETE:
+        del cur[path[-1]]
+    else:
+        cur[path[-1]] = value
+    return data
+
+
+_DELETE = object()
+_OBJ = ("world", "collision_objects", 0)
+
+BAD_MOVEIT = {
+    # name: (which file, path into it, new value, field expected, words expected)
+    "unknown_robot": ("scene", ("robot_model_name",), "fetch", "robot_model_name", "shipped robots"),
+    "cone": ("scene", _OBJ + ("primitives", 0, "type"), "cone", "world.collision_objects[0].primitives[0].type", "cone"),
+    "box_dims": ("scene", _OBJ + ("primitives", 0, "dimensions"), [1, 1], "world.collision_objects[0].primitives[0].dimensions", "3 values"),
+    "pose_count": ("scene", _OBJ + ("primitive_poses",), [], "world.collision_objects[0].primitive_poses", "1 pose(s)"),
+    "nan_position": ("scene", _OBJ + ("primitive_poses", 0, "position"), [0, float("nan"), 0],
+                     "world.collision_objects[0].primitive_poses[0].position[1]", "finite"),
+    "zero_quaternion": ("scene", _OBJ + ("primitive_poses", 0, "orientation"), [0, 0, 0, 0],
+                        "world.collision_objects[0].primitive_poses[0].orientation", "non-zero"),
+    "moved_world": ("scene", ("fixed_frame_transforms", 0, "transform", "translation"), [1, 0, 0],
+                    "fixed_frame_transforms[0].transform", "not supported"),
+    "acm_size": ("scene", ("allowed_collision_matrix", "entry_values"), [[False]], "allowed_collision_matrix.entry_values", "2 values"),
+    "group": ("request", ("group_name",), "manipulator", "group_name", "groups of panda: panda_arm"),
+    "unknown_start_joint": ("request", ("start_state", "joint_state", "name", 8), "gripper", "start_state.joint_state.name[8]", "unknown joint"),
+    "start_count": ("request", ("start_state", "joint_state", "position"), [0, 0], "start_state.joint_state.position", "9 positions"),
+    "start_limits": ("request", ("start_state", "joint_state", "position", 3), 1.0, "start_state.joint_state.position[3]",
+                     "joint panda_joint4 = 1 is outside its limits [-3.1416, 0.0873]"),
+    "goal_missing_joint": ("request", ("goal_constraints", 0, "joint_constraints", 6), _DELETE,
+                           "goal_constraints[0].joint_constraints", "missing planning-group joints panda_joint7"),
+    "goal_value": ("request", ("goal_constraints", 0, "joint_constraints", 3, "position"), "x",
+                   "goal_constraints[0].joint_constraints[3].position", "expected a number"),
+    "goal_limits": ("request", ("goal_constraints", 0, "joint_constraints", 3, "position"), 0.5,
+                    "goal_constraints[0].joint_constraints[3].position", "outside its limits"),
+    "pose_goal": ("request", ("goal_constraints", 0, "position_constraints"), [{"link_name": "panda_hand"}],
+                  "goal_constraints[0].position_constraints", "pose goals are not supported yet"),
+    "no_goal": ("request", ("goal_constraints",), [], "goal_constraints", "at least one"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_MOVEIT))
+def test_bad_moveit_input_gives_one_line_error(tmp_path, case):
+    which, path, value, field, words = BAD_MOVEIT[case]
+    scene = _modified(MOVEIT_SCENE, path, value) if which == "scene" else MOVEIT_SCENE
+    request = _modified(MOVEIT_REQUEST, path, value) if which == "request" else MOVEIT_REQUEST
+    s, r = moveit_files(tmp_path, scene, request)
+    message = scene_error(s, r)
+    named = s if which == "scene" else r
+    assert f"{named}: {field}: " in message, message
+    assert words in message, message
+
+
+def test_moveit_malformed_request(tmp_path):
+    s, r = moveit_files(tmp_path)
+    r.write_text("start_state: {joint_state: [\n")
+    message = scene_error(s, r)
+    assert str(r) in message and "malformed YAML" in message
