@@ -132,7 +132,7 @@ def _cmd_inspect(args) -> int:
     robot, world = problem.robot, problem.world
     out = [f"problem: {problem.name}", f"source: {problem.source}", f"robot: {robot.name} ({robot.source})"]
     out.append(f"planning group: {robot.dof} joints")
-    width = max(len(n) for n in robot.joint_names)
+    width = max(len(n) for n in ["joint", *robot.joint_names])
     out.append(f"  {'joint':<{width}}  {'type':<10}  {'lower':>9}  {'upper':>9}      {'velocity':>9}")
     for i, name in enumerate(robot.joint_names):
         u = _unit(robot, name)
@@ -145,10 +145,11 @@ def _cmd_inspect(args) -> int:
     out.append(f"self-collision pairs checked: {len(world.self_pairs)}")
     out.append(f"obstacles ({len(world.obstacles)}):")
     if world.obstacles:
-        w = max(len(o.name) for o in world.obstacles)
+        w = max(4, *(len(o.name) for o in world.obstacles))
+        out.append(f"  {'name':<{w}}  {'type':<8}  {'dimensions (m)':<32}  position (m)")
         for o in world.obstacles:
             kind, dims = _shape_text(o.shape)
-            out.append(f"  {o.name:<{w}}  {kind:<8}  {dims:<32}  at {_fmt(o.pose[:3, 3], 3)}")
+            out.append(f"  {o.name:<{w}}  {kind:<8}  {dims:<32}  {_fmt(o.pose[:3, 3], 3)}")
     if problem.options:
         out.append("planner options: " + ", ".join(f"{k}={v}" for k, v in problem.options.items()))
     ok = True

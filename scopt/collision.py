@@ -271,15 +271,14 @@ class CollisionWorld:
             T0, T1 = poses[s, b], poses[s + 1, b]
             key = (s, b)
             if key not in hulls:
-                hulls[key] = self._swept_object(bodies[b], T0, T1)
-            obj = hulls[key]
-            if obj is None:  # the body did not move: the discrete query is the swept one
-                obj = self._set_pose(b, T0)
+                hulls[key] = _SweptHull.build(bodies[b], T0, T1)
+            hull = hulls[key]
+            obj = hull.fcl_object if hull is not None else self._set_pose(b, T0)  # None: the body did not move
             d, pa, pb = self._exact(obj, self._obs_fcl[o])
             if d >= query_distance:
                 continue
             n = self._normal(d, pa, pb, 0.5 * (c0[k] + c1[k]) - self._obs_pose[o, :3, 3])
-            alpha, w0, w1 = _split_witness(bodies[b], T0, T1, n, pa)
+            alpha, w0, w1 = hull.split(pa, n) if hull is not None else (1.0, pa, pa)
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
 
@@ -304,24 +303,6 @@ class CollisionWorld:
         chord = np.sqrt(np.clip(2.0 - 2.0 * cos_theta, 0.0, 4.0))  # = 2 sin(theta / 2)
         return np.linalg.norm(cb - ca, axis=-1) + chord * self._body_radius
 
-    def _swept_object(self, body, T0, T1):
-        delta = np.abs(T1 - T0).max()
-        if delta < 1e-9:
-            return None
-        if isinstance(body.shape, Sphere):
-            a = T0[:3, :3] @ body.sphere_center + T0[:3, 3]
-            b = T1[:3, :3] @ body.sphere_center + T1[:3, 3]
-            axis = b - a
-            length = np.linalg.norm(axis)
-            if length < 1e-9:
-                return None
-            R = _rotation_z_to(axis / length)
-            return fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
-        pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
-        pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
-        convex = _fcl_hull(np.vstack([pts0, pts1]))
-        return None if convex is None else fcl.CollisionObject(convex, fcl.Transform())
-
     # ----------------------------------------------------------------- summaries
 
     def describe_pair(self, contacts: ContactSet, i: int) -> str:
@@ -338,26 +319,6 @@ class CollisionWorld:
         ok = np.ones(len(q), dtype=bool)
         ok[contacts.config[contacts.distance < margin]] = False
         return ok
-
-
-def _fcl_hull(points: np.ndarray):
-    """FCL convex of the hull of points (P, 3), or None when they span no volume.
-
-    Faster than ConvexMesh.from_points: FCL needs the hull's vertices and face connectivity
-    (for its support-point walk), not an outward face order.
-    """
-    try:
-        hull = ConvexHull(points, qhull_options="Qt")
-    except QhullError:
-        return None
-    used = np.sort(hull.vertices)
-    remap = np.empty(len(points), dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    tri = remap[hull.simplices]
-    faces = np.empty((len(tri), 4), dtype=np.int64)
-    faces[:, 0] = 3
-    faces[:, 1:] = tri
-    return fcl.Convex(np.ascontiguousarray(points[used]), len(tri), faces.ravel())
 
 
 def _hull_excess(shape) -> float:
@@ -392,26 +353,95 @@ def _rotation_z_to(direction: np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def _split_witness(body, T0, T1, normal, witness):
-    """Weight alpha of waypoint k and the robot witness points at both waypoints.
+class _SweptHull:
+    """The convex hull of one body at two poses, as an FCL object, with the bookkeeping to
+    split a witness point on it between the two poses.
 
-    The support points of the body in direction -normal at q_k and q_{k+1} (p0, p1) bound the
-    swept hull towards the obstacle; alpha interpolates between them so that the witness
-    satisfies n.w = alpha n.p0 + (1 - alpha) n.p1 (TrajOpt, Schulman et al. 2014, sec. V).
+    A witness p on the hull's boundary lies in one of its triangles: p = sum_i l_i v_i, each
+    vertex v_i taken from the body at q_k or at q_{k+1}. Then alpha = sum of the l_i of the
+    q_k vertices, and p0, p1 are the l-weighted means of each pose's vertices: the gradient
+    alpha n^T J(q_k, p0) + (1 - alpha) n^T J(q_{k+1}, p1) is the exact derivative of the
+    swept distance while the closest feature stays the same (TrajOpt, Schulman et al. 2014,
+    sec. V, does the same with support points).
     """
-    if isinstance(body.shape, (Sphere, Capsule)) and isinstance(body.shape, Sphere):
-        local = body.sphere_center[None, :]
-        r = body.shape.radius
-        p0 = T0[:3, :3] @ local[0] + T0[:3, 3] - r * normal
-        p1 = T1[:3, :3] @ local[0] + T1[:3, 3] - r * normal
-    else:
+
+    __slots__ = ("fcl_object", "vertices", "first", "triangles", "planes", "capsule")
+
+    @staticmethod
+    def build(body, T0, T1):
+        if np.abs(T1 - T0).max() < 1e-12:
+            return None
+        h = _SweptHull()
+        if isinstance(body.shape, Sphere):  # exact: a capsule between the two centres
+            a = T0[:3, :3] @ body.sphere_center + T0[:3, 3]
+            b = T1[:3, :3] @ body.sphere_center + T1[:3, 3]
+            length = np.linalg.norm(b - a)
+            if length < 1e-12:
+                return None
+            R = _rotation_z_to((b - a) / length)
+            h.fcl_object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
+            h.capsule = (a, b, body.shape.radius)
+            return h
         pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
         pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
-        p0 = pts0[np.argmin(pts0 @ normal)]
-        p1 = pts1[np.argmin(pts1 @ normal)]
-    s0, s1, sw = p0 @ normal, p1 @ normal, witness @ normal
-    if abs(s1 - s0) < 1e-9:
-        alpha = 0.5
-    else:
-        alpha = float(np.clip((s1 - sw) / (s1 - s0), 0.0, 1.0))
-    return alpha, p0, p1
+        points = np.vstack([pts0, pts1])
+        try:
+            hull = ConvexHull(points, qhull_options="Qt")  # triangulated facets; twice as fast as the default
+        except QhullError:
+            return None
+        used = np.sort(hull.vertices)
+        remap = np.empty(len(points), dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        tri = remap[hull.simplices]
+        faces = np.empty((len(tri), 4), dtype=np.int64)
+        faces[:, 0] = 3
+        faces[:, 1:] = tri
+        h.vertices = np.ascontiguousarray(points[used])
+        h.first = used < len(pts0)
+        h.triangles = tri
+        h.planes = hull.equations  # (F, 4): outward normal and offset
+        h.capsule = None
+        # FCL needs vertices and face connectivity (its support walk), not an outward order.
+        h.fcl_object = fcl.CollisionObject(fcl.Convex(h.vertices, len(tri), faces.ravel()), fcl.Transform())
+        return h
+
+    def split(self, witness: np.ndarray, normal: np.ndarray):
+        """(alpha, p0, p1) for a witness point on the hull; see the class docstring."""
+        if self.capsule is not None:
+            a, b, r = self.capsule
+            axis = b - a
+            centre = witness + r * normal  # the witness sits r below the closest centre
+            t = float(np.clip((centre - a) @ axis / (axis @ axis), 0.0, 1.0))
+            return 1.0 - t, a - r * normal, b - r * normal
+        # The triangle that holds the witness: on its plane, inside its edges.
+        plane_gap = np.abs(self.planes[:, :3] @ witness + self.planes[:, 3])
+        order = np.argsort(plane_gap)[:8]
+        best, best_err = None, np.inf
+        for f in order:
+            A, B, C = self.vertices[self.triangles[f]]
+            lam = _barycentric(witness, A, B, C)
+            err = plane_gap[f] + max(0.0, -lam.min())
+            if err < best_err:
+                best, best_err = (f, np.clip(lam, 0.0, None) / max(np.clip(lam, 0.0, None).sum(), 1e-15)), err
+        f, lam = best
+        idx = self.triangles[f]
+        from_first = self.first[idx]
+        alpha = float(lam[from_first].sum())
+        verts = self.vertices[idx]
+        p0 = (lam[from_first] @ verts[from_first]) / alpha if alpha > 1e-12 else verts[from_first][0] if from_first.any() else witness
+        p1 = ((lam[~from_first] @ verts[~from_first]) / (1 - alpha) if alpha < 1 - 1e-12
+              else verts[~from_first][0] if (~from_first).any() else witness)
+        return alpha, p0, p1
+
+
+def _barycentric(p, a, b, c) -> np.ndarray:
+    """Barycentric coordinates (3,) of the projection of p onto the plane of triangle abc."""
+    v0, v1, v2 = b - a, c - a, p - a
+    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
+    d20, d21 = v2 @ v0, v2 @ v1
+    denom = d00 * d11 - d01 * d01
+    if abs(denom) < 1e-18:
+        return np.array([1.0, 0.0, 0.0])
+    v = (d11 * d20 - d01 * d21) / denom
+    w = (d00 * d21 - d01 * d20) / denom
+    return np.array([1.0 - v - w, v, w])

@@ -25,11 +25,15 @@ SOLVER_PACKAGES = {
 
 #: Tolerances per backend. The SQP needs steps that satisfy the linearized constraints to
 #: about 1e-6 m: a loose first-order solver gives slightly infeasible steps, which the merit
-#: function then rejects. OSQP gets tight tolerances and polishing (an exact active-set
-#: refinement); the interior-point solvers (clarabel, piqp) are accurate by default;
-#: proxqp and scs get 1e-7 / 1e-6 absolute tolerances.
+#: function then rejects. OSQP gets 1e-6 tolerances, polishing (an active-set refinement
+#: that makes its answer exact when it succeeds) and an iteration cap of 4000 (past that
+#: it crawls; an inexact answer still goes to the ratio test); the interior-point solvers
+#: (clarabel, piqp) are accurate by default; proxqp and scs get 1e-7 absolute tolerances.
+#: an inexact exit (iteration limit) is used when its primal residual is below this, m or rad
+INEXACT_PRIMAL_TOLERANCE = 1e-5
+
 SOLVER_SETTINGS = {
-    "osqp": dict(eps_abs=1e-7, eps_rel=1e-7, max_iter=40000, polishing=True, verbose=False),
+    "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=True, verbose=False),
     "clarabel": dict(verbose=False),
     "proxqp": dict(eps_abs=1e-7, eps_rel=0.0, verbose=False),
     "piqp": dict(verbose=False),
@@ -92,5 +96,18 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
     except Exception as exc:  # a backend's own exception: report as a failed solve
         return QPSolution(None, None, None, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
     elapsed = time.perf_counter() - t0
-    ok = sol.found and sol.x is not None and np.all(np.isfinite(sol.x))
-    return QPSolution(sol.x if ok else None, sol.z, sol.z_box, bool(ok), elapsed, "" if ok else "solver found no solution")
+    finite = sol.x is not None and np.all(np.isfinite(sol.x))
+    ok = bool(sol.found and finite)
+    message = ""
+    if finite and not sol.found:
+        # An iteration limit or "inaccurate" exit with a nearly feasible point is still a
+        # usable step: the SQP's ratio test judges it on the true merit.
+        try:
+            residual = sol.primal_residual()
+        except Exception:  # noqa: BLE001 - some backends leave fields the residual needs
+            residual = np.inf
+        ok = bool(residual <= INEXACT_PRIMAL_TOLERANCE)
+        message = f"inexact solution (primal residual {residual:.1e})"
+    if not ok:
+        message = message or "solver found no solution"
+    return QPSolution(sol.x if ok else None, sol.z, sol.z_box, ok, elapsed, message)

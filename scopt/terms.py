@@ -129,8 +129,9 @@ class SmoothnessCost(QuadraticCost):
 
     def __init__(self, num_waypoints: int, dof: int, start, goal, velocity=0.0, acceleration=1.0, jerk=0.0):
         self.weights = {1: float(velocity), 2: float(acceleration), 3: float(jerk)}
-        if not any(self.weights.values()):
-            raise ValueError("at least one smoothness weight must be positive")
+        if not (self.weights[1] > 0 or self.weights[2] > 0):
+            # Jerk alone leaves q_k = c k (k - N) free: the reduced Hessian would be singular.
+            raise ValueError("a velocity or acceleration weight must be positive (jerk alone does not fix the path)")
         self.num_waypoints, self.dof = num_waypoints, dof
         self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
         H_int, H_ie = reduced_smoothness(num_waypoints, self.weights)

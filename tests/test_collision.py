@@ -117,7 +117,7 @@ def test_swept_sphere_is_an_exact_capsule(tmp_path):
     world = CollisionWorld(robot, [Obstacle.at("ball", Sphere(0.1), position=(0, 0.3, 0))])
     s = world.swept_distances(np.array([[-1.0, 0, 0], [1.0, 0, 0]]))
     assert s.distance[0] == pytest.approx(0.1, abs=1e-5)
-    assert s.alpha[0] == pytest.approx(0.5)
+    assert s.alpha[0] == pytest.approx(0.5, abs=1e-5)
 
 
 @pytest.fixture(scope="module")

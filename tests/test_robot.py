@@ -130,8 +130,8 @@ def test_unknown_link_lists_the_valid_ones(panda):
         panda.link_index("gripper")
 
 
-def test_shipped_panda_kinematics_equal_the_source_urdf(panda, shared_data):
-    source = scopt.load_robot(shared_data / "panda" / "panda.urdf", srdf=shared_data / "panda" / "panda.srdf")
+def test_shipped_panda_kinematics_equal_the_source_urdf(panda, shared_data_path):
+    source = scopt.load_robot(shared_data_path / "panda" / "panda.urdf", srdf=shared_data_path / "panda" / "panda.srdf")
     assert source.link_names == panda.link_names
     assert source.all_joint_names == panda.all_joint_names
     for name in panda.all_joint_names:

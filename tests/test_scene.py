@@ -420,3 +420,75 @@ def test_moveit_malformed_request(tmp_path):
     r.write_text("start_state: {joint_state: [\n")
     message = scene_error(s, r)
     assert str(r) in message and "malformed YAML" in message
+
+
+# =========================================================================== joints outside the planning group
+
+TREE_SRDF = """<?xml version="1.0"?>
+<robot name="tree">
+  <group name="arms"><joint name="shoulder_l"/><joint name="shoulder_r"/></group>
+  <group name="all"><joint name="waist"/><joint name="shoulder_l"/><joint name="shoulder_r"/><joint name="slider"/></group>
+  <group_state name="home" group="arms"><joint name="shoulder_l" value="0.1"/><joint name="shoulder_r" value="-0.1"/></group_state>
+</robot>
+"""
+
+
+def tree_robot(tmp_path):
+    from robots_for_tests import write_tree
+
+    urdf = write_tree(tmp_path)
+    srdf = tmp_path / "tree.srdf"
+    srdf.write_text(TREE_SRDF)
+    return urdf, srdf
+
+
+def test_fixed_joints_and_group(tmp_path):
+    tree_robot(tmp_path)
+    text = """\
+robot: {urdf: tree.urdf, srdf: tree.srdf, group: arms}
+fixed_joints: {waist: 0.3, slider: 0.1}
+start: home
+goal: {shoulder_l: 1, shoulder_r: 0}
+"""
+    p = load_scene(write(tmp_path, text))
+    assert p.robot.joint_names == ["shoulder_l", "shoulder_r"]
+    assert p.robot.fixed_positions == {"waist": 0.3, "slider": 0.1}
+    np.testing.assert_allclose(p.start, [0.1, -0.1])
+    message = scene_error(write(tmp_path, text.replace("slider: 0.1", "follower: 0.1")))
+    assert "fixed_joints.follower" in message and "mimics shoulder_l" in message
+    message = scene_error(write(tmp_path, text.replace("slider: 0.1", "tip_l: 0.1")))
+    assert "fixed_joints.tip_l" in message and "fixed joint" in message
+    message = scene_error(write(tmp_path, text.replace("slider: 0.1", "slider: 0.5")))
+    assert "fixed_joints.slider" in message and "outside its limits [0, 0.3]" in message
+    message = scene_error(write(tmp_path, text.replace("group: arms", "group: legs")))
+    assert "robot.group" in message and "groups of tree: arms, all" in message
+    p = load_scene(write(tmp_path, text.replace("group: arms", "group: all").replace("fixed_joints: {waist: 0.3, slider: 0.1}\n", "")
+                         .replace("start: home", "start: [0, 0, 0, 0]")
+                         .replace("goal: {shoulder_l: 1, shoulder_r: 0}", "goal: [1, 1, 1, 0.2]")))
+    assert p.robot.dof == 4
+
+
+def test_moveit_start_state_holds_other_joints_and_ignores_fixed_ones(tmp_path):
+    urdf, srdf = tree_robot(tmp_path)
+    scene = {"robot_model_name": "tree", "world": {"collision_objects": []}}
+    request = {
+        "group_name": "arms",
+        "start_state": {"joint_state": {"name": ["waist", "shoulder_l", "tip_l", "shoulder_r", "follower", "slider"],
+                                        "position": [0.25, 0.5, 9.0, -0.5, 9.0, 0.2]}},
+        "goal_constraints": [{"joint_constraints": [{"joint_name": "shoulder_r", "position": 1},
+                                                    {"joint_name": "shoulder_l", "position": 0},
+                                                    {"joint_name": "slider", "position": 0.2}]}],
+    }
+    s, r = moveit_files(tmp_path, scene, request)
+    p = load_scene(s, r, urdf=urdf, srdf=srdf)
+    np.testing.assert_allclose(p.start, [0.5, -0.5])
+    np.testing.assert_allclose(p.goal, [0.0, 1.0])
+    assert p.robot.fixed_positions == {"waist": 0.25, "slider": 0.2}
+    assert len(p.world.obstacles) == 0
+    # the goal may not move a joint outside the group
+    request["goal_constraints"][0]["joint_constraints"][2]["position"] = 0.1
+    s, r = moveit_files(tmp_path, scene, request)
+    message = scene_error(s, r, urdf=urdf, srdf=srdf)
+    assert "goal_constraints[0].joint_constraints[2].position" in message and "slider" in message
+    # without urdf=, an unknown robot_model_name lists the shipped robots
+    assert "robot_model_name" in scene_error(s, r)

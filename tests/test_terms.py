@@ -1,0 +1,160 @@
+"""Terms: values and linearizations against finite differences; the lesson's properties."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import scopt
+from scopt import Box, CollisionWorld, Obstacle
+from scopt.terms import (CollisionPenalty, SmoothnessCost, VelocityLimits, difference_matrix, project_to_limits,
+                         reduced_smoothness, smoothness_hessian_full)
+
+
+def bandwidth(M) -> int:
+    M = sp.coo_matrix(M)
+    return int(np.max(np.abs(M.row - M.col))) if M.nnz else 0
+
+
+def test_velocity_hessian_is_tridiagonal_and_acceleration_pentadiagonal():
+    Hv = smoothness_hessian_full(12, {1: 1.0})
+    Ha = smoothness_hessian_full(12, {2: 1.0})
+    Hj = smoothness_hessian_full(12, {3: 1.0})
+    assert bandwidth(Hv) == 1 and bandwidth(Ha) == 2 and bandwidth(Hj) == 3
+    # every band is really filled (the diagonals next to the main one are non-zero)
+    assert np.all(Ha.diagonal(2) != 0) and np.all(Hv.diagonal(1) != 0)
+
+
+@pytest.mark.parametrize("weights", [{1: 1.0}, {2: 1.0}, {2: 1.0, 3: 0.1}, {1: 0.5, 2: 1.0, 3: 0.1}])
+@pytest.mark.parametrize("M", [4, 9, 41])
+def test_reduced_smoothness_hessian_is_positive_definite(weights, M):
+    H_int, _ = reduced_smoothness(M, weights)
+    eig = np.linalg.eigvalsh(H_int.toarray())
+    assert eig.min() > 1e-10
+    full = smoothness_hessian_full(M, weights).toarray()
+    assert np.linalg.eigvalsh(full).min() > -1e-9  # the full Hessian is only semidefinite
+    assert np.linalg.matrix_rank(full) < M
+
+
+def test_jerk_alone_is_not_enough_with_fixed_endpoints():
+    # q_k = c k (k - N) has zero third differences and keeps both endpoints: a null direction.
+    H_int, _ = reduced_smoothness(9, {3: 1.0})
+    k = np.arange(1, 8.0)
+    assert np.allclose(H_int @ (k * (k - 8)), 0)
+    with pytest.raises(ValueError, match="jerk"):
+        SmoothnessCost(9, 2, np.zeros(2), np.ones(2), velocity=0.0, acceleration=0.0, jerk=1.0)
+
+
+def test_difference_matrix_on_polynomials():
+    k = np.arange(10.0)
+    assert np.allclose(difference_matrix(10, 1) @ (3 * k + 1), 3)
+    assert np.allclose(difference_matrix(10, 2) @ (k**2), 2)
+    assert np.allclose(difference_matrix(10, 3) @ (k**3), 6)
+
+
+def test_smoothness_cost_matches_direct_sum_and_gradient():
+    rng = np.random.default_rng(0)
+    M, n = 15, 3
+    start, goal = rng.normal(size=n), rng.normal(size=n)
+    cost = SmoothnessCost(M, n, start, goal, velocity=0.3, acceleration=1.0, jerk=0.2)
+    traj = np.vstack([start, rng.normal(size=(M - 2, n)), goal])
+    x = traj[1:-1].ravel()
+    quad = cost.quadratic()
+    direct = sum(0.5 * w * np.sum(np.diff(traj, n=o, axis=0) ** 2) for o, w in [(1, 0.3), (2, 1.0), (3, 0.2)])
+    assert 0.5 * x @ (quad.H @ x) + quad.g @ x + quad.c == pytest.approx(direct, rel=1e-12)
+    assert cost.value(traj) == pytest.approx(direct, rel=1e-12)
+    eps = 1e-6
+    fd = np.zeros_like(x)
+    for i in range(len(x)):
+        d = np.zeros_like(x)
+        d[i] = eps
+        tp, tm = traj.copy(), traj.copy()
+        tp[1:-1] += d.reshape(M - 2, n)
+        tm[1:-1] -= d.reshape(M - 2, n)
+        fd[i] = (cost.value(tp) - cost.value(tm)) / (2 * eps)
+    assert np.allclose(cost.gradient(traj), fd, atol=1e-7)
+
+
+def test_straight_line_minimizes_acceleration_cost():
+    start, goal = np.array([0.0, 1.0]), np.array([2.0, -1.0])
+    cost = SmoothnessCost(11, 2, start, goal)
+    quad = cost.quadratic()
+    x = sp.linalg.spsolve(quad.H.tocsc(), -quad.g)
+    line = np.linspace(start, goal, 11)[1:-1].ravel()
+    assert np.allclose(x, line, atol=1e-10)
+
+
+def test_projection_onto_joint_limits_is_non_expansive():
+    rng = np.random.default_rng(1)
+    lower, upper = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 3.0])
+    for _ in range(200):
+        a, b = rng.normal(scale=3, size=(2, 5, 3))
+        pa, pb = project_to_limits(a, lower, upper), project_to_limits(b, lower, upper)
+        assert np.linalg.norm(pa - pb) <= np.linalg.norm(a - b) + 1e-12
+        assert np.all(pa >= lower) and np.all(pa <= upper)
+
+
+def test_velocity_limit_rows():
+    start, goal = np.zeros(2), np.array([1.0, 0.2])
+    vl = VelocityLimits(6, 2, start, goal, max_step=[0.25, 0.1])
+    G, h = vl.rows()
+    line = np.linspace(start, goal, 6)
+    assert np.all(G @ line[1:-1].ravel() <= h + 1e-12)  # steps of 0.2 and 0.04 are allowed
+    bad = line.copy()
+    bad[1, 0] = 0.3  # a first step of 0.3 > 0.25
+    assert np.any(G @ bad[1:-1].ravel() > h)
+
+
+# ----------------------------------------------------------------- collision linearization
+
+
+@pytest.fixture(scope="module")
+def panda_world():
+    panda = scopt.load_robot("panda")
+    obstacles = [Obstacle.at("shelf", Box((0.6, 1.0, 0.03)), position=(0.5, 0.0, 0.45)),
+                 Obstacle.at("post", Box((0.05, 0.05, 1.0)), position=(0.35, 0.25, 0.5))]
+    return CollisionWorld(panda, obstacles)
+
+
+def _rows(term, traj, near=np.inf):
+    out = {}
+    for kind, c, h in term.contacts(traj):
+        for i in range(len(c)):
+            if c.distance[i] > near:
+                continue
+            key = (kind, int(c.config[i]), int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
+            out[key] = h[i]
+    return out
+
+
+def test_collision_linearization_matches_finite_differences(panda_world):
+    panda = panda_world.robot
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
+    M = 8
+    term = CollisionPenalty(panda_world, start, goal, M, margin=0.05, buffer=0.1, swept=True, self_collision=True)
+    traj = np.linspace(start, goal, M)
+    lin = term.linearize(traj)
+    x0 = traj[1:-1].ravel()
+    h0 = lin.A @ x0 + lin.b
+    every = _rows(term, traj)
+    assert np.allclose(h0, list(every.values()))  # the linearization is exact at x0 (same row order)
+    # GJK's answer for far pairs carries errors of ~1e-5 m; near pairs (the ones that matter) are exact.
+    keep = [i for i, k in enumerate(every) if k in _rows(term, traj, near=0.06)]
+    keys = [list(every)[i] for i in keep]
+    base = {k: every[k] for k in keys}
+    h0 = h0[keep]
+    assert len(base) > 5
+    rng = np.random.default_rng(4)
+    kinds_checked = set()
+    for trial in range(3):
+        dx = rng.normal(size=x0.shape) * 1e-4
+        pert = traj.copy()
+        pert[1:-1] += dx.reshape(M - 2, -1)
+        new = _rows(term, pert)
+        predicted = (lin.A @ (x0 + dx) + lin.b)[keep]
+        for i, k in enumerate(keys):
+            if k in new:
+                # first order: the error is O(|dx|^2) plus FCL's ~1e-8 m noise
+                assert new[k] - base[k] == pytest.approx(predicted[i] - h0[i], abs=2e-6), k
+                kinds_checked.add(k[0])
+    assert {"discrete", "swept"} <= kinds_checked
