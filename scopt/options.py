@@ -52,10 +52,16 @@ class PlannerOptions:
     validation_resolution: float = 0.01  #: dense check: largest joint step between checked states, rad
     # --- CHOMP
     chomp_iterations: int = 400  #: CHOMP iteration budget
-    chomp_step: float = 0.05  #: CHOMP step size alpha (scaled by the metric)
+    chomp_step: float = 1.0  #: CHOMP step size alpha (scaled by the metric)
     chomp_obstacle_weight: float = 50.0  #: weight lambda_c of the obstacle cost
     chomp_epsilon: float = 0.05  #: CHOMP hinge clearance eps, m
     chomp_barrier: bool = False  #: use -log(d - delta) (delta = safety_margin) for points clear of delta
+    chomp_max_joint_step: float = 0.1  #: largest joint motion of one CHOMP iteration, rad (or m)
+    chomp_backtracks: int = 12  #: step halvings tried per CHOMP iteration before declaring a stall
+    chomp_window: int = 10  #: CHOMP stops when U fell by less than chomp_tolerance (relative) over this many iterations
+    chomp_tolerance: float = 1e-3  #: relative decrease of U over chomp_window counted as converged
+    chomp_subdivisions: int = 2  #: CHOMP evaluates its obstacle cost at the waypoints and chomp_subdivisions - 1 states between each pair
+    chomp_perturbation: float = 1e-3  #: amplitude of the seeded bump added to CHOMP's initialization (breaks symmetric saddles), rad (or m)
     # --- output
     verbose: bool = False  #: print the iteration table
 

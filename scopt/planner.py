@@ -201,6 +201,7 @@ def _result(problem, positions, status, success, message, opts, optimizer, t0, o
             "qp_solves": outcome.qp_solves,
             "final_penalty": outcome.penalty,
             "cost": outcome.cost,
+            "costs": {"smoothness": outcome.cost, "collision_hinge_m": outcome.violation_sum},
             "max_violation_m": outcome.violation_max,
             "kkt_residual": outcome.kkt_residual,
             "timings": dict(outcome.timings),

@@ -28,14 +28,15 @@ SOLVER_PACKAGES = {
 #: function then rejects. OSQP gets 1e-6 tolerances, polishing (an active-set refinement
 #: that makes its answer exact when it succeeds) and an iteration cap of 4000 (past that
 #: it crawls; an inexact answer still goes to the ratio test); the interior-point solvers
-#: (clarabel, piqp) are accurate by default; proxqp and scs get 1e-7 absolute tolerances.
+#: (clarabel, piqp) are accurate by default; proxqp stops on scaled residuals, so it gets
+#: 1e-9 and a duality-gap check to land within ~1e-5 of the optimum; scs gets 1e-7.
 #: an inexact exit (iteration limit) is used when its primal residual is below this, m or rad
 INEXACT_PRIMAL_TOLERANCE = 1e-5
 
 SOLVER_SETTINGS = {
     "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=True, verbose=False),
     "clarabel": dict(verbose=False),
-    "proxqp": dict(eps_abs=1e-7, eps_rel=0.0, verbose=False),
+    "proxqp": dict(eps_abs=1e-9, eps_rel=0.0, check_duality_gap=True, verbose=False),
     "piqp": dict(verbose=False),
     "highs": dict(),
     "scs": dict(eps_abs=1e-7, eps_rel=1e-7, verbose=False),

@@ -80,6 +80,11 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
         hinge = _hinge(allres)
         return float(hinge.sum()), float(hinge.max(initial=0.0))
 
+    def record(row):
+        log.append(row)
+        if options.verbose:
+            _print_row(row, header=len(log) == 1)
+
     x = traj[1:-1].reshape(-1)
     f0 = quad_cost(x)
     v0, vmax0 = evaluate(traj)
@@ -129,7 +134,7 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                 if not sol.success:
                     failures += 1
                     delta *= options.trust_shrink
-                    log.append(_row(iterations, qp_solves, mu, delta, merit0, np.nan, np.nan, v0, vmax0, sol.solve_time, "qp failed"))
+                    record(_row(iterations, qp_solves, mu, delta, merit0, np.nan, np.nan, v0, vmax0, sol.solve_time, "qp failed"))
                     if failures >= 3 or delta < options.trust_region_min:
                         status, message = "qp_failure", f"QP solver {options.solver} failed {failures} times ({sol.message})"
                         break
@@ -140,7 +145,7 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                 model_new = quad_cost(x_new) + mu * float(_hinge(A @ x_new + b).sum())
                 model_impr = merit0 - model_new
                 if model_impr < options.cost_tolerance or model_impr < options.relative_cost_tolerance * abs(merit0):
-                    log.append(_row(iterations, qp_solves, mu, delta, merit0, model_impr, np.nan, v0, vmax0, sol.solve_time, "converged"))
+                    record(_row(iterations, qp_solves, mu, delta, merit0, model_impr, np.nan, v0, vmax0, sol.solve_time, "converged"))
                     converged_mu = True
                     break
                 traj_new = traj.copy()
@@ -151,7 +156,7 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                 ratio = true_impr / model_impr
                 iterations += 1
                 accepted = ratio > options.accept_ratio
-                log.append(_row(iterations, qp_solves, mu, delta, merit0, model_impr, true_impr,
+                record(_row(iterations, qp_solves, mu, delta, merit0, model_impr, true_impr,
                                 v1 if accepted else v0, vmax1 if accepted else vmax0, sol.solve_time,
                                 "accept" if accepted else "reject"))
                 if accepted:
@@ -162,8 +167,6 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                 if delta < options.trust_region_min:
                     converged_mu = True
                     break
-            if options.verbose and log:
-                _print_row(log[-1], header=len(log) == 1)
         if status is not None:
             break
         if vmax0 <= options.constraint_tolerance:

@@ -1,0 +1,484 @@
+"""CHOMP: the lesson's covariant gradient optimizer (Ratliff et al. 2009; Zucker et al. 2013).
+
+The trajectory Q (N+1, n) has fixed endpoints; the decision variables are the internal
+waypoints X = Q[1:-1], (N-1, n), rad (m for prismatic joints). The objective is
+
+    U(Q) = f_smooth(Q) + lambda_c * F_obs(Q)
+
+- f_smooth: the planner's finite-difference smoothness cost (`terms.smoothness_value`,
+  weights velocity / acceleration / jerk of `PlannerOptions`), a convex quadratic in X
+  with Hessian A (x) I_n, A = `reduced_smoothness(...)[0]`, (N-1, N-1), banded.
+- F_obs = sum over internal waypoints k and every pair p (robot-world and robot-robot)
+  closer than the query distance delta + eps of  c(d_kp) * s_kp,  m^3, with
+    c(d) = 1/2 (eps - (d - delta))^2        (the lesson's hinge on the obstacle inflated by
+                                             the safety margin delta, lesson sec. 3 and 6)
+    c(d) = -log((d - delta) / eps)          (option `chomp_barrier`, for d > delta; the
+                                             lesson's -log(d - delta), shifted to vanish at
+                                             the query distance; the hinge above for d <= delta)
+  and s_kp the workspace speed weight of CHOMP (Zucker et al. 2013, eq. 11): the arc
+  length element ||x(q_{k+1}) - x(q_{k-1})|| / 2, m per waypoint step, of a link-fixed
+  point x of the robot body (the mean of both bodies' speeds for a self pair).
+
+The body point whose speed is measured is the centre of the collision body's bounding
+sphere, a material point of the link (CHOMP itself covers the robot by spheres and uses
+their centres as body points). The witness point of the closest pair is *not* link-fixed:
+it slides over the body's surface as q_k changes, so its speed would make F_obs depend on
+q_k in a way FCL gives no derivative for. With the sphere centre F_obs is a plain function
+of the waypoints and `ChompObjective.evaluate` returns its exact gradient (the chain rule
+through d(q_k) and through the speed's dependence on q_{k-1} and q_{k+1}); in the limit of
+fine waypoints this chain-rule gradient becomes CHOMP's functional gradient
+||x'|| J^T [(I - x'' x'^T) grad c - c kappa]. The witness distance d itself is exact:
+d d / d q_k = n^T J(p_robot) (minus n^T J(p_other) for a self pair), the envelope theorem.
+
+The update is the covariant (natural) gradient step of the lesson, sec. 5:
+
+    X <- clip(X - alpha A^{-1} grad_X U, q_min, q_max),   q_0, q_N reset,
+
+where A^{-1} is applied to all joints at once through one banded Cholesky factor
+(`CovariantMetric`), O(N n) per step. alpha is chosen by backtracking on U (projected
+Armijo rule), starting from twice the last accepted step and capped by `chomp_step`
+(alpha = 1 moves straight to the minimizer of f_smooth's quadratic model), and shortened
+further so that no joint moves more than `chomp_max_joint_step` in one iteration.
+
+Symmetric saddles: on the lesson's point-robot scene the straight line runs through the
+disc's centre, where every distance gradient is parallel to the path and the covariant
+step has no sideways component. `initial_trajectory` therefore adds a tiny deterministic
+bump, amplitude `chomp_perturbation` (rad or m) along a unit direction drawn from
+`numpy.random.default_rng(opts.seed)`, to every initialization; the saddle is unstable,
+so the optimizer grows this bump into a detour on one side.
+
+Stopping: 'converged' when the relative decrease of U over the last `chomp_window`
+iterations is below `chomp_tolerance` and every waypoint clears the safety margin (relaxed
+next to an endpoint that is itself closer, as the SCP optimizer does); 'infeasible' when U
+has stalled the same way but a waypoint is still too close (restarts are up to the
+caller); 'max_iterations' after `chomp_iterations`; 'time_limit' at the deadline. Only the
+waypoints are checked here; `scopt.plan` validates the path densely afterwards.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded
+
+from .options import PlannerOptions
+from .sqp import SQPOutcome
+from .terms import reduced_smoothness, smoothness_value
+
+#: number of waypoints over which the required clearance ramps up from an endpoint that is
+#: itself closer than the margin (the SCP optimizer's `CollisionPenalty` uses the same rule)
+ENDPOINT_RAMP = 3
+
+
+# --------------------------------------------------------------------------- the metric
+
+
+class CovariantMetric:
+    """The smoothness metric A (N-1, N-1) of one joint, its coupling to the endpoints and its
+    banded Cholesky factor.
+
+    num_waypoints: N + 1 (including start and goal); weights: {order: weight} for the
+    finite-difference orders 1 (velocity), 2 (acceleration), 3 (jerk). The smoothness cost
+    of a trajectory Q (N+1, n) is 1/2 tr(X^T A X) + tr(X^T B E) + const with X = Q[1:-1] and
+    E = Q[[0, N]], so its gradient is A X + B E. A is stored in LAPACK upper banded form
+    (bandwidth = the highest weighted order) and never formed densely.
+    """
+
+    def __init__(self, num_waypoints: int, weights: dict):
+        if num_waypoints < 3:
+            raise ValueError(f"CHOMP needs at least 3 waypoints, got {num_waypoints}")
+        if not any(weights.get(o, 0.0) > 0 for o in (1, 2)):
+            raise ValueError("CHOMP needs a positive velocity or acceleration weight (the metric must be definite)")
+        H_int, H_ie = reduced_smoothness(num_waypoints, weights)
+        m = H_int.shape[0]
+        orders = [o for o, w in weights.items() if w]
+        self.bandwidth = min(max(orders), m - 1)
+        u = self.bandwidth
+        banded = np.zeros((u + 1, m))
+        for j in range(u + 1):  # upper form: banded[u - j, j:] holds the j-th superdiagonal
+            banded[u - j, j:] = H_int.diagonal(j)
+        self.banded = banded
+        self.factor = cholesky_banded(banded, lower=False)
+        self.matrix = H_int.tocsr()  # sparse (N-1, N-1), for products
+        self.coupling = np.asarray(H_ie)  # (N-1, 2)
+
+    def solve(self, gradient: np.ndarray) -> np.ndarray:
+        """A^{-1} G for G (N-1, n): every joint's column at once, O(N n)."""
+        return cho_solve_banded((self.factor, False), gradient, check_finite=False)
+
+    def smoothness_gradient(self, positions: np.ndarray) -> np.ndarray:
+        """d f_smooth / d X (N-1, n) of a trajectory Q (N+1, n)."""
+        return self.matrix @ positions[1:-1] + self.coupling @ positions[[0, -1]]
+
+
+# --------------------------------------------------------------------------- clearance cost
+
+
+#: the barrier is continued below margin + BARRIER_SWITCH * eps by its second-order Taylor
+#: quadratic (see `clearance_cost`)
+BARRIER_SWITCH = 0.1
+
+
+def clearance_cost(distance, epsilon: float, margin: float, barrier: bool = False):
+    """Penalty c(d) and slope dc/dd of signed distances d (P,), m.
+
+    Hinge: c = 1/2 (eps - (d - margin))^2 for d < margin + eps, else 0 (the lesson's phi on
+    obstacles inflated by the margin). Barrier: c = -log((d - margin) / eps) for
+    margin + tau < d < margin + eps (slope -1 / (d - margin), lesson Problem 4), 0 beyond,
+    and for d <= margin + tau (tau = BARRIER_SWITCH * eps) the quadratic with the barrier's
+    value, slope and curvature at margin + tau: a hinge-shaped penalty that keeps growing
+    into the obstacle. A plain hinge below the margin would be cheaper than the barrier
+    just above it, so the cost would *rise* as a point leaves the obstacle and no descent
+    method could get it out; the continuation makes c decreasing and C^2 everywhere.
+    """
+    d = np.asarray(distance, dtype=float)
+    gap = epsilon - (d - margin)  # > 0 inside the zone where the cost acts
+    active = gap > 0
+    if not barrier:
+        return np.where(active, 0.5 * gap * gap, 0.0), np.where(active, -gap, 0.0)
+    tau = BARRIER_SWITCH * epsilon
+    clear = active & (d > margin + tau)
+    excess = np.where(clear, d - margin, 1.0)
+    u = d - (margin + tau)  # <= 0 where the quadratic applies
+    quad_value = -np.log(tau / epsilon) - u / tau + 0.5 * (u / tau) ** 2
+    quad_slope = -1.0 / tau + u / tau**2
+    value = np.where(clear, -np.log(excess / epsilon), np.where(active, quad_value, 0.0))
+    slope = np.where(clear, -1.0 / excess, np.where(active, quad_slope, 0.0))
+    return value, slope
+
+
+def distance_gradients(kinematics, waypoint, contacts, link_of) -> np.ndarray:
+    """d d / d q (P, n) of every pair of `contacts` at kinematics rows `waypoint` (P,).
+
+    The witness points are held fixed in their links (exact, envelope theorem): n^T J(p) for
+    a world pair, n^T (J(p) - J(p_other)) for a self pair; link_of maps body -> link index.
+    """
+    J = kinematics.point_jacobians(waypoint, link_of[contacts.body], contacts.point)
+    g = np.einsum("pc,pcn->pn", contacts.normal, J)
+    selfp = contacts.other_body >= 0
+    if np.any(selfp):
+        Jo = kinematics.point_jacobians(waypoint[selfp], link_of[contacts.other_body[selfp]], contacts.other_point[selfp])
+        g[selfp] -= np.einsum("pc,pcn->pn", contacts.normal[selfp], Jo)
+    return g
+
+
+# --------------------------------------------------------------------------- the objective
+
+
+@dataclass
+class ChompEvaluation:
+    """U and its parts at one trajectory.
+
+    total = smoothness + weight * obstacle; gradient: d total / d X, (N-1, n);
+    contacts: the pairs within the query distance at internal waypoints (config = waypoint
+    index in Q); min_distance: smallest of their distances, m (inf when none is within the
+    query distance); violation: (P,) max(0, required - d) per pair, m.
+    """
+
+    total: float
+    smoothness: float
+    obstacle: float
+    gradient: np.ndarray | None
+    contacts: object
+    min_distance: float
+    violation: np.ndarray
+
+    @property
+    def violation_sum(self) -> float:
+        return float(self.violation.sum())
+
+    @property
+    def violation_max(self) -> float:
+        return float(self.violation.max(initial=0.0))
+
+
+class ChompObjective:
+    """U(Q) = f_smooth + lambda_c F_obs of a `Problem` under `PlannerOptions` (see the module doc)."""
+
+    def __init__(self, problem, opts: PlannerOptions):
+        self.problem, self.robot, self.world = problem, problem.robot, problem.world
+        self.weights = {1: opts.velocity_weight, 2: opts.acceleration_weight, 3: opts.jerk_weight}
+        self.metric = CovariantMetric(opts.waypoints, self.weights)
+        self.obstacle_weight = float(opts.chomp_obstacle_weight)
+        self.epsilon = float(opts.chomp_epsilon)
+        self.margin = float(opts.safety_margin)
+        if self.epsilon <= 0:
+            raise ValueError(f"chomp_epsilon must be positive, got {self.epsilon}")
+        self.barrier = bool(opts.chomp_barrier)
+        self.self_collision = bool(opts.self_collision)
+        self.query_distance = self.margin + self.epsilon
+        bodies = self.robot.collision_bodies
+        self._link_of = np.array([b.link_index for b in bodies], dtype=int)
+        self._centre_local = np.array([b.sphere_center for b in bodies], dtype=float).reshape(-1, 3)
+        self.num_waypoints = opts.waypoints
+        self.subdivisions = int(opts.chomp_subdivisions)
+        if self.subdivisions < 1:
+            raise ValueError(f"chomp_subdivisions must be at least 1, got {opts.chomp_subdivisions}")
+        self._end_clearance = [self._near_pairs(problem.start), self._near_pairs(problem.goal)]
+
+    def _near_pairs(self, q) -> dict:
+        """Pair key (body, obstacle, other_body) -> distance for pairs closer than the margin at q."""
+        c = self.world.distances(q, query_distance=self.margin, self_collision=self.self_collision)
+        out: dict = {}
+        for i in range(len(c)):
+            key = (int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
+            out[key] = min(out.get(key, np.inf), float(c.distance[i]))
+        return out
+
+    def required_clearance(self, contacts) -> np.ndarray:
+        """Clearance (P,) each pair of `contacts` (config = index of the checked state) must
+        reach, m: the margin, relaxed next to an endpoint where the same pair is already
+        closer (from half that clearance up to the margin over `ENDPOINT_RAMP` waypoints)."""
+        req = np.full(len(contacts), self.margin)
+        if not (self._end_clearance[0] or self._end_clearance[1]):
+            return req
+        N = self.num_waypoints - 1
+        for i in range(len(contacts)):
+            key = (int(contacts.body[i]), int(contacts.obstacle[i]), int(contacts.other_body[i]))
+            t = contacts.config[i] / self.subdivisions  # position along the trajectory, waypoints
+            for clearance, steps in ((self._end_clearance[0].get(key), t), (self._end_clearance[1].get(key), N - t)):
+                if clearance is not None:
+                    req[i] = min(req[i], max(0.0, clearance) * 0.5 + self.margin * steps / ENDPOINT_RAMP)
+        return req
+
+    def checked_states(self, positions: np.ndarray) -> np.ndarray:
+        """The states R (s N + 1, n) where the obstacle cost is evaluated: every waypoint of
+        Q (N+1, n) and s - 1 evenly spaced states on each segment (s = `subdivisions`);
+        R[s k] = Q[k]."""
+        s = self.subdivisions
+        if s == 1:
+            return positions
+        t = (np.arange(s) / s)[None, :, None]
+        inner = (1 - t) * positions[:-1, None, :] + t * positions[1:, None, :]  # (N, s, n)
+        return np.vstack([inner.reshape(-1, positions.shape[1]), positions[-1:]])
+
+    def _to_waypoints(self, gradient_states: np.ndarray) -> np.ndarray:
+        """Chain rule through `checked_states`: d/dR (sN+1, n) -> d/dQ (N+1, n)."""
+        s = self.subdivisions
+        if s == 1:
+            return gradient_states
+        n = gradient_states.shape[1]
+        inner = gradient_states[:-1].reshape(-1, s, n)  # (N, s, n)
+        t = (np.arange(s) / s)[None, :, None]
+        G = np.zeros((inner.shape[0] + 1, n))
+        G[:-1] += np.sum((1 - t) * inner, axis=1)
+        G[1:] += np.sum(t * inner, axis=1)
+        G[-1] += gradient_states[-1]
+        return G
+
+    def body_centres(self, frames: np.ndarray) -> np.ndarray:
+        """World positions (M, B, 3) of every collision body's bounding-sphere centre, m."""
+        poses = self.world.body_poses(frames)
+        return np.einsum("mbij,bj->mbi", poses[..., :3, :3], self._centre_local) + poses[..., :3, 3]
+
+    def evaluate(self, positions: np.ndarray, gradient: bool = True, timings: dict | None = None) -> ChompEvaluation:
+        """U, its parts and (optionally) d U / d X at a trajectory Q (N+1, n).
+
+        `timings['collision_s']` (when given) accumulates the time of the obstacle term
+        (kinematics, distance queries and Jacobians).
+        """
+        Q = np.asarray(positions, dtype=float)
+        t0 = time.perf_counter()
+        obstacle, g_obs, contacts, violation = self._obstacle(Q, gradient)
+        if timings is not None:
+            timings["collision_s"] = timings.get("collision_s", 0.0) + time.perf_counter() - t0
+        smooth = smoothness_value(Q, self.weights)
+        total = smooth + self.obstacle_weight * obstacle
+        grad = None
+        if gradient:
+            grad = self.metric.smoothness_gradient(Q) + self.obstacle_weight * g_obs
+        min_d = float(contacts.distance.min()) if len(contacts) else np.inf
+        return ChompEvaluation(total, smooth, obstacle, grad, contacts, min_d, violation)
+
+    def _obstacle(self, Q, gradient):
+        """F_obs (m^3), its gradient (N-1, n) or None, the contacts (config = index of the
+        checked state) and their violations (m)."""
+        R = self.checked_states(Q)
+        M, n = R.shape
+        kin = self.robot.kinematics(R)
+        contacts = self.world.distances_from_frames(kin.frames[1:-1], self.query_distance,
+                                                    world=True, self_collision=self.self_collision)
+        contacts.config = contacts.config + 1  # index into R
+        violation = np.maximum(0.0, self.required_clearance(contacts) - contacts.distance)
+        if not len(contacts):
+            return 0.0, (np.zeros((Q.shape[0] - 2, n)) if gradient else None), contacts, violation
+        k = contacts.config
+        a, b = contacts.body, contacts.other_body
+        selfp = b >= 0
+        cost, slope = clearance_cost(contacts.distance, self.epsilon, self.margin, self.barrier)
+        centres = self.body_centres(kin.frames)  # (M, B, 3)
+        # Speed weight: arc-length element of each body's centre, m per checked step.
+        va = 0.5 * (centres[k + 1, a] - centres[k - 1, a])
+        sa = np.linalg.norm(va, axis=1)
+        bb = np.where(selfp, b, a)
+        vb = 0.5 * (centres[k + 1, bb] - centres[k - 1, bb])
+        sb = np.linalg.norm(vb, axis=1)
+        share = np.where(selfp, 0.5, 1.0)  # weight of each body's speed in s
+        speed = np.where(selfp, 0.5 * (sa + sb), sa)
+        value = float(np.sum(cost * speed))
+        if not gradient:
+            return value, None, contacts, violation
+        G = np.zeros((M, n))
+        gd = distance_gradients(kin, k, contacts, self._link_of)
+        np.add.at(G, k, (slope * speed)[:, None] * gd)
+        self._add_speed_gradient(G, kin, k, a, va, sa, cost * share, centres)
+        if np.any(selfp):
+            sel = np.nonzero(selfp)[0]
+            self._add_speed_gradient(G, kin, k[sel], b[sel], vb[sel], sb[sel], (cost * share)[sel], centres)
+        return value, self._to_waypoints(G)[1:-1], contacts, violation
+
+    def _add_speed_gradient(self, G, kin, k, body, v, s, weight, centres):
+        """Add weight * d s / d q_{k+-1} for s = ||c(q_{k+1}) - c(q_{k-1})|| / 2 into G (M, n)."""
+        moving = s > 1e-12
+        if not np.any(moving):
+            return
+        k, body, v, s, weight = k[moving], body[moving], v[moving], s[moving], weight[moving]
+        unit = v / s[:, None]
+        links = self._link_of[body]
+        for step, sign in ((1, 0.5), (-1, -0.5)):
+            rows = k + step
+            J = kin.point_jacobians(rows, links, centres[rows, body])  # (P, 3, n)
+            np.add.at(G, rows, (sign * weight)[:, None] * np.einsum("pc,pcn->pn", unit, J))
+
+
+# --------------------------------------------------------------------------- the optimizer
+
+
+def initial_trajectory(problem, init: np.ndarray, opts: PlannerOptions) -> np.ndarray:
+    """The initialization (N+1, n) with exact endpoints, the saddle-breaking bump added and
+    every waypoint clipped into the joint limits.
+
+    The bump is chomp_perturbation * sin(pi k / N) * u, u a unit vector (n,) from
+    `numpy.random.default_rng(opts.seed)`: deterministic, smooth and zero at the endpoints.
+    """
+    robot = problem.robot
+    Q = np.array(init, dtype=float)
+    if Q.ndim != 2 or Q.shape != (opts.waypoints, robot.dof):
+        raise ValueError(f"initial trajectory must be ({opts.waypoints}, {robot.dof}), got {Q.shape}")
+    N = len(Q) - 1
+    if opts.chomp_perturbation > 0:
+        u = np.random.default_rng(opts.seed).standard_normal(robot.dof)
+        u /= max(np.linalg.norm(u), 1e-12)
+        Q[1:-1] += opts.chomp_perturbation * np.sin(np.pi * np.arange(1, N) / N)[:, None] * u[None, :]
+    Q[1:-1] = np.clip(Q[1:-1], robot.lower, robot.upper)
+    Q[0], Q[-1] = problem.start, problem.goal
+    return Q
+
+
+def covariant_step(metric: CovariantMetric, gradient: np.ndarray) -> np.ndarray:
+    """The covariant direction A^{-1} grad U (N-1, n) (the lesson's H^{-1} grad J)."""
+    return metric.solve(gradient)
+
+
+def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) -> SQPOutcome:
+    """Minimize U from `init` (N+1, n) by covariant gradient steps; see the module docstring.
+
+    deadline: a time.perf_counter() value. Returns an `SQPOutcome` with qp_solves = 0,
+    penalty = lambda_c, cost = f_smooth at the end, violations over the waypoints (m),
+    kkt_residual = ||projected grad U||_inf and one log row per iteration.
+    """
+    t_start = time.perf_counter()
+    timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
+    robot = problem.robot
+    objective = ChompObjective(problem, opts)
+    metric = objective.metric
+    lower, upper = robot.lower, robot.upper
+    Q = initial_trajectory(problem, init, opts)
+    ev = objective.evaluate(Q, timings=timings)
+    history = [ev.total]
+    log = [_row(0, ev, 0.0)]
+    if opts.verbose:
+        _print_row(log[-1], header=True)
+    alpha_cap = float(opts.chomp_step)
+    alpha = alpha_cap
+    status, message = None, ""
+    iterations = 0
+    armijo = 1e-4
+    while status is None:
+        if iterations >= opts.chomp_iterations:
+            status, message = "max_iterations", f"{iterations} CHOMP iterations without convergence"
+            break
+        if time.perf_counter() > deadline:
+            status, message = "time_limit", "wall-time budget exhausted"
+            break
+        iterations += 1
+        direction = covariant_step(metric, ev.gradient)
+        largest = float(np.abs(direction).max(initial=0.0))
+        trial = min(alpha_cap, 2.0 * alpha)
+        if largest > 0:
+            trial = min(trial, opts.chomp_max_joint_step / largest)
+        accepted = None
+        for _ in range(opts.chomp_backtracks + 1):
+            Q_new = Q.copy()
+            Q_new[1:-1] = np.clip(Q[1:-1] - trial * direction, lower, upper)
+            moved = Q[1:-1] - Q_new[1:-1]
+            decrease = float(np.sum(ev.gradient * moved))  # first-order model decrease
+            if decrease <= 0:
+                break
+            ev_new = objective.evaluate(Q_new, timings=timings)
+            if ev_new.total <= ev.total - armijo * decrease and not _crosses_margin(objective, ev, ev_new):
+                accepted = (Q_new, ev_new, trial)
+                break
+            trial *= 0.5
+        if accepted is not None:
+            Q, ev, alpha = accepted
+        history.append(ev.total)
+        log.append(_row(iterations, ev, accepted[2] if accepted else 0.0))
+        if opts.verbose and (iterations % 10 == 0):
+            _print_row(log[-1])
+        feasible = ev.violation_max <= opts.constraint_tolerance
+        window = opts.chomp_window
+        stalled = accepted is None
+        if not stalled and len(history) > window:
+            before = history[-1 - window]
+            stalled = (before - ev.total) <= opts.chomp_tolerance * max(abs(before), 1e-12)
+        if stalled:
+            if feasible:
+                status, message = "converged", (f"cost decrease below {opts.chomp_tolerance:g} over {window} iterations, "
+                                                f"every waypoint clear of the {objective.margin * 1000:.1f} mm margin")
+            else:
+                status, message = "infeasible", (f"stalled in a local minimum: waypoints within the margin by up to "
+                                                 f"{ev.violation_max * 1000:.2f} mm")
+    if opts.verbose:
+        _print_row(log[-1])
+    grad = ev.gradient
+    X = Q[1:-1]
+    projected = X - np.clip(X - grad, lower, upper)
+    timings["total_s"] = time.perf_counter() - t_start
+    return SQPOutcome(Q, status, message, iterations, 0, objective.obstacle_weight, ev.smoothness,
+                      ev.violation_sum, ev.violation_max, float(np.abs(projected).max(initial=0.0)), log, timings)
+
+
+def _crosses_margin(objective: ChompObjective, old: ChompEvaluation, new: ChompEvaluation) -> bool:
+    """Barrier mode: True when a pair that was clear of the margin is at or inside it now
+    (the barrier would be infinite in between, so such a step jumped across it)."""
+    if not objective.barrier or not len(new.contacts):
+        return False
+    m = objective.margin
+    inside_new = _keys(new.contacts, m)
+    if not inside_new:
+        return False
+    return bool(inside_new - _keys(old.contacts, m))
+
+
+def _keys(contacts, margin: float) -> set:
+    """(waypoint, body, obstacle, other_body) of pairs at or inside `margin`, m."""
+    sel = np.nonzero(contacts.distance <= margin)[0]
+    return {(int(contacts.config[i]), int(contacts.body[i]), int(contacts.obstacle[i]), int(contacts.other_body[i]))
+            for i in sel}
+
+
+def _row(iteration: int, ev: ChompEvaluation, step: float) -> dict:
+    return {"iteration": iteration, "cost": ev.total, "smoothness": ev.smoothness, "obstacle": ev.obstacle,
+            "step": step, "min_distance": ev.min_distance, "max_violation": ev.violation_max}
+
+
+def _print_row(row: dict, header: bool = False) -> None:
+    if header:
+        print(f"{'it':>5} {'U':>12} {'smooth':>11} {'obstacle':>11} {'step':>9} {'min d(mm)':>10} {'viol(mm)':>9}")
+    d = row["min_distance"]
+    d_text = f"{d * 1000:>10.2f}" if np.isfinite(d) else f"{'-':>10}"
+    print(f"{row['iteration']:>5} {row['cost']:>12.6g} {row['smoothness']:>11.5g} {row['obstacle']:>11.5g} "
+          f"{row['step']:>9.3g} {d_text} {row['max_violation'] * 1000:>9.3f}")

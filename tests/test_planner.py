@@ -1,0 +1,159 @@
+"""The SCP planner end to end: the lesson's problems, a Panda shelf, solver swap, failure statuses."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import scopt
+from scopt import Box, CollisionWorld, Obstacle, Problem
+from scopt.scene import load_scene
+from scopt.terms import smoothness_value
+from conftest import SCENES
+
+CENTRE, RADIUS, TOOL_RADIUS, CLEARANCE = np.array([0.5, 0.0]), 0.25, 0.01, 0.05
+
+
+def tool_xy(q):
+    """End-effector position of the lesson's 2R arm (links 0.7 m), q (..., 2)."""
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    return np.stack([0.7 * np.cos(q1) + 0.7 * np.cos(q12), 0.7 * np.sin(q1) + 0.7 * np.sin(q12)], axis=-1)
+
+
+def slsqp_reference(start, goal, waypoints, init):
+    """The same discretized problem solved by scipy's SLSQP: min acceleration cost s.t. the
+    tool sphere keeps CLEARANCE from the disc at every internal waypoint."""
+    n = 2
+
+    def unpack(x):
+        return np.vstack([start, x.reshape(-1, n), goal])
+
+    def cost(x):
+        return smoothness_value(unpack(x), {2: 1.0})
+
+    def clearance(x):
+        p = tool_xy(x.reshape(-1, n))
+        return np.linalg.norm(p - CENTRE, axis=1) - RADIUS - TOOL_RADIUS - CLEARANCE
+
+    res = minimize(cost, init[1:-1].ravel(), method="SLSQP", constraints=[{"type": "ineq", "fun": clearance}],
+                   options={"maxiter": 500, "ftol": 1e-12})
+    assert res.success, res.message
+    return res.fun, unpack(res.x)
+
+
+@pytest.fixture(scope="module")
+def lesson_2r():
+    return load_scene(SCENES / "lesson_2r.yaml")
+
+
+def test_lesson_2r_is_valid_and_matches_slsqp(lesson_2r):
+    result = scopt.plan(lesson_2r, swept_collision=False)  # the same discrete problem SLSQP solves
+    assert result.success and result.status == "converged"
+    p = tool_xy(result.positions)
+    assert np.min(np.linalg.norm(p - CENTRE, axis=1) - RADIUS - TOOL_RADIUS) >= CLEARANCE - 1e-4
+    init = np.linspace(lesson_2r.start, lesson_2r.goal, result.positions.shape[0])
+    ref_cost, _ = slsqp_reference(lesson_2r.start, lesson_2r.goal, result.positions.shape[0], init)
+    assert result.metrics["smoothness_cost"] == pytest.approx(ref_cost, rel=0.01)
+    assert result.metrics["kkt_residual"] < 1e-3
+
+
+def test_lesson_2r_with_swept_constraints_keeps_the_clearance(lesson_2r):
+    result = scopt.plan(lesson_2r)
+    assert result.success
+    assert result.metrics["min_distance_m"] >= CLEARANCE - 1e-3  # dense check, 0.01 rad steps
+
+
+def test_lesson_point_robot_breaks_the_symmetric_saddle():
+    problem = load_scene(SCENES / "lesson_point.yaml")
+    # the straight line runs through the disc's centre
+    line = np.linspace(problem.start, problem.goal, 41)
+    assert np.min(np.linalg.norm(line - CENTRE, axis=1)) < 1e-12
+    result = scopt.plan(problem)
+    assert result.success
+    assert result.metrics["min_distance_m"] >= CLEARANCE - 1e-3
+
+
+def test_planar_2r_with_every_link_checked():
+    problem = load_scene(SCENES / "planar2r_links.yaml")
+    straight = np.linspace(problem.start, problem.goal, 41)
+    assert not scopt.validate(problem, straight).valid  # the straight line is not an answer
+    result = scopt.plan(problem)
+    assert result.success, result.message
+    assert scopt.validate(problem, result.positions).valid
+
+
+@pytest.fixture(scope="module")
+def panda_shelf():
+    return load_scene(SCENES / "panda_shelf.yaml")
+
+
+@pytest.fixture(scope="module")
+def panda_shelf_result(panda_shelf):
+    return scopt.plan(panda_shelf)
+
+
+def test_panda_shelf_is_valid_with_the_margin(panda_shelf, panda_shelf_result):
+    result = panda_shelf_result
+    assert result.success, result.message
+    margin = result.metrics["safety_margin_m"]
+    assert result.metrics["min_distance_m"] >= margin - 1e-3
+    report = scopt.validate(panda_shelf, result.positions, resolution=0.005)
+    assert report.valid and report.min_distance >= margin - 1e-3
+    assert np.allclose(result.positions[0], panda_shelf.start) and np.allclose(result.positions[-1], panda_shelf.goal)
+
+
+def test_result_json_layout(panda_shelf_result, tmp_path):
+    path = tmp_path / "traj.json"
+    panda_shelf_result.to_json(path)
+    data = json.loads(path.read_text())
+    assert data["joint_names"] == [f"panda_joint{i}" for i in range(1, 8)]
+    assert np.array(data["positions"]).shape == panda_shelf_result.positions.shape
+    assert data["success"] is True and data["status"] == "converged"
+    for key in ("planning_time_s", "iterations", "qp_solves", "kkt_residual", "min_distance_m", "timings"):
+        assert key in data["metrics"]
+    assert {"collision_s", "qp_build_s", "qp_solve_s", "other_s"} <= set(data["metrics"]["timings"])
+
+
+@pytest.mark.parametrize("scene", ["lesson_2r.yaml", "planar2r_links.yaml", "panda_shelf.yaml"])
+def test_osqp_and_clarabel_agree(scene):
+    problem = load_scene(SCENES / scene)
+    a = scopt.plan(problem, solver="osqp")
+    b = scopt.plan(problem, solver="clarabel")
+    assert a.success and b.success
+    assert a.metrics["initialization"] == b.metrics["initialization"]
+    assert np.max(np.abs(a.positions - b.positions)) < 1e-2
+
+
+def test_goal_in_collision_is_infeasible_and_names_the_pair():
+    panda = scopt.load_robot("panda")
+    ready = np.array([panda.group_states["ready"][j] for j in panda.joint_names])
+    goal = ready.copy()
+    goal[0] = 0.6
+    hand = panda.link_position(goal, "panda_hand")
+    world = CollisionWorld(panda, [Obstacle.at("crate", Box((0.1, 0.1, 0.1)), position=hand)])
+    result = scopt.plan(Problem(panda, world, ready, goal))
+    assert result.status == "infeasible" and not result.success
+    assert "goal" in result.message and "crate" in result.message and "panda_hand" in result.message
+
+
+def test_unknown_solver_and_option_are_clear_errors(lesson_2r):
+    with pytest.raises(scopt.SolverNotFound, match="choose one of"):
+        scopt.plan(lesson_2r, solver="gurobi")
+    with pytest.raises(scopt.PlanningError, match="valid options"):
+        scopt.plan(lesson_2r, safety_marign=0.1)
+
+
+def test_budgets_give_their_status(panda_shelf):
+    result = scopt.plan(panda_shelf, max_iterations=2, restarts=0)
+    assert result.status == "max_iterations"
+    result = scopt.plan(panda_shelf, time_limit=1e-3, restarts=0)
+    assert result.status == "time_limit"
+
+
+def test_velocity_limits_hold(lesson_2r):
+    result = scopt.plan(lesson_2r, velocity_limits=True, duration=1.0)
+    assert result.success
+    dt = 1.0 / (result.positions.shape[0] - 1)
+    steps = np.abs(np.diff(result.positions, axis=0))
+    assert np.all(steps <= lesson_2r.robot.velocity_limits * dt + 1e-6)
