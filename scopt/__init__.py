@@ -6,7 +6,10 @@ The public surface: load a robot or a scene, plan, validate.
 from .collision import CollisionWorld, ContactSet, Obstacle
 from .errors import PlanningError, RobotModelError, SceneError, ScoptError, SolverNotFound
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
+from .options import PlannerOptions
+from .planner import plan
 from .problem import Problem
+from .result import Result
 from .robot import Robot
 from .urdf import load_robot, shipped_robots
 from .validate import ValidationReport, validate
@@ -15,7 +18,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "Obstacle",
-    "PlanningError", "Problem", "Robot", "RobotModelError", "SceneError", "ScoptError",
+    "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError", "ScoptError",
     "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot",
-    "pose_matrix", "shipped_robots", "validate",
+    "plan", "pose_matrix", "shipped_robots", "validate",
 ]

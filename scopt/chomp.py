@@ -8,51 +8,58 @@ waypoints X = Q[1:-1], (N-1, n), rad (m for prismatic joints). The objective is
 - f_smooth: the planner's finite-difference smoothness cost (`terms.smoothness_value`,
   weights velocity / acceleration / jerk of `PlannerOptions`), a convex quadratic in X
   with Hessian A (x) I_n, A = `reduced_smoothness(...)[0]`, (N-1, N-1), banded.
-- F_obs = sum over internal waypoints k and every pair p (robot-world and robot-robot)
-  closer than the query distance delta + eps of  c(d_kp) * s_kp,  m^3, with
-    c(d) = 1/2 (eps - (d - delta))^2        (the lesson's hinge on the obstacle inflated by
-                                             the safety margin delta, lesson sec. 3 and 6)
-    c(d) = -log((d - delta) / eps)          (option `chomp_barrier`, for d > delta; the
-                                             lesson's -log(d - delta), shifted to vanish at
-                                             the query distance; the hinge above for d <= delta)
-  and s_kp the workspace speed weight of CHOMP (Zucker et al. 2013, eq. 11): the arc
-  length element ||x(q_{k+1}) - x(q_{k-1})|| / 2, m per waypoint step, of a link-fixed
-  point x of the robot body (the mean of both bodies' speeds for a self pair).
+- F_obs, m^3: a sum over checked states j and every pair p (robot-world and robot-robot)
+  closer than the query distance delta + eps of  c(d_jp) * s_jp, with
+    c(d) = 1/2 (eps - (d - delta))^2   the lesson's hinge phi on obstacles inflated by the
+                                       safety margin delta (lesson sec. 3 and 6), or with
+                                       `chomp_barrier` the lesson's log barrier
+    c(d) = -log((d - delta) / eps)     for d > delta (shifted to vanish at delta + eps),
+                                       continued below delta + eps/10 by its quadratic
+                                       Taylor expansion (see `clearance_cost`),
+  and s_jp CHOMP's workspace speed weight (Zucker et al. 2013): the arc-length
+  element ||x_{j+1} - x_{j-1}|| / 2, m, of a link-fixed point x of the robot body (the
+  mean of both bodies' for a self pair), which makes F_obs ~ integral c ds: independent of
+  the timing and of N.
+- The checked states are the waypoints and `chomp_subdivisions - 1` evenly interpolated
+  states on each segment (`ChompObjective.checked_states`); the gradient reaches the
+  waypoints through the interpolation weights. With waypoints alone (subdivisions = 1)
+  two waypoints may straddle a thin board and every checked state look clear.
 
 The body point whose speed is measured is the centre of the collision body's bounding
 sphere, a material point of the link (CHOMP itself covers the robot by spheres and uses
 their centres as body points). The witness point of the closest pair is *not* link-fixed:
-it slides over the body's surface as q_k changes, so its speed would make F_obs depend on
-q_k in a way FCL gives no derivative for. With the sphere centre F_obs is a plain function
+it slides over the body's surface as q_j changes, so its speed would make F_obs depend on
+q_j in a way FCL gives no derivative for. With the sphere centre F_obs is a plain function
 of the waypoints and `ChompObjective.evaluate` returns its exact gradient (the chain rule
-through d(q_k) and through the speed's dependence on q_{k-1} and q_{k+1}); in the limit of
-fine waypoints this chain-rule gradient becomes CHOMP's functional gradient
-||x'|| J^T [(I - x'' x'^T) grad c - c kappa]. The witness distance d itself is exact:
-d d / d q_k = n^T J(p_robot) (minus n^T J(p_other) for a self pair), the envelope theorem.
+through d(q_j) and through the speed's dependence on q_{j-1} and q_{j+1}). That discrete
+gradient is what CHOMP's functional gradient ||x'|| J^T [(I - x^ x^T) grad c - c kappa]
+(x^ = x' / ||x'||, kappa the curvature vector) approximates for fine waypoints. The
+distance gradient is exact too: d d / d q = n^T J(p_robot) (minus n^T J(p_other) for a
+self pair), the witness points held fixed in their links (envelope theorem).
 
 The update is the covariant (natural) gradient step of the lesson, sec. 5:
 
     X <- clip(X - alpha A^{-1} grad_X U, q_min, q_max),   q_0, q_N reset,
 
-where A^{-1} is applied to all joints at once through one banded Cholesky factor
-(`CovariantMetric`), O(N n) per step. alpha is chosen by backtracking on U (projected
-Armijo rule), starting from twice the last accepted step and capped by `chomp_step`
-(alpha = 1 moves straight to the minimizer of f_smooth's quadratic model), and shortened
-further so that no joint moves more than `chomp_max_joint_step` in one iteration.
+A^{-1} applied to every joint at once through one banded Cholesky factor
+(`CovariantMetric`), O(N n) per step. alpha comes from backtracking on U (projected
+Armijo rule, `_line_search`), starting at min(chomp_step, twice the last accepted step):
+alpha = 1 moves straight to the minimizer of f_smooth's quadratic model, and the step is
+also shortened so that no joint moves more than `chomp_max_joint_step` per iteration.
 
 Symmetric saddles: on the lesson's point-robot scene the straight line runs through the
 disc's centre, where every distance gradient is parallel to the path and the covariant
 step has no sideways component. `initial_trajectory` therefore adds a tiny deterministic
 bump, amplitude `chomp_perturbation` (rad or m) along a unit direction drawn from
 `numpy.random.default_rng(opts.seed)`, to every initialization; the saddle is unstable,
-so the optimizer grows this bump into a detour on one side.
+so the descent grows this bump into a detour on one side.
 
-Stopping: 'converged' when the relative decrease of U over the last `chomp_window`
-iterations is below `chomp_tolerance` and every waypoint clears the safety margin (relaxed
-next to an endpoint that is itself closer, as the SCP optimizer does); 'infeasible' when U
-has stalled the same way but a waypoint is still too close (restarts are up to the
-caller); 'max_iterations' after `chomp_iterations`; 'time_limit' at the deadline. Only the
-waypoints are checked here; `scopt.plan` validates the path densely afterwards.
+Stopping: 'converged' when U fell by less than `chomp_tolerance` (relative) over the last
+`chomp_window` iterations, or no step lowers it, and every checked state clears the
+safety margin (relaxed next to an endpoint that is itself closer, as the SCP optimizer
+does); 'infeasible' when U stalls like that with a state still too close (the caller's
+restarts take over); 'max_iterations' after `chomp_iterations`; 'time_limit' at the
+deadline. `scopt.plan` validates the path densely afterwards.
 """
 
 from __future__ import annotations
@@ -70,6 +77,11 @@ from .terms import reduced_smoothness, smoothness_value
 #: number of waypoints over which the required clearance ramps up from an endpoint that is
 #: itself closer than the margin (the SCP optimizer's `CollisionPenalty` uses the same rule)
 ENDPOINT_RAMP = 3
+
+#: sufficient-decrease constant of the projected Armijo rule
+_ARMIJO = 1e-4
+#: a joint this close to a limit (rad or m) counts as at the limit
+_AT_LIMIT = 1e-9
 
 
 # --------------------------------------------------------------------------- the metric
@@ -95,22 +107,46 @@ class CovariantMetric:
         m = H_int.shape[0]
         orders = [o for o, w in weights.items() if w]
         self.bandwidth = min(max(orders), m - 1)
-        u = self.bandwidth
-        banded = np.zeros((u + 1, m))
-        for j in range(u + 1):  # upper form: banded[u - j, j:] holds the j-th superdiagonal
-            banded[u - j, j:] = H_int.diagonal(j)
-        self.banded = banded
-        self.factor = cholesky_banded(banded, lower=False)
+        self.banded = _upper_banded(H_int, self.bandwidth)  # (bandwidth + 1, N-1)
+        self.factor = cholesky_banded(self.banded, lower=False)
         self.matrix = H_int.tocsr()  # sparse (N-1, N-1), for products
         self.coupling = np.asarray(H_ie)  # (N-1, 2)
 
-    def solve(self, gradient: np.ndarray) -> np.ndarray:
-        """A^{-1} G for G (N-1, n): every joint's column at once, O(N n)."""
-        return cho_solve_banded((self.factor, False), gradient, check_finite=False)
+    def solve(self, gradient: np.ndarray, fixed: np.ndarray | None = None) -> np.ndarray:
+        """A^{-1} G for G (N-1, n): every joint's column at once, O(N n).
+
+        fixed: optional mask (N-1, n) of entries held still (a joint at its limit that the
+        gradient pushes outwards). Their rows of the result are 0 and a joint's free rows
+        solve its metric restricted to them, A_FF d_F = G_F (still banded: one extra banded
+        factorization, O(N), per joint with a fixed entry). This is Bertsekas' projected
+        Newton scaling; A^{-1} of the full metric would spread the push of a blocked entry
+        onto its neighbours and the clipped step need not descend.
+        """
+        out = cho_solve_banded((self.factor, False), gradient, check_finite=False)
+        if fixed is None or not np.any(fixed):
+            return out
+        for j in np.nonzero(fixed.any(axis=0))[0]:
+            free = np.nonzero(~fixed[:, j])[0]
+            out[:, j] = 0.0
+            if len(free):
+                # removing rows and columns of a banded matrix keeps it banded
+                banded = _upper_banded(self.matrix[free][:, free], min(self.bandwidth, len(free) - 1))
+                out[free, j] = cho_solve_banded((cholesky_banded(banded, lower=False), False), gradient[free, j],
+                                                check_finite=False)
+        return out
 
     def smoothness_gradient(self, positions: np.ndarray) -> np.ndarray:
         """d f_smooth / d X (N-1, n) of a trajectory Q (N+1, n)."""
         return self.matrix @ positions[1:-1] + self.coupling @ positions[[0, -1]]
+
+
+def _upper_banded(matrix, bandwidth: int) -> np.ndarray:
+    """LAPACK upper banded storage (bandwidth + 1, m) of a symmetric sparse (m, m) matrix:
+    row bandwidth - o holds the o-th superdiagonal, right-aligned."""
+    banded = np.zeros((bandwidth + 1, matrix.shape[0]))
+    for o in range(bandwidth + 1):
+        banded[bandwidth - o, o:] = matrix.diagonal(o)
+    return banded
 
 
 # --------------------------------------------------------------------------- clearance cost
@@ -131,7 +167,8 @@ def clearance_cost(distance, epsilon: float, margin: float, barrier: bool = Fals
     value, slope and curvature at margin + tau: a hinge-shaped penalty that keeps growing
     into the obstacle. A plain hinge below the margin would be cheaper than the barrier
     just above it, so the cost would *rise* as a point leaves the obstacle and no descent
-    method could get it out; the continuation makes c decreasing and C^2 everywhere.
+    method could get it out; with the continuation c is decreasing everywhere and C^2
+    below margin + eps (where its slope jumps from -1 / eps to 0; the hinge is C^1 there).
     """
     d = np.asarray(distance, dtype=float)
     gap = epsilon - (d - margin)  # > 0 inside the zone where the cost acts
@@ -159,7 +196,8 @@ def distance_gradients(kinematics, waypoint, contacts, link_of) -> np.ndarray:
     g = np.einsum("pc,pcn->pn", contacts.normal, J)
     selfp = contacts.other_body >= 0
     if np.any(selfp):
-        Jo = kinematics.point_jacobians(waypoint[selfp], link_of[contacts.other_body[selfp]], contacts.other_point[selfp])
+        Jo = kinematics.point_jacobians(waypoint[selfp], link_of[contacts.other_body[selfp]],
+                                        contacts.other_point[selfp])
         g[selfp] -= np.einsum("pc,pcn->pn", contacts.normal[selfp], Jo)
     return g
 
@@ -171,10 +209,11 @@ def distance_gradients(kinematics, waypoint, contacts, link_of) -> np.ndarray:
 class ChompEvaluation:
     """U and its parts at one trajectory.
 
-    total = smoothness + weight * obstacle; gradient: d total / d X, (N-1, n);
-    contacts: the pairs within the query distance at internal waypoints (config = waypoint
-    index in Q); min_distance: smallest of their distances, m (inf when none is within the
-    query distance); violation: (P,) max(0, required - d) per pair, m.
+    total = smoothness + weight * obstacle (obstacle = F_obs, m^3); gradient: d total / d X,
+    (N-1, n), or None; contacts: the P pairs within the query distance at the internal
+    checked states (config = index into `ChompObjective.checked_states`, R[s k] = Q[k]);
+    min_distance: the smallest of their distances, m (inf when no pair is within the query
+    distance); violation: (P,) max(0, required - d) per pair, m.
     """
 
     total: float
@@ -367,35 +406,43 @@ def initial_trajectory(problem, init: np.ndarray, opts: PlannerOptions) -> np.nd
     return Q
 
 
-def covariant_step(metric: CovariantMetric, gradient: np.ndarray) -> np.ndarray:
-    """The covariant direction A^{-1} grad U (N-1, n) (the lesson's H^{-1} grad J)."""
-    return metric.solve(gradient)
+def covariant_step(metric: CovariantMetric, gradient: np.ndarray, positions: np.ndarray | None = None,
+                   lower=None, upper=None) -> np.ndarray:
+    """The covariant direction A^{-1} grad U (N-1, n) (the lesson's H^{-1} grad J).
+
+    With the internal waypoints X (N-1, n) and the joint limits (n,), entries at a limit
+    whose gradient points out of the box are held still (see `CovariantMetric.solve`).
+    """
+    fixed = None
+    if positions is not None:
+        at_lower = (positions <= np.asarray(lower) + _AT_LIMIT) & (gradient > 0)
+        at_upper = (positions >= np.asarray(upper) - _AT_LIMIT) & (gradient < 0)
+        fixed = at_lower | at_upper
+    return metric.solve(gradient, fixed)
 
 
 def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) -> SQPOutcome:
     """Minimize U from `init` (N+1, n) by covariant gradient steps; see the module docstring.
 
     deadline: a time.perf_counter() value. Returns an `SQPOutcome` with qp_solves = 0,
-    penalty = lambda_c, cost = f_smooth at the end, violations over the waypoints (m),
-    kkt_residual = ||projected grad U||_inf and one log row per iteration.
+    penalty = lambda_c, cost = f_smooth at the end, violation_sum / violation_max =
+    sum / largest max(0, required - d) over the checked states (m), kkt_residual =
+    ||projected grad U||_inf and one log row per iteration (iteration 0: the start).
     """
     t_start = time.perf_counter()
     timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
     robot = problem.robot
     objective = ChompObjective(problem, opts)
-    metric = objective.metric
     lower, upper = robot.lower, robot.upper
     Q = initial_trajectory(problem, init, opts)
     ev = objective.evaluate(Q, timings=timings)
     history = [ev.total]
-    log = [_row(0, ev, 0.0)]
+    log = [_row(0, ev, 0.0, 0.0)]
     if opts.verbose:
         _print_row(log[-1], header=True)
-    alpha_cap = float(opts.chomp_step)
-    alpha = alpha_cap
+    alpha = float(opts.chomp_step)  # last accepted step
     status, message = None, ""
     iterations = 0
-    armijo = 1e-4
     while status is None:
         if iterations >= opts.chomp_iterations:
             status, message = "max_iterations", f"{iterations} CHOMP iterations without convergence"
@@ -404,56 +451,70 @@ def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) 
             status, message = "time_limit", "wall-time budget exhausted"
             break
         iterations += 1
-        direction = covariant_step(metric, ev.gradient)
-        largest = float(np.abs(direction).max(initial=0.0))
-        trial = min(alpha_cap, 2.0 * alpha)
-        if largest > 0:
-            trial = min(trial, opts.chomp_max_joint_step / largest)
-        accepted = None
-        for _ in range(opts.chomp_backtracks + 1):
-            Q_new = Q.copy()
-            Q_new[1:-1] = np.clip(Q[1:-1] - trial * direction, lower, upper)
-            moved = Q[1:-1] - Q_new[1:-1]
-            decrease = float(np.sum(ev.gradient * moved))  # first-order model decrease
-            if decrease <= 0:
-                break
-            ev_new = objective.evaluate(Q_new, timings=timings)
-            if ev_new.total <= ev.total - armijo * decrease and not _crosses_margin(objective, ev, ev_new):
-                accepted = (Q_new, ev_new, trial)
-                break
-            trial *= 0.5
+        direction = covariant_step(objective.metric, ev.gradient, Q[1:-1], lower, upper)
+        accepted = _line_search(objective, Q, ev, direction, alpha, lower, upper, opts, timings)
+        moved = 0.0
         if accepted is not None:
-            Q, ev, alpha = accepted
+            Q_new, ev, alpha = accepted
+            moved = float(np.abs(Q_new - Q).max())
+            Q = Q_new
         history.append(ev.total)
-        log.append(_row(iterations, ev, accepted[2] if accepted else 0.0))
-        if opts.verbose and (iterations % 10 == 0):
+        log.append(_row(iterations, ev, alpha if accepted else 0.0, moved))
+        if opts.verbose and iterations % 10 == 0:
             _print_row(log[-1])
-        feasible = ev.violation_max <= opts.constraint_tolerance
         window = opts.chomp_window
-        stalled = accepted is None
-        if not stalled and len(history) > window:
-            before = history[-1 - window]
-            stalled = (before - ev.total) <= opts.chomp_tolerance * max(abs(before), 1e-12)
-        if stalled:
-            if feasible:
-                status, message = "converged", (f"cost decrease below {opts.chomp_tolerance:g} over {window} iterations, "
-                                                f"every waypoint clear of the {objective.margin * 1000:.1f} mm margin")
-            else:
-                status, message = "infeasible", (f"stalled in a local minimum: waypoints within the margin by up to "
-                                                 f"{ev.violation_max * 1000:.2f} mm")
-    if opts.verbose:
+        if accepted is None:
+            reason = f"no step along the covariant direction lowers U ({opts.chomp_backtracks} halvings)"
+        elif len(history) > window and (history[-1 - window] - ev.total) <= opts.chomp_tolerance * abs(
+                history[-1 - window]):
+            reason = f"U fell by less than {opts.chomp_tolerance:g} (relative) over {window} iterations"
+        else:
+            continue
+        if ev.violation_max <= opts.constraint_tolerance:
+            status = "converged"
+            message = f"{reason}; every checked state clears the {objective.margin * 1000:.1f} mm margin"
+        else:
+            status, message = "infeasible", (f"stalled in a local minimum ({reason}) with states within the margin "
+                                             f"by up to {ev.violation_max * 1000:.2f} mm")
+    if opts.verbose and log[-1]["iteration"] % 10 != 0:
         _print_row(log[-1])
-    grad = ev.gradient
     X = Q[1:-1]
-    projected = X - np.clip(X - grad, lower, upper)
+    projected = X - np.clip(X - ev.gradient, lower, upper)
     timings["total_s"] = time.perf_counter() - t_start
     return SQPOutcome(Q, status, message, iterations, 0, objective.obstacle_weight, ev.smoothness,
                       ev.violation_sum, ev.violation_max, float(np.abs(projected).max(initial=0.0)), log, timings)
 
 
+def _line_search(objective, Q, ev, direction, alpha, lower, upper, opts, timings):
+    """Backtracking on U along the projected covariant direction: (Q_new, evaluation, step) or None.
+
+    The first trial step is min(chomp_step, 2 alpha), shortened so no joint moves more than
+    chomp_max_joint_step; a trial is accepted by the projected Armijo rule
+    U(new) <= U - 1e-4 * grad U . (X - X_new) and, with the barrier, only if no pair that
+    was clear of the margin crossed it; otherwise the step is halved.
+    """
+    largest = float(np.abs(direction).max(initial=0.0))
+    if largest == 0.0:
+        return None
+    trial = min(float(opts.chomp_step), 2.0 * alpha, opts.chomp_max_joint_step / largest)
+    for _ in range(opts.chomp_backtracks + 1):
+        Q_new = Q.copy()
+        Q_new[1:-1] = np.clip(Q[1:-1] - trial * direction, lower, upper)
+        decrease = float(np.sum(ev.gradient * (Q[1:-1] - Q_new[1:-1])))  # first-order model decrease
+        if decrease <= 0:
+            return None
+        ev_new = objective.evaluate(Q_new, timings=timings)
+        if ev_new.total <= ev.total - _ARMIJO * decrease and not _crosses_margin(objective, ev, ev_new):
+            return Q_new, ev_new, trial
+        trial *= 0.5
+    return None
+
+
 def _crosses_margin(objective: ChompObjective, old: ChompEvaluation, new: ChompEvaluation) -> bool:
-    """Barrier mode: True when a pair that was clear of the margin is at or inside it now
-    (the barrier would be infinite in between, so such a step jumped across it)."""
+    """Barrier mode: True when a pair that was clear of the margin is at or inside it now.
+
+    The barrier's job is strict feasibility: a state that has cleared the margin keeps it
+    (its quadratic continuation is finite, so Armijo alone would allow the crossing)."""
     if not objective.barrier or not len(new.contacts):
         return False
     m = objective.margin
@@ -470,15 +531,19 @@ def _keys(contacts, margin: float) -> set:
             for i in sel}
 
 
-def _row(iteration: int, ev: ChompEvaluation, step: float) -> dict:
+def _row(iteration: int, ev: ChompEvaluation, step: float, moved: float) -> dict:
+    """One log row: U, f_smooth, F_obs (unweighted, m^3), the accepted step alpha (0: none),
+    the largest joint motion of the step (rad or m), the smallest distance and violation (m)."""
     return {"iteration": iteration, "cost": ev.total, "smoothness": ev.smoothness, "obstacle": ev.obstacle,
-            "step": step, "min_distance": ev.min_distance, "max_violation": ev.violation_max}
+            "step": step, "max_joint_step": moved, "min_distance": ev.min_distance,
+            "max_violation": ev.violation_max}
 
 
 def _print_row(row: dict, header: bool = False) -> None:
     if header:
-        print(f"{'it':>5} {'U':>12} {'smooth':>11} {'obstacle':>11} {'step':>9} {'min d(mm)':>10} {'viol(mm)':>9}")
+        print(f"{'it':>5} {'U':>12} {'smooth':>11} {'obstacle':>11} {'alpha':>9} {'dq max':>9} "
+              f"{'min d(mm)':>10} {'viol(mm)':>9}")
     d = row["min_distance"]
     d_text = f"{d * 1000:>10.2f}" if np.isfinite(d) else f"{'-':>10}"
     print(f"{row['iteration']:>5} {row['cost']:>12.6g} {row['smoothness']:>11.5g} {row['obstacle']:>11.5g} "
-          f"{row['step']:>9.3g} {d_text} {row['max_violation'] * 1000:>9.3f}")
+          f"{row['step']:>9.3g} {row['max_joint_step']:>9.3g} {d_text} {row['max_violation'] * 1000:>9.3f}")

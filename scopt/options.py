@@ -52,9 +52,9 @@ class PlannerOptions:
     validation_resolution: float = 0.01  #: dense check: largest joint step between checked states, rad
     # --- CHOMP
     chomp_iterations: int = 400  #: CHOMP iteration budget
-    chomp_step: float = 1.0  #: CHOMP step size alpha (scaled by the metric)
+    chomp_step: float = 1.0  #: largest CHOMP step size alpha tried by the backtracking line search
     chomp_obstacle_weight: float = 50.0  #: weight lambda_c of the obstacle cost
-    chomp_epsilon: float = 0.05  #: CHOMP hinge clearance eps, m
+    chomp_epsilon: float = 0.05  #: width eps of CHOMP's hinge zone beyond the safety margin, m
     chomp_barrier: bool = False  #: use -log(d - delta) (delta = safety_margin) for points clear of delta
     chomp_max_joint_step: float = 0.1  #: largest joint motion of one CHOMP iteration, rad (or m)
     chomp_backtracks: int = 12  #: step halvings tried per CHOMP iteration before declaring a stall

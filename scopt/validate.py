@@ -45,7 +45,8 @@ class ValidationReport:
             why.append(f"joint {v['joint']} outside its limits at waypoint {v['time']:.2f} ({v['value']:.4f})")
         if self.first_collision is not None:
             c = self.first_collision
-            why.append(f"collision {c['pair']} at waypoint {c['time']:.2f} (depth {-c['distance'] * 1000:.1f} mm)")
+            why.append(f"collision {c['pair']} first at waypoint {c['time']:.2f}; deepest penetration "
+                       f"{-self.min_distance * 1000:.1f} mm ({self.min_distance_pair})")
         return "invalid: " + "; ".join(why)
 
 
