@@ -27,6 +27,13 @@ class UsageError(Exception):
     """Bad command-line arguments (exit status 2, one line on stderr)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line ("scopt: error: ...", exit status 2), like scene errors."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see: {self.prog} --help)")
+
+
 # =========================================================================== shared helpers
 
 
@@ -175,7 +182,7 @@ SUBCOMMANDS = {
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    parser = argparse.ArgumentParser(prog="scopt", description="Smooth, collision-free robot arm trajectories "
+    parser = _Parser(prog="scopt", description="Smooth, collision-free robot arm trajectories "
                                                               "by sequential convex optimization.")
     parser.add_argument("--version", action="version", version=f"scopt {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -190,8 +197,11 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, --version, or argparse's own usage errors (already printed)
+    except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    except UsageError as exc:
+        print(f"scopt: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT

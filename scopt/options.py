@@ -44,7 +44,9 @@ class PlannerOptions:
     time_limit: float = 30.0  #: wall-time budget of the whole plan call, s
     # --- QP solver
     qp_regularization: float = 1e-2  #: proximal weight rho/2 ||x - x_k||^2 added to each QP (conditioning)
+    qp_regularization_final: float = 1e-4  #: once feasible, rho falls by 100x per convergence down to this
     solver: str = "osqp"  #: any sparse solver qpsolvers knows: osqp, clarabel, proxqp, piqp, highs, scs
+    qp_fallback_solver: str | None = "clarabel"  #: solver asked when `solver` fails on a QP (None: shrink at once)
     # --- restarts
     restarts: int = 8  #: extra initializations tried when the straight line does not end valid
     seed: int = 0  #: seed of the (deterministic) restart sequence

@@ -93,8 +93,10 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", **options) 
     result = _result(problem, outcome.positions, outcome.status, report.valid, outcome.message, opts,
                      optimizer, t0, outcome, report, name, attempts)
     totals.pop("total_s", None)
+    fallbacks = int(totals.pop("qp_fallbacks", 0))
     totals["other_s"] = max(0.0, result.metrics["planning_time_s"] - sum(totals.values()))
     result.metrics["timings"] = totals
+    result.metrics["qp_fallbacks"] = fallbacks
     return result
 
 
@@ -121,8 +123,9 @@ def initializations(problem, opts: PlannerOptions):
     """Deterministic sequence of (name, initial trajectory): the straight line, then detours.
 
     Detours pass through joint-space via points: towards the robot's home posture (the SRDF
-    'ready' state or the middle of the joint ranges), then seeded random offsets from the
-    midpoint of start and goal. Via points in collision are skipped.
+    'ready' state or the middle of the joint ranges), then the midpoint of start and goal
+    with one joint moved by 35 % of its range either way (a base swing, an elbow fold),
+    then seeded random offsets from that midpoint. Via points in collision are skipped.
     """
     robot, world = problem.robot, problem.world
     start, goal, M = problem.start, problem.goal, opts.waypoints
@@ -137,9 +140,14 @@ def initializations(problem, opts: PlannerOptions):
         home = np.array([home_state[j] for j in robot.joint_names])
     else:
         home = 0.5 * (lower + upper)
-    candidates = [("via home", 0.5 * (mid + home)), ("via home posture", home)]
-    rng = np.random.default_rng(opts.seed)
     span = upper - lower
+    candidates = [("via home", 0.5 * (mid + home)), ("via home posture", home)]
+    for j in range(robot.dof):  # one joint at a time, both ways: a base swing, an elbow fold, ...
+        for sign in (1.0, -1.0):
+            via = mid.copy()
+            via[j] += sign * 0.35 * span[j]
+            candidates.append((f"via {robot.joint_names[j]} {'+' if sign > 0 else '-'}", via))
+    rng = np.random.default_rng(opts.seed)
     produced = 0
     tries = 0
     for name, via in candidates:

@@ -6,6 +6,7 @@ A QP here is  min 1/2 z^T P z + q^T z  s.t.  G z <= h,  lb <= z <= ub  (sparse C
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +39,7 @@ SOLVER_SETTINGS = {
     "clarabel": dict(verbose=False),
     "proxqp": dict(eps_abs=1e-9, eps_rel=0.0, check_duality_gap=True, verbose=False),
     "piqp": dict(verbose=False),
-    "highs": dict(),
+    "highs": dict(output_flag=False),  # no banner on stdout
     "scs": dict(eps_abs=1e-7, eps_rel=1e-7, verbose=False),
 }
 
@@ -85,15 +86,45 @@ class QPSolution:
     message: str = ""
 
 
+_HIGHS_QUIET = False
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a copyright banner on stdout the first time a solver is made: swallow it."""
+    global _HIGHS_QUIET
+    if _HIGHS_QUIET:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _HIGHS_QUIET = True
+
+
 def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -> QPSolution:
     """Solve `qp` with `solver` via qpsolvers; failures come back as success=False, not raised."""
     import qpsolvers
+
+    if solver == "highs":
+        _silence_highs_banner()
 
     problem = qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
     settings = SOLVER_SETTINGS.get(solver, {})
     t0 = time.perf_counter()
     try:
-        sol = qpsolvers.solve_problem(problem, solver=solver, initvals=initvals, **settings)
+        with warnings.catch_warnings():  # the outcome is reported in QPSolution, not as warnings
+            warnings.simplefilter("ignore")
+            sol = qpsolvers.solve_problem(problem, solver=solver, initvals=initvals, **settings)
     except Exception as exc:  # a backend's own exception: report as a failed solve
         return QPSolution(None, None, None, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
     elapsed = time.perf_counter() - t0

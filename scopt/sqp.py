@@ -131,6 +131,13 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                 sol = solve_qp(qp, options.solver, initvals=init)
                 timings["qp_solve_s"] += sol.solve_time
                 qp_solves += 1
+                fallback = options.qp_fallback_solver
+                if not sol.success and fallback and fallback != options.solver:
+                    # A first-order solver can stall on a badly conditioned QP: ask the
+                    # interior-point fallback before shrinking the trust region.
+                    sol = solve_qp(qp, fallback, initvals=init)
+                    timings["qp_solve_s"] += sol.solve_time
+                    timings["qp_fallbacks"] = timings.get("qp_fallbacks", 0) + 1
                 if not sol.success:
                     failures += 1
                     delta *= options.trust_shrink
@@ -170,6 +177,13 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
         if status is not None:
             break
         if vmax0 <= options.constraint_tolerance:
+            if rho > options.qp_regularization_final:
+                # Proximal continuation: the proximal term damps the flat, low-frequency modes
+                # of the smoothness cost; weaken it and converge again for the true optimum.
+                rho = max(options.qp_regularization_final, rho * 0.01)
+                H_prox = (H + rho * sp.identity(nx, format="csc")).tocsc()
+                delta = max(delta, options.trust_region_initial * 0.5)
+                continue
             status, message = "converged", "converged with every constraint satisfied"
             break
         if vmax0 > options.stuck_violation:

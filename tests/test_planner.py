@@ -21,7 +21,7 @@ def tool_xy(q):
     return np.stack([0.7 * np.cos(q1) + 0.7 * np.cos(q12), 0.7 * np.sin(q1) + 0.7 * np.sin(q12)], axis=-1)
 
 
-def slsqp_reference(start, goal, waypoints, init):
+def slsqp_reference(start, goal, waypoints, init, centre=CENTRE, radius=RADIUS):
     """The same discretized problem solved by scipy's SLSQP: min acceleration cost s.t. the
     tool sphere keeps CLEARANCE from the disc at every internal waypoint."""
     n = 2
@@ -34,7 +34,7 @@ def slsqp_reference(start, goal, waypoints, init):
 
     def clearance(x):
         p = tool_xy(x.reshape(-1, n))
-        return np.linalg.norm(p - CENTRE, axis=1) - RADIUS - TOOL_RADIUS - CLEARANCE
+        return np.linalg.norm(p - centre, axis=1) - radius - TOOL_RADIUS - CLEARANCE
 
     res = minimize(cost, init[1:-1].ravel(), method="SLSQP", constraints=[{"type": "ineq", "fun": clearance}],
                    options={"maxiter": 500, "ftol": 1e-12})
@@ -58,6 +58,31 @@ def test_lesson_2r_is_valid_and_matches_slsqp(lesson_2r):
     assert result.metrics["kkt_residual"] < 1e-3
 
 
+def test_2r_detour_cost_matches_slsqp(lesson_2r):
+    # The lesson's arm and tool, with the disc moved into the tool's straight path (the
+    # lesson's own disc is never near the tool), so the clearance constraints are active.
+    robot = lesson_2r.robot
+    centre, radius = np.array([1.43, 0.54]), 0.12
+    world = CollisionWorld(robot, [Obstacle.at("disc", scopt.Cylinder(radius, 0.5), position=(*centre, 0.0))],
+                           links=["tool"])
+    problem = Problem(robot, world, lesson_2r.start, lesson_2r.goal)
+    # Discrete constraints only, as SLSQP has them (so the dense check may find the tool cutting
+    # a corner between waypoints: that is what the swept constraints are for).
+    # The detour is tiny (its raw acceleration cost is ~5e-6), so the cost is weighted up to
+    # stand well above penalty x FCL's distance noise in the l1 merit; the argmin is the same.
+    weight = 1000.0
+    result = scopt.plan(problem, waypoints=41, safety_margin=CLEARANCE, swept_collision=False, restarts=0,
+                        acceleration_weight=weight, cost_tolerance=1e-8, relative_cost_tolerance=1e-8)
+    assert result.status == "converged"
+    p = tool_xy(result.positions)
+    assert np.min(np.linalg.norm(p - centre, axis=1) - radius - TOOL_RADIUS) >= CLEARANCE - 1e-4
+    init = np.linspace(problem.start, problem.goal, 41)
+    straight_clearance = np.linalg.norm(tool_xy(init) - centre, axis=1) - radius - TOOL_RADIUS
+    assert straight_clearance.min() < CLEARANCE - 0.03  # the straight line is too close: constraints active
+    ref_cost, _ = slsqp_reference(problem.start, problem.goal, 41, init, centre, radius)
+    assert result.metrics["smoothness_cost"] / weight == pytest.approx(ref_cost, rel=0.01)
+
+
 def test_lesson_2r_with_swept_constraints_keeps_the_clearance(lesson_2r):
     result = scopt.plan(lesson_2r)
     assert result.success
@@ -66,9 +91,8 @@ def test_lesson_2r_with_swept_constraints_keeps_the_clearance(lesson_2r):
 
 def test_lesson_point_robot_breaks_the_symmetric_saddle():
     problem = load_scene(SCENES / "lesson_point.yaml")
-    # the straight line runs through the disc's centre
-    line = np.linspace(problem.start, problem.goal, 41)
-    assert np.min(np.linalg.norm(line - CENTRE, axis=1)) < 1e-12
+    # the straight line runs through the disc's centre: every normal is along the line
+    assert problem.start[1] == problem.goal[1] == CENTRE[1] and problem.start[0] < CENTRE[0] < problem.goal[0]
     result = scopt.plan(problem)
     assert result.success
     assert result.metrics["min_distance_m"] >= CLEARANCE - 1e-3
@@ -117,9 +141,13 @@ def test_result_json_layout(panda_shelf_result, tmp_path):
 
 @pytest.mark.parametrize("scene", ["lesson_2r.yaml", "planar2r_links.yaml", "panda_shelf.yaml"])
 def test_osqp_and_clarabel_agree(scene):
+    # Converged tightly, both solvers reach the same local optimum. (With the default
+    # tolerances, 1e-4 on the model improvement as in TrajOpt, flat optima can differ
+    # by a few hundredths of a radian.)
     problem = load_scene(SCENES / scene)
-    a = scopt.plan(problem, solver="osqp")
-    b = scopt.plan(problem, solver="clarabel")
+    tight = dict(cost_tolerance=1e-6, relative_cost_tolerance=1e-6)
+    a = scopt.plan(problem, solver="osqp", **tight)
+    b = scopt.plan(problem, solver="clarabel", **tight)
     assert a.success and b.success
     assert a.metrics["initialization"] == b.metrics["initialization"]
     assert np.max(np.abs(a.positions - b.positions)) < 1e-2
