@@ -72,7 +72,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from .options import PlannerOptions
 from .sqp import SQPOutcome
-from .terms import reduced_smoothness, smoothness_value
+from .terms import EndpointClearance, reduced_smoothness, smoothness_value
 
 #: number of waypoints over which the required clearance ramps up from an endpoint that is
 #: itself closer than the margin (the SCP optimizer's `CollisionPenalty` uses the same rule)
@@ -255,32 +255,13 @@ class ChompObjective:
         self.subdivisions = int(opts.chomp_subdivisions)
         if self.subdivisions < 1:
             raise ValueError(f"chomp_subdivisions must be at least 1, got {opts.chomp_subdivisions}")
-        self._end_clearance = [self._near_pairs(problem.start), self._near_pairs(problem.goal)]
-
-    def _near_pairs(self, q) -> dict:
-        """Pair key (body, obstacle, other_body) -> distance for pairs closer than the margin at q."""
-        c = self.world.distances(q, query_distance=self.margin, self_collision=self.self_collision)
-        out: dict = {}
-        for i in range(len(c)):
-            key = (int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
-            out[key] = min(out.get(key, np.inf), float(c.distance[i]))
-        return out
+        self.requirement = EndpointClearance(self.world, problem.start, problem.goal, self.num_waypoints,
+                                             self.margin, self.self_collision, ENDPOINT_RAMP)
 
     def required_clearance(self, contacts) -> np.ndarray:
         """Clearance (P,) each pair of `contacts` (config = index of the checked state) must
-        reach, m: the margin, relaxed next to an endpoint where the same pair is already
-        closer (from half that clearance up to the margin over `ENDPOINT_RAMP` waypoints)."""
-        req = np.full(len(contacts), self.margin)
-        if not (self._end_clearance[0] or self._end_clearance[1]):
-            return req
-        N = self.num_waypoints - 1
-        for i in range(len(contacts)):
-            key = (int(contacts.body[i]), int(contacts.obstacle[i]), int(contacts.other_body[i]))
-            t = contacts.config[i] / self.subdivisions  # position along the trajectory, waypoints
-            for clearance, steps in ((self._end_clearance[0].get(key), t), (self._end_clearance[1].get(key), N - t)):
-                if clearance is not None:
-                    req[i] = min(req[i], max(0.0, clearance) * 0.5 + self.margin * steps / ENDPOINT_RAMP)
-        return req
+        reach, m: the margin, relaxed next to an endpoint (`EndpointClearance`)."""
+        return self.requirement.required(contacts, contacts.config / self.subdivisions)
 
     def checked_states(self, positions: np.ndarray) -> np.ndarray:
         """The states R (s N + 1, n) where the obstacle cost is evaluated: every waypoint of

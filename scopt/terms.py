@@ -184,12 +184,50 @@ def project_to_limits(positions: np.ndarray, lower: np.ndarray, upper: np.ndarra
 # --------------------------------------------------------------------------- collision
 
 
+class EndpointClearance:
+    """The clearance each pair must reach: the safety margin, relaxed next to an endpoint.
+
+    Many real goals sit closer to an object than any sensible margin (a grasp: 2.7 mm in the
+    MotionBenchMaker problems). For a pair that is closer than the margin at the start or the
+    goal, the requirement rises linearly from half its clearance there to the margin over
+    `ramp` waypoints, so such endpoints stay reachable. Shared by the SCP and CHOMP optimizers.
+    """
+
+    def __init__(self, world, start, goal, num_waypoints: int, margin: float,
+                 self_collision: bool = True, ramp: int = 3):
+        self.margin, self.ramp = float(margin), max(1, int(ramp))
+        self.segments = num_waypoints - 1
+        self.at_endpoint = [self._near_pairs(world, q, self_collision) for q in (start, goal)]
+
+    def _near_pairs(self, world, q, self_collision) -> dict:
+        """(body, obstacle, other_body) -> distance, for pairs closer than the margin at q."""
+        c = world.distances(q, query_distance=self.margin, self_collision=self_collision)
+        out: dict = {}
+        for i in range(len(c)):
+            key = (int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
+            out[key] = min(out.get(key, np.inf), float(c.distance[i]))
+        return out
+
+    def required(self, contacts, position) -> np.ndarray:
+        """Required clearance (P,), m, for the pairs of `contacts` at `position` (P,): the place
+        along the trajectory in waypoint units (k for waypoint k, k + 0.5 for a segment)."""
+        req = np.full(len(contacts), self.margin)
+        if not (self.at_endpoint[0] or self.at_endpoint[1]):
+            return req
+        for i in range(len(contacts)):
+            key = (int(contacts.body[i]), int(contacts.obstacle[i]), int(contacts.other_body[i]))
+            for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
+                                     (self.at_endpoint[1].get(key), self.segments - position[i])):
+                if clearance is not None:
+                    req[i] = min(req[i], max(0.0, clearance) * 0.5 + self.margin * steps / self.ramp)
+        return req
+
+
 class CollisionPenalty(HingePenalty):
     """l1 hinge on d_required - sd for every near pair: discrete at waypoints, swept between them.
 
     d_required is the safety margin, relaxed near an endpoint that is itself closer than the
-    margin: a pair's requirement rises linearly from its clearance at the endpoint to the
-    margin over `ramp` waypoints, so grasps a few millimetres from an object stay feasible.
+    margin (`EndpointClearance`), so grasps a few millimetres from an object stay feasible.
     Pairs with sd > d_required + buffer are not linearized (their hinge is zero nearby).
     """
 
@@ -204,33 +242,10 @@ class CollisionPenalty(HingePenalty):
         self.swept_buffer = 0.25 * self.buffer
         self.dof = self.robot.dof
         self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
-        # Endpoint clearance of every pair that is closer than the margin at an endpoint.
-        self._end_clearance = [{}, {}]
-        for e, q in enumerate((self.start, self.goal)):
-            c = world.distances(q, query_distance=self.margin, self_collision=self_collision)
-            for i in range(len(c)):
-                key = (int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
-                self._end_clearance[e][key] = min(self._end_clearance[e].get(key, np.inf), float(c.distance[i]))
+        self.requirement = EndpointClearance(world, self.start, self.goal, num_waypoints, self.margin,
+                                             self_collision, self.ramp)
         self._cache_key = None
         self._cache = None
-
-    # -- requirements
-    def _required(self, positions_k: np.ndarray, keys: list, swept: bool) -> np.ndarray:
-        """Required clearance per pair: `positions_k` (P,) waypoint index (segment start if swept)."""
-        N = self.num_waypoints - 1
-        req = np.full(len(keys), self.margin)
-        for i, (k, key) in enumerate(zip(positions_k, keys)):
-            r = self.margin
-            c0 = self._end_clearance[0].get(key)
-            cN = self._end_clearance[1].get(key)
-            steps_from_start = k + (0.5 if swept else 0.0)
-            steps_from_goal = N - k - (0.5 if swept else 0.0)
-            if c0 is not None:
-                r = min(r, max(0.0, c0) * 0.5 + self.margin * steps_from_start / self.ramp)
-            if cN is not None:
-                r = min(r, max(0.0, cN) * 0.5 + self.margin * steps_from_goal / self.ramp)
-            req[i] = r
-        return req
 
     # -- queries
     def _query(self, trajectory: np.ndarray):
@@ -269,9 +284,8 @@ class CollisionPenalty(HingePenalty):
         for kind, c in parts:
             if not len(c):
                 continue
-            keys = list(zip(c.body.tolist(), c.obstacle.tolist(), c.other_body.tolist()))
-            req = self._required(c.config, keys, swept=kind != "discrete")
-            out.append((kind, c, req - c.distance))
+            position = c.config + (0.0 if kind == "discrete" else 0.5)
+            out.append((kind, c, self.requirement.required(c, position) - c.distance))
         return kin, out
 
     def residuals(self, trajectory: np.ndarray) -> np.ndarray:

@@ -139,13 +139,14 @@ def test_result_json_layout(panda_shelf_result, tmp_path):
     assert {"collision_s", "qp_build_s", "qp_solve_s", "other_s"} <= set(data["metrics"]["timings"])
 
 
-@pytest.mark.parametrize("scene", ["lesson_2r.yaml", "planar2r_links.yaml", "panda_shelf.yaml"])
-def test_osqp_and_clarabel_agree(scene):
-    # Converged tightly, both solvers reach the same local optimum. (With the default
-    # tolerances, 1e-4 on the model improvement as in TrajOpt, flat optima can differ
-    # by a few hundredths of a radian.)
+@pytest.mark.parametrize("scene, tolerance", [("lesson_2r.yaml", None), ("panda_shelf.yaml", None),
+                                              ("planar2r_links.yaml", 1e-6)])
+def test_osqp_and_clarabel_agree(scene, tolerance):
+    # Both solvers reach the same local optimum. The 2R detour's optimum is flat: with the
+    # default tolerance (1e-4 on the model improvement, as in TrajOpt) the two stop 0.08 rad
+    # apart, so it is converged tightly here.
     problem = load_scene(SCENES / scene)
-    tight = dict(cost_tolerance=1e-6, relative_cost_tolerance=1e-6)
+    tight = {} if tolerance is None else dict(cost_tolerance=tolerance, relative_cost_tolerance=tolerance)
     a = scopt.plan(problem, solver="osqp", **tight)
     b = scopt.plan(problem, solver="clarabel", **tight)
     assert a.success and b.success
