@@ -4,7 +4,7 @@
 # level: the goal puts the hand 0.72 m out, level and pointing into the shelf, with link6
 # 22 mm above the board below it.
 # What makes it hard: the straight joint-space line lifts the wrist through the board
-# above the middle level (link5-link7 go up to 48 mm into board_2), so the path has to
+# above the middle level (link5-link7 go up to 44 mm into board_2), so the path has to
 # dip under that board's front edge and then slide in, with only 26 cm between boards
 # and about 2 cm of clearance at the goal. Every link of the arm is checked, against the
 # shelf and against itself.

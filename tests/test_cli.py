@@ -20,7 +20,7 @@ def run(*args):
 
 def broken_scene(tmp_path):
     path = tmp_path / "broken.yaml"
-    path.write_text("robot: point2d\nstart: [0, 0]\ngoal: [0, 0, 0]\n")
+    path.write_text("robot: point2d\nstart: [0, 0]\ngoal: [0, 0]\ncolour: red\n")
     return path
 
 
@@ -51,7 +51,7 @@ def test_inspect_broken_scene_subprocess(tmp_path):
     assert "Traceback" not in err
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert lines[0].startswith("scopt: error: ") and str(path) in lines[0] and "goal" in lines[0]
+    assert lines[0].startswith("scopt: error: ") and str(path) in lines[0] and "colour" in lines[0]
 
 
 def test_inspect_broken_scene_main(tmp_path, capsys):
@@ -83,7 +83,8 @@ def test_inspect_invalid_start_exits_1(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [["inspect"], ["inspect", "a.yaml", "--moveit-scene", "s.yaml"],
-                                  ["inspect", "--moveit-scene", "s.yaml"]])
+                                  ["inspect", "--moveit-scene", "s.yaml"], ["inspect", "--bogus", "a.yaml"],
+                                  ["frobnicate"]])
 def test_usage_errors_are_one_line(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -288,7 +287,14 @@ def test_moveit_import_of_every_mbm_problem():
         primitives = sum(len(o["primitives"]) for o in scene["world"]["collision_objects"])
         assert len(p.world.obstacles) == primitives
         assert {o.name for o in p.world.obstacles} == {o["id"] for o in scene["world"]["collision_objects"]}
-        # Start and goal are collision-free (dataset facts), with the fingers open as in the URDF.
+
+
+def test_moveit_import_places_obstacles_right():
+    """With the dataset's own Panda (real meshes) every start and goal is collision-free, as
+    measured for these files; this catches wrong poses, cylinder dimension order or ACM use."""
+    urdf, srdf = shared_data("panda", "panda.urdf"), shared_data("panda", "panda.srdf")
+    for scene_path, request_path in mbm_pairs():
+        p = load_scene(scene_path, request_path, urdf=urdf, srdf=srdf)
         d = p.world.distances(np.stack([p.start, p.goal]), query_distance=0.0)
         assert len(d) == 0, (p.name, [p.world.describe_pair(d, i) for i in range(len(d))])
 
@@ -349,10 +355,9 @@ def test_moveit_synthetic_object_pose_meshes_and_acm(tmp_path):
     np.testing.assert_allclose(p.world.obstacles[3].pose[:3, 3], [0.5, 0.3, 0.4])
     assert isinstance(p.world.obstacles[1].shape, Cylinder) and p.world.obstacles[1].shape.length == 0.2
     assert isinstance(p.world.obstacles[3].shape, ConvexMesh)
-    hand = p.robot.collision_links.index("panda_hand")
     pairs = {(p.robot.collision_bodies[b].link, p.world.obstacles[o].name) for b, o in p.world.world_pairs}
-    assert not any(link == "panda_hand" and obs.startswith("can") for link, obs in pairs)
-    assert ("panda_hand", "table") in pairs and hand >= 0
+    assert not any(link == "panda_hand" and obs.startswith("can") for link, obs in pairs)  # the ACM allows them
+    assert ("panda_hand", "table") in pairs and ("panda_link7", "can/2") in pairs
     assert p.name == f"{tmp_path.name}/scene0001"
 
 
