@@ -16,7 +16,7 @@ import fcl
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .geometry import Capsule, ConvexMesh, Cylinder, Shape, Sphere, pose_matrix
+from .geometry import Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
@@ -128,6 +128,12 @@ class CollisionWorld:
         self._pair_id = np.full((len(bodies), max(1, len(self.obstacles))), -1, dtype=int)
         self._pair_id[self.world_pairs[:, 0], self.world_pairs[:, 1]] = np.arange(len(self.world_pairs))
         self._hull_excess = np.array([_hull_excess(b.shape) for b in bodies])
+        # GJK stops within ~1e-5 m on curved shapes; sphere-vs-primitive pairs are done exactly.
+        self._analytic = np.zeros((len(bodies), max(1, len(self.obstacles))), dtype=bool)
+        for bi, body in enumerate(bodies):
+            for oi, obstacle in enumerate(self.obstacles):
+                self._analytic[bi, oi] = isinstance(body.shape, Sphere) and isinstance(
+                    obstacle.shape, (Box, Sphere, Cylinder, Capsule))
         # Self pairs (body_a, body_b).
         link_pairs = robot.self_collision_pairs(extra_allowed=allowed_pairs) if self_collision else []
         link_pairs = {frozenset(p) for p in link_pairs if p[0] in self.links and p[1] in self.links}
@@ -198,10 +204,16 @@ class CollisionWorld:
             gap = self._obstacle_gap(centres[m_idx, b_idx], self._body_radius[b_idx], o_idx)
             for k in np.nonzero(gap < query_distance)[0]:
                 m, b, o = m_idx[k], b_idx[k], o_idx[k]
-                T = poses[m, b]
-                d, pa, pb = self._exact(self._set_pose(b, T), self._obs_fcl[o])
+                if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
+                    d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
+                                                        self.obstacles[o].shape, self._obs_pose[o])
+                    self.exact_calls += 1
+                else:
+                    d, pa, pb = self._exact(self._set_pose(b, poses[m, b]), self._obs_fcl[o])
+                    n = None
                 if d < query_distance:
-                    n = self._normal(d, pa, pb, centres[m, b] - self._obs_pose[o, :3, 3])
+                    if n is None:
+                        n = self._normal(d, pa, pb, centres[m, b] - self._obs_pose[o, :3, 3])
                     rows.append((m, b, -1, o, d, pa, pb, n))
         if self_collision and len(self.self_pairs):
             m_idx, p_idx = np.divmod(np.arange(M * len(self.self_pairs)), len(self.self_pairs))
@@ -321,6 +333,60 @@ class CollisionWorld:
         return ok
 
 
+def _sphere_to_primitive(centre, radius, shape, pose):
+    """Exact signed distance of a sphere (centre (3,), world; radius, m) to a primitive obstacle.
+
+    Returns (distance, witness on the sphere, witness on the obstacle, unit normal from the
+    obstacle to the sphere), all in world coordinates.
+    """
+    R, t = pose[:3, :3], pose[:3, 3]
+    c = R.T @ (centre - t)
+    if isinstance(shape, Sphere):
+        surface, normal, inside = _closest_on_ball(c, np.zeros(3), shape.radius)
+    elif isinstance(shape, Capsule):
+        axis_point = np.array([0.0, 0.0, np.clip(c[2], -shape.length / 2, shape.length / 2)])
+        surface, normal, inside = _closest_on_ball(c, axis_point, shape.radius)
+    elif isinstance(shape, Box):
+        h = np.asarray(shape.size) / 2
+        q = np.clip(c, -h, h)
+        if np.any(np.abs(c) > h):
+            v = c - q
+            normal, surface, inside = v / np.linalg.norm(v), q, False
+        else:  # inside: leave through the nearest face
+            i = int(np.argmin(h - np.abs(c)))
+            sign = 1.0 if c[i] >= 0 else -1.0
+            normal = np.zeros(3)
+            normal[i] = sign
+            surface = c.copy()
+            surface[i] = sign * h[i]
+            inside = True
+    else:  # Cylinder along z
+        rc, hz = shape.radius, shape.length / 2
+        rho = np.hypot(c[0], c[1])
+        u = np.array([c[0] / rho, c[1] / rho, 0.0]) if rho > 1e-12 else np.array([1.0, 0.0, 0.0])
+        if rho > rc or abs(c[2]) > hz:
+            q = np.array([0.0, 0.0, np.clip(c[2], -hz, hz)]) + min(rho, rc) * u
+            v = c - q
+            normal, surface, inside = v / np.linalg.norm(v), q, False
+        elif rc - rho < hz - abs(c[2]):
+            normal, surface, inside = u, np.array([rc * u[0], rc * u[1], c[2]]), True
+        else:
+            sign = 1.0 if c[2] >= 0 else -1.0
+            normal, surface, inside = np.array([0.0, 0.0, sign]), np.array([c[0], c[1], sign * hz]), True
+    gap = np.linalg.norm(c - surface)
+    d = (-gap if inside else gap) - radius
+    n_world = R @ normal
+    return d, centre - radius * n_world, R @ surface + t, n_world
+
+
+def _closest_on_ball(c, centre, r):
+    """Closest point on a ball's surface to c, the outward normal there, and whether c is inside."""
+    v = c - centre
+    norm = np.linalg.norm(v)
+    normal = v / norm if norm > 1e-12 else np.array([0.0, 0.0, 1.0])
+    return centre + r * normal, normal, norm < r
+
+
 def _hull_excess(shape) -> float:
     """How far the hull of a shape's `hull_points` may stick out of the shape itself, m."""
     if isinstance(shape, Capsule):
@@ -413,17 +479,18 @@ class _SweptHull:
             centre = witness + r * normal  # the witness sits r below the closest centre
             t = float(np.clip((centre - a) @ axis / (axis @ axis), 0.0, 1.0))
             return 1.0 - t, a - r * normal, b - r * normal
-        # The triangle that holds the witness: on its plane, inside its edges.
+        # The triangle that holds the witness: on its plane, inside its edges. A flat face of
+        # the hull is split into many coplanar triangles, so look at all of them.
         plane_gap = np.abs(self.planes[:, :3] @ witness + self.planes[:, 3])
-        order = np.argsort(plane_gap)[:8]
-        best, best_err = None, np.inf
-        for f in order:
-            A, B, C = self.vertices[self.triangles[f]]
-            lam = _barycentric(witness, A, B, C)
-            err = plane_gap[f] + max(0.0, -lam.min())
-            if err < best_err:
-                best, best_err = (f, np.clip(lam, 0.0, None) / max(np.clip(lam, 0.0, None).sum(), 1e-15)), err
-        f, lam = best
+        near = np.nonzero(plane_gap <= plane_gap.min() + 1e-6)[0]
+        candidates = np.union1d(near, np.argsort(plane_gap)[:8])
+        tri = self.vertices[self.triangles[candidates]]  # (C, 3, 3)
+        lam = _barycentric_many(witness, tri[:, 0], tri[:, 1], tri[:, 2])  # (C, 3)
+        err = plane_gap[candidates] + np.maximum(0.0, -lam.min(axis=1))
+        i = int(np.argmin(err))
+        f = candidates[i]
+        lam = np.clip(lam[i], 0.0, None)
+        lam = lam / max(lam.sum(), 1e-15)
         idx = self.triangles[f]
         from_first = self.first[idx]
         alpha = float(lam[from_first].sum())
@@ -434,14 +501,16 @@ class _SweptHull:
         return alpha, p0, p1
 
 
-def _barycentric(p, a, b, c) -> np.ndarray:
-    """Barycentric coordinates (3,) of the projection of p onto the plane of triangle abc."""
-    v0, v1, v2 = b - a, c - a, p - a
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-    d20, d21 = v2 @ v0, v2 @ v1
+def _barycentric_many(p, a, b, c) -> np.ndarray:
+    """Barycentric coordinates (C, 3) of p's projection onto each triangle (a, b, c: (C, 3))."""
+    v0, v1, v2 = b - a, c - a, p[None, :] - a
+    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
     denom = d00 * d11 - d01 * d01
-    if abs(denom) < 1e-18:
-        return np.array([1.0, 0.0, 0.0])
-    v = (d11 * d20 - d01 * d21) / denom
-    w = (d00 * d21 - d01 * d20) / denom
-    return np.array([1.0 - v - w, v, w])
+    ok = np.abs(denom) > 1e-18
+    denom = np.where(ok, denom, 1.0)
+    v = np.where(ok, (d11 * d20 - d01 * d21) / denom, 0.0)
+    w = np.where(ok, (d00 * d21 - d01 * d20) / denom, 0.0)
+    return np.stack([1.0 - v - w, v, w], axis=1)
+
+

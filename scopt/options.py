@@ -49,7 +49,8 @@ class PlannerOptions:
     qp_fallback_solver: str | None = "clarabel"  #: solver asked when `solver` fails on a QP (None: shrink at once)
     # --- restarts
     restarts: int = 8  #: extra initializations tried when the straight line does not end valid
-    seed: int = 0  #: seed of the (deterministic) restart sequence
+    seed: int = 0  #: seed of the (deterministic) restart sequence and tie-breaking bump
+    init_perturbation: float = 1e-3  #: seeded bump added to every initialization to break symmetric saddles, rad
     # --- validation
     validation_resolution: float = 0.01  #: dense check: largest joint step between checked states, rad
     # --- CHOMP

@@ -127,6 +127,29 @@ def initializations(problem, opts: PlannerOptions):
     with one joint moved by 35 % of its range either way (a base swing, an elbow fold),
     then seeded random offsets from that midpoint. Via points in collision are skipped.
     """
+    for name, trajectory in _initial_paths(problem, opts):
+        yield name, _with_tie_break(trajectory, opts)
+
+
+def _with_tie_break(trajectory: np.ndarray, opts: PlannerOptions) -> np.ndarray:
+    """Add a seeded bump of `init_perturbation` (rad) along a random joint-space direction.
+
+    A straight line through the middle of a symmetric obstacle is a saddle: every normal is
+    along the line and no gradient points sideways. The bump (a half sine over the internal
+    waypoints, endpoints untouched) breaks the tie deterministically; `seed` picks the side.
+    """
+    if opts.init_perturbation <= 0:
+        return trajectory
+    rng = np.random.default_rng(opts.seed)
+    direction = rng.normal(size=trajectory.shape[1])
+    direction /= np.linalg.norm(direction)
+    profile = np.sin(np.linspace(0.0, np.pi, len(trajectory)))
+    out = trajectory + opts.init_perturbation * profile[:, None] * direction
+    out[0], out[-1] = trajectory[0], trajectory[-1]
+    return out
+
+
+def _initial_paths(problem, opts: PlannerOptions):
     robot, world = problem.robot, problem.world
     start, goal, M = problem.start, problem.goal, opts.waypoints
     yield "straight line", straight_line(start, goal, M)

@@ -5,6 +5,7 @@ A QP here is  min 1/2 z^T P z + q^T z  s.t.  G z <= h,  lb <= z <= ub  (sparse C
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 from dataclasses import dataclass
@@ -89,6 +90,32 @@ class QPSolution:
 _HIGHS_QUIET = False
 
 
+@contextlib.contextmanager
+def _quiet_stdout(active: bool):
+    """Send what C code prints on stdout to /dev/null (OSQP prints polishing notes even when quiet)."""
+    if not active:
+        yield
+        return
+    import os
+    import sys
+
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured): nothing to guard
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
 def _silence_highs_banner() -> None:
     """HiGHS prints a copyright banner on stdout the first time a solver is made: swallow it."""
     global _HIGHS_QUIET
@@ -122,7 +149,8 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
     settings = SOLVER_SETTINGS.get(solver, {})
     t0 = time.perf_counter()
     try:
-        with warnings.catch_warnings():  # the outcome is reported in QPSolution, not as warnings
+        with warnings.catch_warnings(), _quiet_stdout(solver == "osqp"):
+            # the outcome is reported in QPSolution, not as warnings (nor as OSQP's polishing notes)
             warnings.simplefilter("ignore")
             sol = qpsolvers.solve_problem(problem, solver=solver, initvals=initvals, **settings)
     except Exception as exc:  # a backend's own exception: report as a failed solve

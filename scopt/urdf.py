@@ -20,6 +20,8 @@ ROBOTS_DIR = Path(__file__).parent / "robots"
 
 def shipped_robots() -> list:
     """Names of the robots shipped with scopt (loadable with `load_robot(name)`)."""
+    if not ROBOTS_DIR.is_dir():
+        return []
     return sorted(p.name for p in ROBOTS_DIR.iterdir() if (p / f"{p.name}.urdf").is_file())
 
 
@@ -169,7 +171,10 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
         mimic = None
         me = je.find("mimic")
         if me is not None:
-            mimic = (me.get("joint"), float(me.get("multiplier", "1")), float(me.get("offset", "0")))
+            try:
+                mimic = (me.get("joint"), float(me.get("multiplier", "1")), float(me.get("offset", "0")))
+            except ValueError:
+                raise RobotModelError("mimic multiplier and offset must be numbers", path=path, field=f"{field}/mimic") from None
         joints.append(Joint(name, jtype, parent, child, _origin(je, path, field), axis, lower, upper, velocity, mimic))
 
     children = {j.child for j in joints}
@@ -257,5 +262,10 @@ def parse_srdf(srdf_path, joints) -> tuple:
             groups[g.get("name")] = list(dict.fromkeys(names))
     states = {}
     for s in root.findall("group_state"):
-        states[s.get("name")] = {j.get("name"): float(j.get("value")) for j in s.findall("joint")}
+        try:
+            values = {j.get("name"): float(j.get("value")) for j in s.findall("joint")}
+        except (TypeError, ValueError):
+            raise RobotModelError("joint values must be numbers", path=path, field=f"group_state[{s.get('name')}]") from None
+        # States of the planning groups come first; a later group's state never hides one.
+        states.setdefault(s.get("name"), values)
     return disabled, groups, states

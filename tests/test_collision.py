@@ -142,3 +142,27 @@ def test_self_pair_normal_is_the_distance_gradient(panda):
     assert len(c)
     i = int(np.argmin(c.distance))
     assert np.linalg.norm(c.normal[i]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("shape", [Box((0.3, 0.2, 0.5)), Sphere(0.15), scopt.Cylinder(0.1, 0.4), Capsule(0.08, 0.3)])
+def test_exact_sphere_distances_agree_with_fcl(tmp_path, shape):
+    # Sphere-vs-primitive pairs are computed in closed form; FCL's GJK must agree to its tolerance.
+    import fcl
+
+    robot = gantry(tmp_path, '<sphere radius="0.05"/>')
+    pose = scopt.pose_matrix((0.1, -0.2, 0.3), (0.2, -0.1, 0.3, 0.9))
+    world = CollisionWorld(robot, [Obstacle("o", shape, pose)])
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    obstacle = fcl.CollisionObject(shape.to_fcl(), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+    rng = np.random.default_rng(5)
+    for q in rng.uniform(-0.5, 0.5, size=(40, 3)) + pose[:3, 3]:
+        c = world.distances(q)
+        ball = fcl.CollisionObject(fcl.Sphere(0.05), fcl.Transform(np.eye(3), q))
+        d_fcl = fcl.distance(ball, obstacle, request, fcl.DistanceResult())
+        assert c.distance[0] == pytest.approx(d_fcl, abs=3e-4)  # GJK on two curved shapes: ~1e-4
+        assert np.linalg.norm(c.point[0] - q) == pytest.approx(0.05)  # the witness is on the sphere
+        assert np.linalg.norm(c.normal[0]) == pytest.approx(1.0)
+        # the normal is the gradient of the distance in the sphere's position
+        eps = 1e-6
+        grad = [(world.distances(q + e).distance[0] - world.distances(q - e).distance[0]) / (2 * eps) for e in np.eye(3) * eps]
+        assert np.allclose(grad, c.normal[0], atol=1e-5)

@@ -54,7 +54,9 @@ def test_lesson_2r_is_valid_and_matches_slsqp(lesson_2r):
     assert np.min(np.linalg.norm(p - CENTRE, axis=1) - RADIUS - TOOL_RADIUS) >= CLEARANCE - 1e-4
     init = np.linspace(lesson_2r.start, lesson_2r.goal, result.positions.shape[0])
     ref_cost, _ = slsqp_reference(lesson_2r.start, lesson_2r.goal, result.positions.shape[0], init)
-    assert result.metrics["smoothness_cost"] == pytest.approx(ref_cost, rel=0.01)
+    # the straight line is already optimal here (cost 0); the seeded 1e-3 rad tie-breaking bump
+    # leaves ~1e-10 of it, hence the absolute floor
+    assert result.metrics["smoothness_cost"] == pytest.approx(ref_cost, rel=0.01, abs=1e-8)
     assert result.metrics["kkt_residual"] < 1e-3
 
 
@@ -139,16 +141,11 @@ def test_result_json_layout(panda_shelf_result, tmp_path):
     assert {"collision_s", "qp_build_s", "qp_solve_s", "other_s"} <= set(data["metrics"]["timings"])
 
 
-@pytest.mark.parametrize("scene, tolerance", [("lesson_2r.yaml", None), ("panda_shelf.yaml", None),
-                                              ("planar2r_links.yaml", 1e-6)])
-def test_osqp_and_clarabel_agree(scene, tolerance):
-    # Both solvers reach the same local optimum. The 2R detour's optimum is flat: with the
-    # default tolerance (1e-4 on the model improvement, as in TrajOpt) the two stop 0.08 rad
-    # apart, so it is converged tightly here.
+@pytest.mark.parametrize("scene", ["lesson_2r.yaml", "lesson_point.yaml", "planar2r_links.yaml", "panda_shelf.yaml"])
+def test_osqp_and_clarabel_agree(scene):
     problem = load_scene(SCENES / scene)
-    tight = {} if tolerance is None else dict(cost_tolerance=tolerance, relative_cost_tolerance=tolerance)
-    a = scopt.plan(problem, solver="osqp", **tight)
-    b = scopt.plan(problem, solver="clarabel", **tight)
+    a = scopt.plan(problem, solver="osqp")
+    b = scopt.plan(problem, solver="clarabel")
     assert a.success and b.success
     assert a.metrics["initialization"] == b.metrics["initialization"]
     assert np.max(np.abs(a.positions - b.positions)) < 1e-2
