@@ -497,3 +497,40 @@ def test_moveit_start_state_holds_other_joints_and_ignores_fixed_ones(tmp_path):
     assert "goal_constraints[0].joint_constraints[2].position" in message and "slider" in message
     # without urdf=, an unknown robot_model_name lists the shipped robots
     assert "robot_model_name" in scene_error(s, r)
+
+
+def test_every_mbm_start_and_goal_is_collision_free_with_the_shipped_panda():
+    """The shipped model is tight enough for the MotionBenchMaker grasps (2.7 mm to 3 cm)."""
+    closest = np.inf
+    for scene_path, request_path in mbm_pairs():
+        p = load_scene(scene_path, request_path)  # robot_model_name: panda -> the shipped model
+        assert p.robot.source.endswith("scopt/robots/panda/panda.urdf")
+        d = p.world.distances(np.stack([p.start, p.goal]), query_distance=0.05)
+        assert len(d) == 0 or d.distance.min() > 0, (p.name, [p.world.describe_pair(d, i) for i in range(len(d))])
+        if len(d):
+            closest = min(closest, float(d.distance.min()))
+    assert closest < 0.01  # some goals really are grasps within a centimetre of the object
+
+
+def test_shipped_panda_does_not_stick_out_of_the_real_meshes():
+    """Every shipped convex piece lies within 1 mm of the source collision mesh's hull.
+
+    (The exact check against the non-convex link6 soup is tools/convert_panda.py's; here we
+    check the weaker, cheap property on every link: no shipped vertex is more than 1 mm
+    outside the convex hull of the source mesh.)"""
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    import scopt
+
+    source = shared_data("panda", "meshes", "collision")
+    panda = scopt.load_robot("panda")
+    mesh_of = {"panda_link%d" % i: f"link{i}.obj" for i in range(8)}
+    mesh_of.update({"panda_hand": "hand.obj", "panda_leftfinger": "finger.obj", "panda_rightfinger": "finger.obj"})
+    for body in panda.collision_bodies:
+        original = trimesh.load(source / mesh_of[body.link], force="mesh")
+        planes = ConvexHull(np.asarray(original.vertices)).equations  # (F, 4), outward unit normals
+        # shipped vertices in the source mesh's frame (the collision origin is the same in both URDFs)
+        verts = body.shape.vertices
+        outside = (verts @ planes[:, :3].T + planes[:, 3]).max(axis=1)  # > 0: outside the hull, m
+        assert outside.max() < 1e-3, (body.link, float(outside.max()))
