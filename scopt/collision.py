@@ -276,12 +276,23 @@ class CollisionWorld:
             motion = np.maximum(self._hull_motion(poses[:-1], mid_poses), self._hull_motion(mid_poses, poses[1:]))
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
         rows = []
-        hulls = {}
+        hulls, points = {}, {}
         bodies = self.robot.collision_bodies
         for k in np.nonzero(gap < query_distance)[0]:
             s, b, o = s_idx[k], b_idx[k], o_idx[k]
             T0, T1 = poses[s, b], poses[s + 1, b]
             key = (s, b)
+            if key not in points:
+                hp = bodies[b].hull_points
+                points[key] = np.vstack([hp @ T0[:3, :3].T + T0[:3, 3], hp @ T1[:3, :3].T + T1[:3, 3]])
+            # Separation of the hull's points from the obstacle's box along the box's own axes:
+            # a lower bound on the hull's distance that costs no hull (tight for boards and walls).
+            To = self._obs_pose[o]
+            local = (points[key] - To[:3, 3]) @ To[:3, :3]
+            lo, hi = self._obs_bounds[o]
+            separation = max(float(np.max(lo - local.max(axis=0))), float(np.max(local.min(axis=0) - hi)))
+            if separation - self._hull_excess[b] >= query_distance:
+                continue
             if key not in hulls:
                 hulls[key] = _SweptHull.build(bodies[b], T0, T1)
             hull = hulls[key]
