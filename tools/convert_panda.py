@@ -46,8 +46,7 @@ The link6 decomposition:
 3. Remaining protrusions (shallow recesses and slots bridged by a piece) are
    cut off with planes: for the worst protruding sample p with closest surface
    point q, candidate planes through q + 0.4 mm with normals (p - q), the piece
-   facet normal at p, their mean, and normals tilted from (p - q) by 15-60 degrees
-   are tried; the one that cuts least deep
+   facet normal at p, and their mean are tried; the one that cuts least deep
    into the original surface inside that piece is kept.  Repeated until the
    piece passes the check with margin.
 4. Pieces are simplified by snapping vertices closer than 0.2 mm.
@@ -246,14 +245,14 @@ def convex_from_halfspaces(A, b):
     from scipy.spatial import QhullError
 
     norm = np.linalg.norm(A, axis=1)
-    H = np.unique(np.round(np.c_[A / norm[:, None], -b / norm], 12), axis=0)  # coplanar faces repeat
-    res = linprog(np.r_[np.zeros(3), -1.0], A_ub=np.c_[H[:, :3], np.ones(len(H))], b_ub=-H[:, 3],
+    res = linprog(np.r_[np.zeros(3), -1.0], A_ub=np.c_[A, norm], b_ub=b,
                   bounds=[(None, None)] * 3 + [(0, None)], method="highs")
     if res.status != 0 or res.x[3] < 1e-5:
         return None
     try:
-        hs = HalfspaceIntersection(H, res.x[:3])
-    except QhullError:  # nearly degenerate input: joggle (perturbation ~1e-11 m)
+        hs = HalfspaceIntersection(np.c_[A, -b], res.x[:3])
+    except QhullError:  # nearly degenerate input (coplanar faces repeat): dedupe, then joggle
+        H = np.unique(np.round(np.c_[A / norm[:, None], -b / norm], 12), axis=0)
         hs = HalfspaceIntersection(H, res.x[:3], qhull_options="QJ")
     return trimesh.convex.convex_hull(hs.intersections)
 
@@ -275,19 +274,6 @@ def sample_piece(h, n, seed):
 # --------------------------------------------------------------------------
 # link6 decomposition
 # --------------------------------------------------------------------------
-
-def cone_directions(u, angles=(15, 30, 45, 60), azimuths=8):
-    """u and unit vectors tilted from it by the given angles (degrees), candidate cut normals."""
-    a = np.eye(3)[np.argmin(np.abs(u))]
-    e1 = np.cross(u, a)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(u, e1)
-    out = [u]
-    for th in np.radians(angles):
-        for ph in np.linspace(0, 2 * np.pi, azimuths, endpoint=False):
-            out.append(np.cos(th) * u + np.sin(th) * (np.cos(ph) * e1 + np.sin(ph) * e2))
-    return np.array(out)
-
 
 def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth=1.5e-3,
                     n=4000, n_final=N_SAMPLES, iters=60):
@@ -318,12 +304,11 @@ def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth
                 continue
             u = (s[i] - q[i]) / d[i]
             best = None
-            base = q[i] + 0.4e-3 * u  # the cut passes 0.4 mm above the closest original surface point
-            for nrm in np.vstack([cone_directions(u), sn[i], u + sn[i]]):
+            for nrm in (u, sn[i], u + sn[i]):
                 nrm = nrm / np.linalg.norm(nrm)
-                o = min(nrm @ base, nrm @ s[i] - 1e-5)
+                o = min(nrm @ q[i] + 0.4e-3, nrm @ s[i] - (d[i] - 0.4e-3))
                 depth = max((w @ nrm - o).max(initial=0.0), 0.0)
-                if best is None or depth < best[0] - 1e-6:
+                if best is None or depth < best[0]:
                     best = (depth, nrm, o)
             depth, nrm, o = best
             if d[i] <= limit and depth > soft_depth:
@@ -388,6 +373,7 @@ def decompose(mesh, orig, log):
     for k in range(len(pieces) - 1, -1, -1):
         others = pieces[:k] + pieces[k + 1:]
         mine = surf[contains(pieces[k], surf)]
+        mine = mine[::max(1, len(mine) // 3000)]  # a subsample decides
         if len(mine) and others and distance_to_union(mine, others).max() < 0.2e-3:
             log(f"  dropping redundant piece {k}")
             pieces = others
