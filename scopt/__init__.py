@@ -11,6 +11,7 @@ from .planner import plan
 from .problem import Problem
 from .result import Result
 from .robot import Robot
+from .scene import load_scene
 from .urdf import load_robot, shipped_robots
 from .validate import ValidationReport, validate
 
@@ -19,6 +20,6 @@ __version__ = "0.1.0"
 __all__ = [
     "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "Obstacle",
     "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError", "ScoptError",
-    "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot",
+    "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
     "plan", "pose_matrix", "shipped_robots", "validate",
 ]

@@ -81,6 +81,7 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", **options) 
         report = validate(problem, outcome.positions, opts.validation_resolution)
         for key, value in outcome.timings.items():
             totals[key] = totals.get(key, 0.0) + value
+        totals["qp_solves_all"] = totals.get("qp_solves_all", 0) + outcome.qp_solves
         totals["validation_s"] = totals.get("validation_s", 0.0) + time.perf_counter() - t_val
         if opts.verbose:
             print(f"[{name}] {outcome.status}: {report.summary()}")
@@ -94,6 +95,7 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", **options) 
                      optimizer, t0, outcome, report, name, attempts)
     totals.pop("total_s", None)
     fallbacks = int(totals.pop("qp_fallbacks", 0))
+    result.metrics["qp_solves_all_attempts"] = int(totals.pop("qp_solves_all", 0))
     totals["other_s"] = max(0.0, result.metrics["planning_time_s"] - sum(totals.values()))
     result.metrics["timings"] = totals
     result.metrics["qp_fallbacks"] = fallbacks
