@@ -2,7 +2,7 @@
 
     from scopt.bench import find_cases, plan_configurations, run_benchmark, summarize, format_table
 
-    cases = find_cases(["scenes/panda_shelf.yaml", "scenes/"], moveit_dirs=["../shared/data/mbm-dev"])
+    cases = find_cases(["scenes/panda_shelf.yaml", "scenes/"], moveit_dirs=["path/to/mbm-dev"])
     configs, skipped = plan_configurations(["osqp", "clarabel"], ["scp", "chomp"])
     rows = run_benchmark(cases, configs, repeats=3, workers=1, time_limit=10.0)
     print(format_table(summarize(rows)))
