@@ -16,7 +16,7 @@ import fcl
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .geometry import Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, pose_matrix
+from .geometry import Box, Capsule, Cylinder, Shape, Sphere, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
