@@ -127,7 +127,6 @@ def _rows(term, traj, near=np.inf):
 
 
 def test_collision_linearization_matches_finite_differences(panda_world):
-    panda = panda_world.robot
     start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
     goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
     M = 8
