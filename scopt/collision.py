@@ -479,7 +479,8 @@ class _SweptHull:
         h.planes = hull.equations  # (F, 4): outward normal and offset
         h.capsule = None
         # FCL needs vertices and face connectivity (its support walk), not an outward order.
-        h.fcl_object = fcl.CollisionObject(fcl.Convex(h.vertices, len(tri), faces.ravel()), fcl.Transform())
+        # (faces as a list: python-fcl copies them element by element, and numpy scalars are slow)
+        h.fcl_object = fcl.CollisionObject(fcl.Convex(h.vertices, len(tri), faces.ravel().tolist()), fcl.Transform())
         return h
 
     def split(self, witness: np.ndarray, normal: np.ndarray):
