@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 
 import fcl
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
-from .geometry import Box, Capsule, Cylinder, Shape, Sphere, pose_matrix
+from .geometry import Box, Capsule, Cylinder, Shape, Sphere, fcl_convex, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
@@ -70,15 +69,6 @@ class ContactSet:
         zi = np.zeros(0, dtype=int)
         z3 = np.zeros((0, 3))
         return ContactSet(zi, zi, zi, zi, z, z3, z3, z3, z, z3, swept)
-
-    @staticmethod
-    def concatenate(sets: list) -> "ContactSet":
-        sets = [s for s in sets if len(s)]
-        if not sets:
-            return ContactSet.empty()
-        return ContactSet(*(np.concatenate([getattr(s, f) for s in sets]) for f in
-                            ("config", "body", "other_body", "obstacle", "distance", "point",
-                             "other_point", "normal", "alpha", "point_next")), swept=sets[0].swept)
 
     def select(self, mask) -> "ContactSet":
         return ContactSet(self.config[mask], self.body[mask], self.other_body[mask], self.obstacle[mask],
@@ -463,24 +453,15 @@ class _SweptHull:
         pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
         points = np.vstack([pts0, pts1])
         try:
-            hull = ConvexHull(points, qhull_options="Qt")  # triangulated facets; twice as fast as the default
-        except QhullError:
+            used, tri, planes = hull_triangles(points)
+        except ValueError:
             return None
-        used = np.sort(hull.vertices)
-        remap = np.empty(len(points), dtype=np.int64)
-        remap[used] = np.arange(len(used))
-        tri = remap[hull.simplices]
-        faces = np.empty((len(tri), 4), dtype=np.int64)
-        faces[:, 0] = 3
-        faces[:, 1:] = tri
         h.vertices = np.ascontiguousarray(points[used])
         h.first = used < len(pts0)
         h.triangles = tri
-        h.planes = hull.equations  # (F, 4): outward normal and offset
+        h.planes = planes  # (F, 4): outward normal and offset
         h.capsule = None
-        # FCL needs vertices and face connectivity (its support walk), not an outward order.
-        # (faces as a list: python-fcl copies them element by element, and numpy scalars are slow)
-        h.fcl_object = fcl.CollisionObject(fcl.Convex(h.vertices, len(tri), faces.ravel().tolist()), fcl.Transform())
+        h.fcl_object = fcl.CollisionObject(fcl_convex(h.vertices, tri), fcl.Transform())
         return h
 
     def split(self, witness: np.ndarray, normal: np.ndarray):

@@ -7,7 +7,7 @@ capsules centred on the origin, cylinder and capsule axes along z).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import fcl
@@ -53,26 +53,6 @@ def pose_matrix(position=(0.0, 0.0, 0.0), quaternion_xyzw=(0.0, 0.0, 0.0, 1.0)) 
     T[:3, :3] = quaternion_to_matrix(quaternion_xyzw)
     T[:3, 3] = np.asarray(position, dtype=float)
     return T
-
-
-def rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), ROS order, of a rotation matrix (3, 3)."""
-    m = np.asarray(R, dtype=float)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
-    q = np.array([x, y, z, w])
-    return q / np.linalg.norm(q)
 
 
 # --------------------------------------------------------------------------- shapes
@@ -206,25 +186,15 @@ class ConvexMesh:
     vertices: np.ndarray
     faces: np.ndarray
     source: str = ""
-    _fcl: object = field(default=None, repr=False, compare=False)
 
     @staticmethod
     def from_points(points, source: str = "") -> "ConvexMesh":
         """Convex hull of `points` (P, 3), m."""
-        from scipy.spatial import ConvexHull, QhullError
-
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         if len(pts) < 4 or not np.all(np.isfinite(pts)):
             raise ValueError("a convex mesh needs at least four finite points")
-        try:
-            hull = ConvexHull(pts, qhull_options="Qt")  # triangulated facets; twice as fast as the default
-        except QhullError as exc:
-            raise ValueError(f"points do not span a volume ({str(exc).splitlines()[0]})") from None
-        used = np.sort(hull.vertices)
-        remap = -np.ones(len(pts), dtype=int)
-        remap[used] = np.arange(len(used))
+        used, faces, _ = hull_triangles(pts)
         verts = pts[used]
-        faces = remap[hull.simplices]
         # Orient every triangle outward (qhull does not promise an order).
         centre = verts.mean(axis=0)
         a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
@@ -234,8 +204,7 @@ class ConvexMesh:
         return ConvexMesh(verts, faces, source)
 
     def to_fcl(self):
-        faces = np.hstack([np.full((len(self.faces), 1), 3), self.faces]).ravel().astype(np.int64)
-        return fcl.Convex(np.ascontiguousarray(self.vertices), len(self.faces), faces)
+        return fcl_convex(self.vertices, self.faces)
 
     def local_bounds(self) -> np.ndarray:
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
@@ -245,6 +214,34 @@ class ConvexMesh:
 
 
 Shape = Box | Sphere | Cylinder | Capsule | ConvexMesh
+
+
+def hull_triangles(points: np.ndarray) -> tuple:
+    """Convex hull of points (P, 3): the indices of its vertices in `points` (V,), its
+    triangles (F, 3) as indices into those vertices, and their planes (F, 4), outward
+    normal and offset. Raises ValueError when the points span no volume."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points, qhull_options="Qt")  # triangulated facets; twice as fast as the default
+    except QhullError as exc:
+        raise ValueError(f"points do not span a volume ({str(exc).splitlines()[0]})") from None
+    used = np.sort(hull.vertices)
+    remap = np.empty(len(points), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return used, remap[hull.simplices], hull.equations
+
+
+def fcl_convex(vertices: np.ndarray, triangles: np.ndarray) -> fcl.Convex:
+    """FCL convex of a hull's vertices (V, 3) and triangles (F, 3).
+
+    FCL needs the face connectivity (its support-point walk), not an outward order. The faces
+    go in as a list: python-fcl copies them one element at a time, and numpy scalars are slow.
+    """
+    faces = np.empty((len(triangles), 4), dtype=np.int64)
+    faces[:, 0] = 3
+    faces[:, 1:] = triangles
+    return fcl.Convex(np.ascontiguousarray(vertices, dtype=float), len(triangles), faces.ravel().tolist())
 
 
 def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:

@@ -147,7 +147,7 @@ def run_sqp(initial: np.ndarray, costs, penalties, linear_constraints, lower, up
                         break
                     continue
                 failures = 0
-                last_qp = (qp, sol, m, delta)
+                last_qp = (qp, sol)
                 x_new = sol.z[:nx]
                 model_new = quad_cost(x_new) + mu * float(_hinge(A @ x_new + b).sum())
                 model_impr = merit0 - model_new
@@ -208,7 +208,7 @@ def _stationarity(H, g, x, last_qp, nx, lb_lim, ub_lim) -> float:
     The trust-region bounds are left out: at a converged point they are inactive, and the
     residual measures how far the end point is from a KKT point of the penalized problem.
     """
-    qp, sol, m, delta = last_qp
+    qp, sol = last_qp
     r = H @ x + g
     if qp.G is not None and sol.dual_ineq is not None:
         r = r + (qp.G[:, :nx].T @ sol.dual_ineq)
