@@ -4,7 +4,7 @@ The public surface: load a robot or a scene, plan, validate.
 """
 
 from .collision import CollisionWorld, ContactSet, Obstacle
-from .errors import PlanningError, RobotModelError, SceneError, ScoptError, SolverNotFound
+from .errors import OptionError, PlanningError, RobotModelError, SceneError, ScoptError, SolverNotFound
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
 from .options import PlannerOptions
 from .planner import plan
@@ -18,7 +18,7 @@ from .validate import ValidationReport, validate
 __version__ = "0.1.0"
 
 __all__ = [
-    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "Obstacle",
+    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "Obstacle", "OptionError",
     "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError", "ScoptError",
     "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
     "plan", "pose_matrix", "shipped_robots", "validate",

@@ -105,47 +105,10 @@ def find_cases(paths=(), moveit_dirs=(), urdf=None, srdf=None) -> list:
 
 
 def parse_option_values(pairs) -> dict:
-    """Planner options from "key=value" texts, typed by the `PlannerOptions` field.
+    """Planner options from "key=value" texts (`--set`), converted and checked by `scopt.options`."""
+    from .options import parse_option_assignments
 
-    Integers, floats, booleans (true/false), strings, and none/null for optional fields.
-    Raises PlanningError naming the bad key or value.
-    """
-    from dataclasses import fields
-
-    from .options import PlannerOptions
-
-    kinds = {f.name: str(f.type) for f in fields(PlannerOptions)}
-    out = {}
-    for text in pairs:
-        if "=" not in text:
-            raise PlanningError(f"--set {text!r}: expected key=value, e.g. --set max_iterations=100")
-        key, value = (s.strip() for s in text.split("=", 1))
-        if key not in kinds:
-            raise PlanningError(f"--set {key}: unknown planner option; valid options: {', '.join(kinds)}")
-        kind = kinds[key]
-        optional = "None" in kind
-        base = kind.split(" ")[0].split("|")[0].strip()
-        low = value.lower()
-        try:
-            if optional and low in ("none", "null", ""):
-                out[key] = None
-            elif base == "bool":
-                if low not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                out[key] = low in ("true", "1", "yes")
-            elif base == "int":
-                out[key] = int(value)
-            elif base == "float":
-                v = float(value)
-                if not math.isfinite(v):
-                    raise ValueError
-                out[key] = v
-            else:
-                out[key] = value
-        except ValueError:
-            expected = {"bool": "true or false", "int": "an integer", "float": "a finite number"}.get(base, "a value")
-            raise PlanningError(f"--set {key}={value}: expected {expected}") from None
-    return out
+    return parse_option_assignments(pairs)
 
 
 def plan_configurations(solvers, optimizers) -> tuple:

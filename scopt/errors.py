@@ -35,3 +35,32 @@ class SolverNotFound(ScoptError):
 
 class PlanningError(ScoptError):
     """The problem cannot be planned as posed (e.g. wrong dimensions)."""
+
+
+class OptionError(ScoptError, ValueError):
+    """A planner option has an unknown name or a value outside what it allows.
+
+    option: the option's name; value: what was given; allowed: what the option takes, in
+    words. The message is one line: "option NAME = VALUE: expected ALLOWED".
+    """
+
+    def __init__(self, option: str, value, allowed: str, *, unknown: bool = False, message: str | None = None):
+        self.option, self.value, self.allowed, self.unknown = option, value, allowed, unknown
+        if message is None:
+            if unknown:
+                message = f"unknown planner option {option!r}; expected {allowed}"
+            else:
+                message = f"option {option} = {value!r}: expected {allowed}"
+        super().__init__(message)
+
+
+class ModelError(ScoptError, ValueError):
+    """A robot model, shape or collision world was built with inconsistent arguments in code."""
+
+
+class UsageError(ScoptError):
+    """Bad command-line arguments (exit status 2, one line on stderr)."""
+
+
+class PlottingUnavailable(ScoptError):
+    """matplotlib is not installed (the message says how to install it)."""

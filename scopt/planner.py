@@ -34,12 +34,7 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", **options) 
         raise PlanningError(f"unknown optimizer {optimizer!r}; choose one of {', '.join(OPTIMIZERS)}")
     if solver is not None:
         options["solver"] = solver
-    try:
-        opts = resolve_options(problem, options)
-    except ValueError as exc:
-        raise PlanningError(str(exc)) from None
-    if opts.waypoints < 3:
-        raise PlanningError(f"waypoints must be at least 3 (start, one free waypoint, goal), got {opts.waypoints}")
+    opts = resolve_options(problem, options)
     if optimizer == "scp":
         check_solver(opts.solver)
     t0 = time.perf_counter()

@@ -24,7 +24,8 @@ import yaml
 from .collision import CollisionWorld, Obstacle
 from .errors import RobotModelError, SceneError
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
-from .options import PlannerOptions, check_option_names, option_names, option_types
+from .errors import OptionError
+from .options import check_option, option_names
 from .problem import Problem
 from . import urdf as _urdf
 from .urdf import load_robot, parse_srdf, shipped_robots
@@ -563,29 +564,14 @@ class _NativeScene:
     def planner(self, value) -> dict:
         f = self.f
         f.mapping(value, "planner")
-        try:
-            check_option_names(value)
-        except ValueError as exc:
-            bad = next(k for k in value if k not in option_names())
-            raise f.error(f"planner.{bad}", str(exc)) from None
-        types = option_types()
-        nullable = {fl.name for fl in fields(PlannerOptions) if "None" in str(fl.type)}
         out = {}
         for key, v in value.items():
-            field = f"planner.{key}"
-            t = types[key]
-            if v is None and key in nullable:
-                out[key] = None
-            elif t is bool:
-                out[key] = f.boolean(v, field)
-            elif t is int:
-                if isinstance(v, bool) or not isinstance(v, int):
-                    raise f.error(field, f"expected an integer, got {_kind(v)}")
-                out[key] = int(v)
-            elif t is str:
-                out[key] = f.string(v, field)
-            else:
-                out[key] = f.number(v, field)
+            try:
+                out[key] = check_option(key, v)
+            except OptionError as exc:
+                if exc.unknown:
+                    raise f.error(f"planner.{key}", f"unknown planner option; valid options: {', '.join(option_names())}") from None
+                raise f.error(f"planner.{key}", f"expected {exc.allowed}, got {_kind(v)}") from None
         return out
 
 

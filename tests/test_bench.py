@@ -103,7 +103,7 @@ def test_bench_exit_1_when_a_run_fails(tmp_path, capsys):
     (["SCENE", "--optimizers", "scp,rrt"], ["rrt"]),
     (["SCENE", "--set", "restarts=two"], ["restarts", "integer"]),
     (["SCENE", "--set", "nonsense=1"], ["nonsense"]),
-    (["SCENE", "--set", "waypoints=2"], ["every run failed", "waypoints must be at least 3"]),
+    (["SCENE", "--set", "waypoints=2"], ["waypoints", ">= 3"]),
     (["SCENE", "--plot", "x.png", "--csv", "x.png"], ["different files"]),
     (["SCENE", "--repeats", "0"], ["--repeats"]),
     (["SCENE", "--workers", "x"], ["--workers"]),
@@ -159,8 +159,9 @@ def test_parse_option_values():
                                 "duration=none", "qp_fallback_solver=null", "time_limit=5"]) == {
         "waypoints": 16, "safety_margin": 0.02, "swept_collision": False, "solver": "clarabel", "duration": None,
         "qp_fallback_solver": None, "time_limit": 5.0}
-    for bad in (["waypoints"], ["waypoints=1.5"], ["safety_margin=nan"], ["verbose=maybe"], ["foo=1"]):
-        with pytest.raises(PlanningError):
+    for bad in (["waypoints"], ["waypoints=1.5"], ["safety_margin=nan"], ["verbose=maybe"], ["foo=1"],
+                ["safety_margin=-1"], ["qp_fallback_solver=gurobi"], ["acceleration_weight=0"]):
+        with pytest.raises(scopt.OptionError):
             parse_option_values(bad)
 
 

@@ -164,9 +164,9 @@ def test_goal_in_collision_is_infeasible_and_names_the_pair():
 
 
 def test_unknown_solver_and_option_are_clear_errors(lesson_2r):
-    with pytest.raises(scopt.SolverNotFound, match="choose one of"):
+    with pytest.raises(scopt.OptionError, match="one of osqp"):
         scopt.plan(lesson_2r, solver="gurobi")
-    with pytest.raises(scopt.PlanningError, match="valid options"):
+    with pytest.raises(scopt.OptionError, match="valid options"):
         scopt.plan(lesson_2r, safety_marign=0.1)
 
 

@@ -212,7 +212,7 @@ BAD_SCENES = {
     "int_option_float": (POINT + "planner: {waypoints: 10.5}\n", "planner.waypoints", "integer"),
     "bool_option_int": (POINT + "planner: {verbose: 1}\n", "planner.verbose", "true or false"),
     "float_option_bool": (POINT + "planner: {safety_margin: true}\n", "planner.safety_margin", "number"),
-    "str_option": (POINT + "planner: {solver: 3}\n", "planner.solver", "string"),
+    "str_option": (POINT + "planner: {solver: 3}\n", "planner.solver", "one of osqp"),
     "null_option": (POINT + "planner: {safety_margin: null}\n", "planner.safety_margin", "number"),
     "fixed_joint_in_group": (POINT + "fixed_joints: {x: 0}\n", "fixed_joints.x", "planning group"),
     "fixed_joint_unknown": (POINT + "fixed_joints: {elbow: 0}\n", "fixed_joints.elbow", "unknown joint"),
