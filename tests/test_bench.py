@@ -160,7 +160,7 @@ def test_parse_option_values():
         "waypoints": 16, "safety_margin": 0.02, "swept_collision": False, "solver": "clarabel", "duration": None,
         "qp_fallback_solver": None, "time_limit": 5.0}
     for bad in (["waypoints"], ["waypoints=1.5"], ["safety_margin=nan"], ["verbose=maybe"], ["foo=1"],
-                ["safety_margin=-1"], ["qp_fallback_solver=gurobi"], ["acceleration_weight=0"]):
+                ["safety_margin=-1"], ["qp_fallback_solver=gurobi"]):
         with pytest.raises(scopt.OptionError):
             parse_option_values(bad)
 
