@@ -30,7 +30,7 @@ sys.path.insert(0, str(REPO))
 
 from scipy.linalg import lapack  # noqa: E402
 
-from scopt.chomp import CovariantMetric  # noqa: E402
+from scopt.optimizers.chomp import CovariantMetric  # noqa: E402
 from scopt.terms import reduced_smoothness  # noqa: E402
 
 WEIGHTS = {1: 0.0, 2: 1.0, 3: 0.0}  # the planner's default: acceleration only

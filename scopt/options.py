@@ -141,8 +141,6 @@ class PlannerOptions:
                                   **_NONNEG, high=1.0)
     chomp_subdivisions: int = _opt(2, int, "CHOMP checks the waypoints and chomp_subdivisions - 1 states between "
                                    "each pair", low=1, high=100)
-    chomp_perturbation: float = _opt(1e-3, float, "amplitude of the seeded bump added to CHOMP's initialization, rad",
-                                     **_NONNEG, high=1.0)
     # --- output
     verbose: bool = _opt(False, bool, "print the iteration table")
 

@@ -1,20 +1,73 @@
-"""Cost and constraint terms of the trajectory problem, each with its value and linearization.
+"""Cost and constraint terms of the trajectory problem: the extension point of both optimizers.
 
-The decision vector x stacks the internal waypoints q_1..q_{N-1} (waypoint-major, n joints
-each); q_0 = start and q_N = goal are fixed. A term sees the full trajectory (N+1, n).
-Three kinds, which the SQP loop treats generically:
-- `QuadraticCost`: exact convex quadratic 1/2 x^T H x + g^T x + c (smoothness).
-- `HingePenalty`: sum_i max(0, h_i(x)); `linearize` gives h(x0 + dx) ~ h(x0) + A dx.
-  Collision clearance is one: h_i = d_required_i - sd_i.
+The decision vector x stacks the free waypoints q_1..q_{N-1} (waypoint-major, n joints each);
+q_0 = start and q_N = goal are fixed (`TrajectoryLayout`). A term sees the full trajectory
+(N+1, n). Four kinds, each an abstract base class that the optimizers treat generically:
+
+- `QuadraticCost`: an exact convex quadratic 1/2 x^T H x + g^T x + c (smoothness, a user's
+  joint-centering cost, ...).
+- `HingePenalty`: sum_i max(0, h_i(x)), l1 penalized; `linearize` gives h(x0 + dx) ~ h(x0) +
+  A dx. Collision clearance is one: h_i = d_required_i - sd_i.
+- `EqualityPenalty`: sum_i |h_i(x)| for constraints h(x) = 0 (pose goals), l1 penalized.
 - `LinearConstraint`: hard rows G x <= h (per-step velocity limits).
+
+`scopt.plan` builds the default list (`default_terms`) and appends the user's `terms=`;
+each term is `setup` once with the layout before the optimizer runs, and reports its value
+under its own `name` in `Result.metrics["costs"]`.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+
+from .errors import ModelError
+
+#: waypoints over which the required clearance ramps up from an endpoint that is itself
+#: closer than the margin (`EndpointClearance`; shared by SCP and CHOMP)
+ENDPOINT_RAMP = 3
+
+
+@dataclass(frozen=True)
+class TrajectoryLayout:
+    """Where the decision vector x sits in a trajectory (num_waypoints, dof): the free
+    waypoints 1..N-1, waypoint-major; start and goal (dof,) fixed."""
+
+    num_waypoints: int
+    dof: int
+    start: np.ndarray
+    goal: np.ndarray
+
+    @property
+    def num_free(self) -> int:
+        """Number of free waypoints (N - 1)."""
+        return self.num_waypoints - 2
+
+    @property
+    def size(self) -> int:
+        """Length of x: dof * (N - 1)."""
+        return self.dof * self.num_free
+
+    def vector(self, trajectory: np.ndarray) -> np.ndarray:
+        """x (size,) of a trajectory (num_waypoints, dof)."""
+        return np.asarray(trajectory, float)[1:-1].reshape(-1)
+
+    def trajectory(self, x: np.ndarray) -> np.ndarray:
+        """The trajectory (num_waypoints, dof) with free waypoints x and the fixed endpoints."""
+        return np.vstack([self.start, np.asarray(x, float).reshape(self.num_free, self.dof), self.goal])
+
+    def is_free(self, waypoint) -> np.ndarray:
+        """Mask of waypoint indices that are decision variables."""
+        waypoint = np.asarray(waypoint)
+        return (waypoint >= 1) & (waypoint <= self.num_waypoints - 2)
+
+    def columns(self, waypoint) -> np.ndarray:
+        """Columns (P, dof) of x for free waypoint indices (P,)."""
+        return (np.asarray(waypoint)[:, None] - 1) * self.dof + np.arange(self.dof)[None, :]
+
 
 # --------------------------------------------------------------------------- smoothness math
 
@@ -75,48 +128,147 @@ class Quadratic:
 
 
 @dataclass
-class HingeLinearization:
-    """h(x) ~ A x + b (rows of hinge arguments, linearized at x0; sum max(0, .) is the penalty)."""
+class Linearization:
+    """h(x) ~ A x + b (rows linearized at x0). For a `HingePenalty` the penalty is
+    sum max(0, .) of the rows, for an `EqualityPenalty` sum |.|."""
 
     A: sp.csr_matrix
     b: np.ndarray
 
 
-class QuadraticCost:
-    """Base of exact quadratic costs."""
+#: the older name of `Linearization`
+HingeLinearization = Linearization
 
-    name = "quadratic"
 
+class Term(ABC):
+    """A cost or constraint on the trajectory. `name` labels it in metrics and logs."""
+
+    name = "term"
+
+    def setup(self, layout: TrajectoryLayout) -> None:
+        """Called once by `scopt.plan` before optimizing, with the trajectory layout.
+
+        A term built for a given number of waypoints (`num_waypoints`) refuses another layout."""
+        built_for = getattr(self, "num_waypoints", None)
+        if built_for is not None and built_for != layout.num_waypoints:
+            raise ModelError(f"term {self.name!r} was built for {built_for} waypoints, the plan has "
+                             f"{layout.num_waypoints}")
+        self.layout = layout
+
+    @abstractmethod
+    def value(self, trajectory: np.ndarray) -> float:
+        """The term's contribution at a trajectory (N+1, n): a cost, or the penalty's sum (m, rad)."""
+
+
+class QuadraticCost(Term):
+    """An exact convex quadratic cost of the free waypoints."""
+
+    @abstractmethod
     def quadratic(self) -> Quadratic:
-        raise NotImplementedError
+        """H (size, size), g (size,), c over x (see `TrajectoryLayout`)."""
 
     def value(self, trajectory: np.ndarray) -> float:
-        raise NotImplementedError
+        q = self.quadratic()
+        x = np.asarray(trajectory, float)[1:-1].reshape(-1)
+        return 0.5 * float(x @ (q.H @ x)) + float(q.g @ x) + q.c
+
+    def gradient(self, trajectory: np.ndarray) -> np.ndarray:
+        """d cost / d x (size,) at the trajectory."""
+        q = self.quadratic()
+        return q.H @ np.asarray(trajectory, float)[1:-1].reshape(-1) + q.g
 
 
-class HingePenalty:
-    """Base of penalties sum_i max(0, h_i(x)); subclasses give h and its Jacobian."""
+class _RowTerm(Term):
+    """A term made of residual rows h_i(x) with a linearization."""
 
-    name = "hinge"
+    @abstractmethod
+    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        """h (P,) at the trajectory."""
+
+    @abstractmethod
+    def linearize(self, trajectory: np.ndarray) -> Linearization:
+        """A, b with h(x) ~ A x + b near the trajectory's x."""
+
+
+class HingePenalty(_RowTerm):
+    """Inequalities h_i(x) <= 0, penalized by sum_i max(0, h_i(x)) (l1, exact for a large penalty)."""
 
     def value(self, trajectory: np.ndarray) -> float:
         """sum_i max(0, h_i) at the trajectory."""
         return float(np.sum(np.maximum(0.0, self.residuals(trajectory))))
 
-    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
 
-    def linearize(self, trajectory: np.ndarray) -> HingeLinearization:
-        raise NotImplementedError
+class EqualityPenalty(_RowTerm):
+    """Equalities h_i(x) = 0, penalized by sum_i |h_i(x)| (l1)."""
+
+    def value(self, trajectory: np.ndarray) -> float:
+        """sum_i |h_i| at the trajectory."""
+        return float(np.sum(np.abs(self.residuals(trajectory))))
 
 
-class LinearConstraint:
-    """Base of hard linear inequality rows G x <= h."""
+class LinearConstraint(Term):
+    """Hard linear inequality rows G x <= h, kept exactly in every QP."""
 
-    name = "linear"
+    @abstractmethod
+    def rows(self) -> tuple:
+        """(G (R, size) sparse, h (R,))."""
 
-    def rows(self):
-        raise NotImplementedError
+    def value(self, trajectory: np.ndarray) -> float:
+        """Largest row violation max(0, G x - h) at the trajectory (0 when satisfied)."""
+        G, h = self.rows()
+        x = np.asarray(trajectory, float)[1:-1].reshape(-1)
+        return float(np.max(np.maximum(0.0, G @ x - h), initial=0.0))
+
+
+@dataclass
+class TermSet:
+    """The terms of one problem, sorted by kind; names made unique (a second 'collision' is 'collision_2')."""
+
+    costs: list
+    penalties: list
+    equalities: list
+    constraints: list
+
+    @staticmethod
+    def of(terms) -> "TermSet":
+        """Sort `terms` by kind; anything that is not a `Term` is refused with a clear error."""
+        out = TermSet([], [], [], [])
+        seen: dict = {}
+        for term in terms:
+            if isinstance(term, QuadraticCost):
+                out.costs.append(term)
+            elif isinstance(term, HingePenalty):
+                out.penalties.append(term)
+            elif isinstance(term, EqualityPenalty):
+                out.equalities.append(term)
+            elif isinstance(term, LinearConstraint):
+                out.constraints.append(term)
+            else:
+                raise ModelError(f"terms: expected QuadraticCost, HingePenalty, EqualityPenalty or LinearConstraint "
+                                 f"instances (scopt.terms), got {type(term).__name__}")
+            base = str(getattr(term, "name", "") or type(term).__name__)
+            count = seen.get(base, 0) + 1
+            seen[base] = count
+            term.label = base if count == 1 else f"{base}_{count}"
+        return out
+
+    def __iter__(self):
+        yield from self.costs
+        yield from self.penalties
+        yield from self.equalities
+        yield from self.constraints
+
+    def setup(self, layout: TrajectoryLayout) -> None:
+        for term in self:
+            term.setup(layout)
+
+    def find(self, kind: type):
+        """The first term that is an instance of `kind`, or None."""
+        return next((t for t in self if isinstance(t, kind)), None)
+
+    def values(self, trajectory: np.ndarray) -> dict:
+        """{label: value} of every term at the trajectory (costs; penalty sums, m or rad)."""
+        return {t.label: t.value(trajectory) for t in self}
 
 
 # --------------------------------------------------------------------------- smoothness
@@ -131,7 +283,7 @@ class SmoothnessCost(QuadraticCost):
         self.weights = {1: float(velocity), 2: float(acceleration), 3: float(jerk)}
         if not (self.weights[1] > 0 or self.weights[2] > 0):
             # Jerk alone leaves q_k = c k (k - N) free: the reduced Hessian would be singular.
-            raise ValueError("a velocity or acceleration weight must be positive (jerk alone does not fix the path)")
+            raise ModelError("a velocity or acceleration weight must be positive (jerk alone does not fix the path)")
         self.num_waypoints, self.dof = num_waypoints, dof
         self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
         H_int, H_ie = reduced_smoothness(num_waypoints, self.weights)
@@ -176,11 +328,6 @@ class VelocityLimits(LinearConstraint):
         return self._G, self._h
 
 
-def project_to_limits(positions: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Clamp every waypoint (M, n) into [lower, upper] (a non-expansive projection)."""
-    return np.minimum(upper, np.maximum(lower, positions))
-
-
 # --------------------------------------------------------------------------- collision
 
 
@@ -194,7 +341,7 @@ class EndpointClearance:
     """
 
     def __init__(self, world, start, goal, num_waypoints: int, margin: float,
-                 self_collision: bool = True, ramp: int = 3):
+                 self_collision: bool = True, ramp: int = ENDPOINT_RAMP):
         self.margin, self.ramp = float(margin), max(1, int(ramp))
         self.segments = num_waypoints - 1
         self.at_endpoint = [self._near_pairs(world, q, self_collision) for q in (start, goal)]
@@ -223,6 +370,23 @@ class EndpointClearance:
         return req
 
 
+def distance_gradients(kinematics, config_rows, contacts, link_of) -> np.ndarray:
+    """d sd / d q (P, n) of every pair of `contacts` at kinematics rows `config_rows` (P,).
+
+    The witness points are held fixed in their links (exact, envelope theorem): n^T J(p) for
+    a world pair, n^T (J(p) - J(p_other)) for a self pair; link_of maps body -> link index.
+    """
+    config_rows = np.asarray(config_rows)
+    J = kinematics.point_jacobians(config_rows, link_of[contacts.body], contacts.point)
+    g = np.einsum("pc,pcn->pn", contacts.normal, J)
+    selfp = contacts.other_body >= 0
+    if np.any(selfp):
+        Jo = kinematics.point_jacobians(config_rows[selfp], link_of[contacts.other_body[selfp]],
+                                        contacts.other_point[selfp])
+        g[selfp] -= np.einsum("pc,pcn->pn", contacts.normal[selfp], Jo)
+    return g
+
+
 class CollisionPenalty(HingePenalty):
     """l1 hinge on d_required - sd for every near pair: discrete at waypoints, swept between them.
 
@@ -234,7 +398,7 @@ class CollisionPenalty(HingePenalty):
     name = "collision"
 
     def __init__(self, world, start, goal, num_waypoints: int, margin: float, buffer: float,
-                 swept: bool = True, self_collision: bool = True, ramp: int = 3):
+                 swept: bool = True, self_collision: bool = True, ramp: int = ENDPOINT_RAMP):
         self.world, self.robot = world, world.robot
         self.num_waypoints = num_waypoints
         self.margin, self.buffer = float(margin), float(buffer)
@@ -298,7 +462,7 @@ class CollisionPenalty(HingePenalty):
         """The (kind, ContactSet, residual) triples found at the trajectory."""
         return self._rows(trajectory)[1]
 
-    def linearize(self, trajectory: np.ndarray) -> HingeLinearization:
+    def linearize(self, trajectory: np.ndarray) -> Linearization:
         kin, rows = self._rows(trajectory)
         n, N1 = self.dof, len(trajectory)
         nx = n * (N1 - 2)
@@ -310,7 +474,7 @@ class CollisionPenalty(HingePenalty):
             P = len(c)
             r = row0 + np.arange(P)
             if kind == "discrete":
-                grads = self._pair_gradients(kin, c.config, c, link_of)
+                grads = distance_gradients(kin, c.config, c, link_of)
                 self._scatter(data_r, data_c, data_v, r, c.config, -grads, N1)
             elif kind == "swept":
                 J0 = kin.point_jacobians(c.config, link_of[c.body], c.point)
@@ -320,28 +484,17 @@ class CollisionPenalty(HingePenalty):
                 self._scatter(data_r, data_c, data_v, r, c.config, -g0, N1)
                 self._scatter(data_r, data_c, data_v, r, c.config + 1, -g1, N1)
             else:  # midpoint self pairs: q_mid = (q_k + q_{k+1}) / 2
-                grads = self._pair_gradients(kin, N1 + c.config, c, link_of)
+                grads = distance_gradients(kin, N1 + c.config, c, link_of)
                 self._scatter(data_r, data_c, data_v, r, c.config, -0.5 * grads, N1)
                 self._scatter(data_r, data_c, data_v, r, c.config + 1, -0.5 * grads, N1)
             b_all.append(h)
             row0 += P
         if row0 == 0:
-            return HingeLinearization(sp.csr_matrix((0, nx)), np.zeros(0))
+            return Linearization(sp.csr_matrix((0, nx)), np.zeros(0))
         A = sp.csr_matrix((np.concatenate(data_v), (np.concatenate(data_r), np.concatenate(data_c))), shape=(row0, nx))
         h = np.concatenate(b_all)
         x0 = trajectory[1:-1].reshape(-1)
-        return HingeLinearization(A, h - A @ x0)
-
-    @staticmethod
-    def _pair_gradients(kin, config_rows, c, link_of):
-        """d sd / d q (P, n) of discrete pairs at kinematics rows `config_rows`."""
-        J = kin.point_jacobians(config_rows, link_of[c.body], c.point)
-        g = np.einsum("pc,pcn->pn", c.normal, J)
-        selfp = c.other_body >= 0
-        if np.any(selfp):
-            Jo = kin.point_jacobians(np.asarray(config_rows)[selfp], link_of[c.other_body[selfp]], c.other_point[selfp])
-            g[selfp] -= np.einsum("pc,pcn->pn", c.normal[selfp], Jo)
-        return g
+        return Linearization(A, h - A @ x0)
 
     def _scatter(self, rr, cc, vv, rows, waypoint, grads, N1):
         inside = (waypoint >= 1) & (waypoint <= N1 - 2)
@@ -353,3 +506,20 @@ class CollisionPenalty(HingePenalty):
         rr.append(np.repeat(rows, n))
         cc.append(cols.ravel())
         vv.append(grads.ravel())
+
+
+# --------------------------------------------------------------------------- the default list
+
+
+def default_terms(problem, options) -> list:
+    """The terms `scopt.plan` optimizes by default: smoothness (velocity, acceleration and jerk
+    weights), collision clearance (discrete, swept, self) and, when asked, velocity limits."""
+    M, robot = options.waypoints, problem.robot
+    terms = [SmoothnessCost(M, robot.dof, problem.start, problem.goal, options.velocity_weight,
+                            options.acceleration_weight, options.jerk_weight),
+             CollisionPenalty(problem.world, problem.start, problem.goal, M, options.safety_margin,
+                              options.collision_buffer, options.swept_collision, options.self_collision)]
+    if options.velocity_limits and options.duration:
+        dt = options.duration / (M - 1)
+        terms.append(VelocityLimits(M, robot.dof, problem.start, problem.goal, robot.velocity_limits * dt))
+    return terms

@@ -1,4 +1,4 @@
-"""CHOMP (scopt/chomp.py): the covariant step, the exact gradient of its objective, the log
+"""CHOMP (scopt/optimizers/chomp.py): the covariant step, the exact gradient of its objective, the log
 barrier, and plans on the lesson's scenes and a Panda scene.
 
 Gradient checks use polytopes (boxes): FCL's signed distance for curved shapes (spheres,
@@ -14,7 +14,7 @@ import pytest
 import scopt
 from conftest import SCENES, shared_data
 from scopt import Box, CollisionWorld, Cylinder, Obstacle, Problem
-from scopt.chomp import (BARRIER_SWITCH, ChompObjective, CovariantMetric, clearance_cost, covariant_step,
+from scopt.optimizers.chomp import (BARRIER_SWITCH, ChompObjective, CovariantMetric, clearance_cost, covariant_step,
                          distance_gradients, initial_trajectory, run_chomp)
 from scopt.options import PlannerOptions
 from scopt.planner import plan, resolve_options, straight_line
@@ -255,7 +255,7 @@ def test_initialization_keeps_endpoints_and_limits_and_is_seeded(tmp_path):
     Q = initial_trajectory(problem, line, opts)
     assert np.array_equal(Q[0], problem.start) and np.array_equal(Q[-1], problem.goal)
     bump = np.abs(Q - line).max()
-    assert 0 < bump <= opts.chomp_perturbation + 1e-15
+    assert 0 < bump <= opts.init_perturbation + 1e-15
     assert np.array_equal(Q, initial_trajectory(problem, line, opts))  # deterministic
     assert not np.array_equal(Q, initial_trajectory(problem, line, opts.updated(seed=1)))
 

@@ -6,7 +6,7 @@ import scipy.sparse as sp
 
 import scopt
 from scopt import Box, CollisionWorld, Obstacle
-from scopt.terms import (CollisionPenalty, SmoothnessCost, VelocityLimits, difference_matrix, project_to_limits,
+from scopt.terms import (CollisionPenalty, SmoothnessCost, VelocityLimits, difference_matrix,
                          reduced_smoothness, smoothness_hessian_full)
 
 
@@ -83,16 +83,6 @@ def test_straight_line_minimizes_acceleration_cost():
     assert np.allclose(x, line, atol=1e-10)
 
 
-def test_projection_onto_joint_limits_is_non_expansive():
-    rng = np.random.default_rng(1)
-    lower, upper = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 3.0])
-    for _ in range(200):
-        a, b = rng.normal(scale=3, size=(2, 5, 3))
-        pa, pb = project_to_limits(a, lower, upper), project_to_limits(b, lower, upper)
-        assert np.linalg.norm(pa - pb) <= np.linalg.norm(a - b) + 1e-12
-        assert np.all(pa >= lower) and np.all(pa <= upper)
-
-
 def test_velocity_limit_rows():
     start, goal = np.zeros(2), np.array([1.0, 0.2])
     vl = VelocityLimits(6, 2, start, goal, max_step=[0.25, 0.1])
@@ -136,7 +126,18 @@ def test_collision_linearization_matches_finite_differences(panda_world):
     x0 = traj[1:-1].ravel()
     h0 = lin.A @ x0 + lin.b
     every = _rows(term, traj)
-    assert np.allclose(h0, list(every.values()))  # the linearization is exact at x0 (same row order)
+    # The zero-order term is the residual d_required - sd; check it against distances queried
+    # independently of the term (discrete pairs at the internal waypoints).
+    independent = panda_world.distances(traj[1:-1], query_distance=0.05 + 0.1)
+    for i, key in enumerate(every):
+        kind, k, body, obstacle, other = key
+        if kind != "discrete":
+            continue
+        match = np.nonzero((independent.config == k - 1) & (independent.body == body)
+                           & (independent.obstacle == obstacle) & (independent.other_body == other))[0]
+        assert len(match) == 1, key
+        required = term.requirement.required(independent.select(match), np.array([float(k)]))[0]
+        assert h0[i] == pytest.approx(required - independent.distance[match[0]], abs=1e-9), key
     # GJK's answer for far pairs carries errors of ~1e-5 m; near pairs (the ones that matter) are exact.
     keep = [i for i, k in enumerate(every) if k in _rows(term, traj, near=0.06)]
     keys = [list(every)[i] for i in keep]

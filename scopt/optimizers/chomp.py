@@ -49,10 +49,11 @@ also shortened so that no joint moves more than `chomp_max_joint_step` per itera
 
 Symmetric saddles: on the lesson's point-robot scene the straight line runs through the
 disc's centre, where every distance gradient is parallel to the path and the covariant
-step has no sideways component. `initial_trajectory` therefore adds a tiny deterministic
-bump, amplitude `chomp_perturbation` (rad or m) along a unit direction drawn from
-`numpy.random.default_rng(opts.seed)`, to every initialization; the saddle is unstable,
-so the descent grows this bump into a detour on one side.
+step has no sideways component. `scopt.plan` therefore adds a tiny deterministic bump,
+amplitude `init_perturbation` (rad or m) along a unit direction drawn from
+`numpy.random.default_rng(opts.seed)`, to every initialization, once, for every optimizer
+(`scopt.initialization.with_tie_break`); the saddle is unstable, so the descent grows this
+bump into a detour on one side.
 
 Stopping: 'converged' when U fell by less than `chomp_tolerance` (relative) over the last
 `chomp_window` iterations, or no step lowers it, and every checked state clears the
@@ -70,13 +71,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
-from .options import PlannerOptions
-from .sqp import SQPOutcome
-from .terms import EndpointClearance, reduced_smoothness, smoothness_value
-
-#: number of waypoints over which the required clearance ramps up from an endpoint that is
-#: itself closer than the margin (the SCP optimizer's `CollisionPenalty` uses the same rule)
-ENDPOINT_RAMP = 3
+from ..errors import ModelError
+from ..options import PlannerOptions
+from ..terms import (CollisionPenalty, EqualityPenalty, SmoothnessCost, TermSet, TrajectoryLayout, default_terms, distance_gradients,
+                     reduced_smoothness)
+from .base import Optimizer, OptimizerOutcome, register
 
 #: sufficient-decrease constant of the projected Armijo rule
 _ARMIJO = 1e-4
@@ -100,9 +99,9 @@ class CovariantMetric:
 
     def __init__(self, num_waypoints: int, weights: dict):
         if num_waypoints < 3:
-            raise ValueError(f"CHOMP needs at least 3 waypoints, got {num_waypoints}")
+            raise ModelError(f"CHOMP needs at least 3 waypoints, got {num_waypoints}")
         if not any(weights.get(o, 0.0) > 0 for o in (1, 2)):
-            raise ValueError("CHOMP needs a positive velocity or acceleration weight (the metric must be definite)")
+            raise ModelError("CHOMP needs a positive velocity or acceleration weight (the metric must be definite)")
         H_int, H_ie = reduced_smoothness(num_waypoints, weights)
         m = H_int.shape[0]
         orders = [o for o, w in weights.items() if w]
@@ -186,22 +185,6 @@ def clearance_cost(distance, epsilon: float, margin: float, barrier: bool = Fals
     return value, slope
 
 
-def distance_gradients(kinematics, waypoint, contacts, link_of) -> np.ndarray:
-    """d d / d q (P, n) of every pair of `contacts` at kinematics rows `waypoint` (P,).
-
-    The witness points are held fixed in their links (exact, envelope theorem): n^T J(p) for
-    a world pair, n^T (J(p) - J(p_other)) for a self pair; link_of maps body -> link index.
-    """
-    J = kinematics.point_jacobians(waypoint, link_of[contacts.body], contacts.point)
-    g = np.einsum("pc,pcn->pn", contacts.normal, J)
-    selfp = contacts.other_body >= 0
-    if np.any(selfp):
-        Jo = kinematics.point_jacobians(waypoint[selfp], link_of[contacts.other_body[selfp]],
-                                        contacts.other_point[selfp])
-        g[selfp] -= np.einsum("pc,pcn->pn", contacts.normal[selfp], Jo)
-    return g
-
-
 # --------------------------------------------------------------------------- the objective
 
 
@@ -209,11 +192,13 @@ def distance_gradients(kinematics, waypoint, contacts, link_of) -> np.ndarray:
 class ChompEvaluation:
     """U and its parts at one trajectory.
 
-    total = smoothness + weight * obstacle (obstacle = F_obs, m^3); gradient: d total / d X,
-    (N-1, n), or None; contacts: the P pairs within the query distance at the internal
-    checked states (config = index into `ChompObjective.checked_states`, R[s k] = Q[k]);
-    min_distance: the smallest of their distances, m (inf when no pair is within the query
-    distance); violation: (P,) max(0, required - d) per pair, m.
+    total = smoothness + weight * (obstacle + penalty): smoothness is the sum of the quadratic
+    cost terms (the smoothness cost and any other), obstacle = F_obs (m^3), penalty the
+    squared-hinge penalty 1/2 sum max(0, h)^2 of any other constraint terms; gradient: d
+    total / d X, (N-1, n), or None; contacts: the P pairs within the query distance at the
+    internal checked states (config = index into `ChompObjective.checked_states`, R[s k] =
+    Q[k]); min_distance: the smallest of their distances, m (inf when no pair is within the
+    query distance); violation: max(0, required - d) per pair, m, then the other terms' rows.
     """
 
     total: float
@@ -223,6 +208,7 @@ class ChompEvaluation:
     contacts: object
     min_distance: float
     violation: np.ndarray
+    penalty: float = 0.0
 
     @property
     def violation_sum(self) -> float:
@@ -234,29 +220,45 @@ class ChompEvaluation:
 
 
 class ChompObjective:
-    """U(Q) = f_smooth + lambda_c F_obs of a `Problem` under `PlannerOptions` (see the module doc)."""
+    """U(Q) = f_smooth + lambda_c F_obs of a `Problem` under `PlannerOptions` (see the module doc).
 
-    def __init__(self, problem, opts: PlannerOptions):
-        self.problem, self.robot, self.world = problem, problem.robot, problem.world
-        self.weights = {1: opts.velocity_weight, 2: opts.acceleration_weight, 3: opts.jerk_weight}
+    terms: the problem's `TermSet` (default: `scopt.terms.default_terms`). CHOMP takes its
+    metric from the `SmoothnessCost`, its obstacle cost from the `CollisionPenalty`'s world
+    and endpoint rule, adds every other quadratic cost as it is and every other constraint
+    term (hinge, equality or linear rows) as lambda_c/2 times its squared violation.
+    """
+
+    def __init__(self, problem, opts: PlannerOptions, terms: TermSet | None = None):
+        if terms is None:
+            terms = TermSet.of(default_terms(problem, opts))
+            terms.setup(_layout(problem, opts))
+        self.problem, self.robot = problem, problem.robot
+        smoothness = terms.find(SmoothnessCost)
+        if smoothness is None:
+            raise ModelError("CHOMP needs a SmoothnessCost term: its metric is the smoothness Hessian")
+        self.smoothness = smoothness
+        self.weights = dict(smoothness.weights)
+        self.extra_costs = [t for t in terms.costs if t is not smoothness]
+        collision = terms.find(CollisionPenalty)
+        self.collision = collision
+        self.extra_rows = [t for t in [*terms.penalties, *terms.equalities] if t is not collision]
+        self.extra_linear = list(terms.constraints)
         self.metric = CovariantMetric(opts.waypoints, self.weights)
         self.obstacle_weight = float(opts.chomp_obstacle_weight)
         self.epsilon = float(opts.chomp_epsilon)
-        self.margin = float(opts.safety_margin)
-        if self.epsilon <= 0:
-            raise ValueError(f"chomp_epsilon must be positive, got {self.epsilon}")
         self.barrier = bool(opts.chomp_barrier)
-        self.self_collision = bool(opts.self_collision)
+        if collision is not None:
+            self.world, self.margin = collision.world, collision.margin
+            self.self_collision, self.requirement = collision.self_collision, collision.requirement
+        else:
+            self.world, self.margin, self.self_collision, self.requirement = problem.world, float(opts.safety_margin), \
+                False, None
         self.query_distance = self.margin + self.epsilon
         bodies = self.robot.collision_bodies
         self._link_of = np.array([b.link_index for b in bodies], dtype=int)
         self._centre_local = np.array([b.sphere_center for b in bodies], dtype=float).reshape(-1, 3)
         self.num_waypoints = opts.waypoints
         self.subdivisions = int(opts.chomp_subdivisions)
-        if self.subdivisions < 1:
-            raise ValueError(f"chomp_subdivisions must be at least 1, got {opts.chomp_subdivisions}")
-        self.requirement = EndpointClearance(self.world, problem.start, problem.goal, self.num_waypoints,
-                                             self.margin, self.self_collision, ENDPOINT_RAMP)
 
     def required_clearance(self, contacts) -> np.ndarray:
         """Clearance (P,) each pair of `contacts` (config = index of the checked state) must
@@ -301,16 +303,47 @@ class ChompObjective:
         """
         Q = np.asarray(positions, dtype=float)
         t0 = time.perf_counter()
-        obstacle, g_obs, contacts, violation = self._obstacle(Q, gradient)
+        if self.collision is not None:
+            obstacle, g_obs, contacts, violation = self._obstacle(Q, gradient)
+        else:
+            from ..collision import ContactSet
+
+            obstacle, g_obs, contacts, violation = 0.0, np.zeros_like(Q[1:-1]), ContactSet.empty(), np.zeros(0)
         if timings is not None:
             timings["collision_s"] = timings.get("collision_s", 0.0) + time.perf_counter() - t0
-        smooth = smoothness_value(Q, self.weights)
-        total = smooth + self.obstacle_weight * obstacle
+        smooth = self.smoothness.value(Q) + sum(t.value(Q) for t in self.extra_costs)
+        penalty, g_pen, extra_violation = self._other_rows(Q, gradient)
+        total = smooth + self.obstacle_weight * (obstacle + penalty)
         grad = None
         if gradient:
-            grad = self.metric.smoothness_gradient(Q) + self.obstacle_weight * g_obs
+            grad = self.smoothness.gradient(Q).reshape(Q[1:-1].shape) + self.obstacle_weight * (g_obs + g_pen)
+            for t in self.extra_costs:
+                grad = grad + t.gradient(Q).reshape(grad.shape)
         min_d = float(contacts.distance.min()) if len(contacts) else np.inf
-        return ChompEvaluation(total, smooth, obstacle, grad, contacts, min_d, violation)
+        return ChompEvaluation(total, smooth, obstacle, grad, contacts, min_d,
+                               np.concatenate([violation, extra_violation]), penalty)
+
+    def _other_rows(self, Q, gradient):
+        """1/2 sum max(0, h)^2 (|e|^2 for equalities) of the non-collision constraint terms, its
+        gradient (N-1, n) and the rows' violations."""
+        value, grad, violations = 0.0, np.zeros_like(Q[1:-1]), []
+        x = Q[1:-1].reshape(-1)
+        for term in self.extra_rows:
+            lin = term.linearize(Q)
+            h = lin.A @ x + lin.b
+            r = h if isinstance(term, EqualityPenalty) else np.maximum(0.0, h)
+            value += 0.5 * float(r @ r)
+            violations.append(np.abs(r))
+            if gradient:
+                grad += (lin.A.T @ r).reshape(grad.shape)
+        for term in self.extra_linear:
+            G, hb = term.rows()
+            r = np.maximum(0.0, G @ x - hb)
+            value += 0.5 * float(r @ r)
+            violations.append(r)
+            if gradient:
+                grad += (G.T @ r).reshape(grad.shape)
+        return value, grad, (np.concatenate(violations) if violations else np.zeros(0))
 
     def _obstacle(self, Q, gradient):
         """F_obs (m^3), its gradient (N-1, n) or None, the contacts (config = index of the
@@ -366,22 +399,19 @@ class ChompObjective:
 # --------------------------------------------------------------------------- the optimizer
 
 
-def initial_trajectory(problem, init: np.ndarray, opts: PlannerOptions) -> np.ndarray:
-    """The initialization (N+1, n) with exact endpoints, the saddle-breaking bump added and
-    every waypoint clipped into the joint limits.
+def initial_trajectory(problem, init: np.ndarray, opts: PlannerOptions, tie_break: bool = True) -> np.ndarray:
+    """The initialization (N+1, n) with exact endpoints, every waypoint clipped into the joint
+    limits and, with `tie_break`, the planner's seeded saddle-breaking bump added
+    (`scopt.initialization.with_tie_break`; `scopt.plan` adds it itself, once, for every
+    optimizer)."""
+    from ..initialization import with_tie_break
 
-    The bump is chomp_perturbation * sin(pi k / N) * u, u a unit vector (n,) from
-    `numpy.random.default_rng(opts.seed)`: deterministic, smooth and zero at the endpoints.
-    """
     robot = problem.robot
     Q = np.array(init, dtype=float)
     if Q.ndim != 2 or Q.shape != (opts.waypoints, robot.dof):
-        raise ValueError(f"initial trajectory must be ({opts.waypoints}, {robot.dof}), got {Q.shape}")
-    N = len(Q) - 1
-    if opts.chomp_perturbation > 0:
-        u = np.random.default_rng(opts.seed).standard_normal(robot.dof)
-        u /= max(np.linalg.norm(u), 1e-12)
-        Q[1:-1] += opts.chomp_perturbation * np.sin(np.pi * np.arange(1, N) / N)[:, None] * u[None, :]
+        raise ModelError(f"initial trajectory must be ({opts.waypoints}, {robot.dof}), got {Q.shape}")
+    if tie_break:
+        Q = with_tie_break(Q, opts)
     Q[1:-1] = np.clip(Q[1:-1], robot.lower, robot.upper)
     Q[0], Q[-1] = problem.start, problem.goal
     return Q
@@ -402,20 +432,45 @@ def covariant_step(metric: CovariantMetric, gradient: np.ndarray, positions: np.
     return metric.solve(gradient, fixed)
 
 
-def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) -> SQPOutcome:
-    """Minimize U from `init` (N+1, n) by covariant gradient steps; see the module docstring.
+def _layout(problem, opts) -> TrajectoryLayout:
+    return TrajectoryLayout(opts.waypoints, problem.robot.dof, problem.start, problem.goal)
 
-    deadline: a time.perf_counter() value. Returns an `SQPOutcome` with qp_solves = 0,
-    penalty = lambda_c, cost = f_smooth at the end, violation_sum / violation_max =
-    sum / largest max(0, required - d) over the checked states (m), kkt_residual =
+
+@register
+class Chomp(Optimizer):
+    """CHOMP's covariant gradient descent over the problem's terms (see the module doc)."""
+
+    name = "chomp"
+    uses_qp_solver = False
+    description = "CHOMP covariant gradient descent (banded smoothness metric, projection on the limits)"
+
+    def __init__(self, problem, terms, options):
+        super().__init__(problem, terms, options)
+        self.objective = ChompObjective(problem, options, terms)
+
+    def run(self, initial: np.ndarray, deadline: float) -> OptimizerOutcome:
+        Q = initial_trajectory(self.problem, initial, self.options, tie_break=False)
+        return _descend(self.objective, self.problem, Q, self.options, deadline)
+
+
+def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) -> OptimizerOutcome:
+    """CHOMP on the default terms from `init` (N+1, n) with the seeded tie-break bump added."""
+    return _descend(ChompObjective(problem, opts), problem, initial_trajectory(problem, init, opts), opts, deadline)
+
+
+def _descend(objective: "ChompObjective", problem, Q: np.ndarray, opts: PlannerOptions,
+             deadline: float) -> OptimizerOutcome:
+    """Minimize U from Q (N+1, n) by covariant gradient steps; see the module docstring.
+
+    deadline: a time.perf_counter() value. Returns an `OptimizerOutcome` with qp_solves = 0,
+    penalty = lambda_c, cost = the quadratic costs at the end, violation_sum / violation_max =
+    sum / largest max(0, required - d) over the checked states (m), stationarity =
     ||projected grad U||_inf and one log row per iteration (iteration 0: the start).
     """
     t_start = time.perf_counter()
     timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
     robot = problem.robot
-    objective = ChompObjective(problem, opts)
     lower, upper = robot.lower, robot.upper
-    Q = initial_trajectory(problem, init, opts)
     ev = objective.evaluate(Q, timings=timings)
     history = [ev.total]
     log = [_row(0, ev, 0.0, 0.0)]
@@ -462,7 +517,7 @@ def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) 
     X = Q[1:-1]
     projected = X - np.clip(X - ev.gradient, lower, upper)
     timings["total_s"] = time.perf_counter() - t_start
-    return SQPOutcome(Q, status, message, iterations, 0, objective.obstacle_weight, ev.smoothness,
+    return OptimizerOutcome(Q, status, message, iterations, 0, objective.obstacle_weight, ev.smoothness,
                       ev.violation_sum, ev.violation_max, float(np.abs(projected).max(initial=0.0)), log, timings)
 
 

@@ -1,0 +1,101 @@
+"""Initial trajectories: the straight line, then deterministic detours through via points.
+
+`scopt.plan` tries them in order until one ends valid. Every initialization gets the seeded
+tie-breaking bump (`with_tie_break`), once, whatever the optimizer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .options import PlannerOptions
+
+
+def straight_line(start, goal, waypoints: int) -> np.ndarray:
+    """Waypoints (waypoints, n) evenly spaced on the joint-space line from start to goal."""
+    t = np.linspace(0.0, 1.0, waypoints)[:, None]
+    return (1 - t) * np.asarray(start, float) + t * np.asarray(goal, float)
+
+
+def through_via(start, goal, via, waypoints: int) -> np.ndarray:
+    """Piecewise-linear path start -> via -> goal, waypoints spread by joint-space length."""
+    pts = np.stack([start, via, goal])
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] < 1e-12:
+        return straight_line(start, goal, waypoints)
+    targets = np.linspace(0.0, s[-1], waypoints)
+    out = np.stack([np.interp(targets, s, pts[:, j]) for j in range(pts.shape[1])], axis=1)
+    out[0], out[-1] = start, goal
+    return out
+
+
+def initializations(problem, opts: PlannerOptions):
+    """Deterministic sequence of (name, initial trajectory): the straight line, then detours.
+
+    Detours pass through joint-space via points: towards the robot's home posture (the SRDF
+    'ready' state or the middle of the joint ranges), then the midpoint of start and goal
+    with one joint moved by 35 % of its range either way (a base swing, an elbow fold),
+    then seeded random offsets from that midpoint. Via points in collision are skipped.
+    """
+    for name, trajectory in _initial_paths(problem, opts):
+        yield name, with_tie_break(trajectory, opts)
+
+
+def with_tie_break(trajectory: np.ndarray, opts: PlannerOptions) -> np.ndarray:
+    """Add a seeded bump of `init_perturbation` (rad) along a random joint-space direction.
+
+    A straight line through the middle of a symmetric obstacle is a saddle: every normal is
+    along the line and no gradient points sideways. The bump (a half sine over the internal
+    waypoints, endpoints untouched) breaks the tie deterministically; `seed` picks the side.
+    """
+    if opts.init_perturbation <= 0:
+        return trajectory
+    rng = np.random.default_rng(opts.seed)
+    direction = rng.normal(size=trajectory.shape[1])
+    direction /= np.linalg.norm(direction)
+    profile = np.sin(np.linspace(0.0, np.pi, len(trajectory)))
+    out = trajectory + opts.init_perturbation * profile[:, None] * direction
+    out[0], out[-1] = trajectory[0], trajectory[-1]
+    return out
+
+
+def _initial_paths(problem, opts: PlannerOptions):
+    robot, world = problem.robot, problem.world
+    start, goal, M = problem.start, problem.goal, opts.waypoints
+    yield "straight line", straight_line(start, goal, M)
+    if opts.restarts <= 0:
+        return
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    mid = 0.5 * (start + goal)
+    home_state = robot.group_states.get("ready")
+    if home_state is not None and all(j in home_state for j in robot.joint_names):
+        home = np.array([home_state[j] for j in robot.joint_names])
+    else:
+        home = 0.5 * (lower + upper)
+    span = upper - lower
+    candidates = [("via home", 0.5 * (mid + home)), ("via home posture", home)]
+    for j in range(robot.dof):  # one joint at a time, both ways: a base swing, an elbow fold, ...
+        for sign in (1.0, -1.0):
+            via = mid.copy()
+            via[j] += sign * 0.35 * span[j]
+            candidates.append((f"via {robot.joint_names[j]} {'+' if sign > 0 else '-'}", via))
+    rng = np.random.default_rng(opts.seed)
+    produced = 0
+    tries = 0
+    for name, via in candidates:
+        via = np.clip(via, lower, upper)
+        if world.is_collision_free(via, margin=opts.safety_margin)[0]:
+            produced += 1
+            yield name, through_via(start, goal, via, M)
+            if produced >= opts.restarts:
+                return
+    while produced < opts.restarts and tries < 50 * opts.restarts:
+        tries += 1
+        scale = 0.15 + 0.1 * min(produced, 4)
+        via = np.clip(mid + rng.normal(0.0, scale, robot.dof) * span, lower, upper)
+        if not world.is_collision_free(via, margin=opts.safety_margin)[0]:
+            continue
+        produced += 1
+        yield f"random via point {produced}", through_via(start, goal, via, M)

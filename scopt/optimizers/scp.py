@@ -1,0 +1,314 @@
+"""SCP: the TrajOpt-style SQP loop with an l1 exact-penalty merit, box trust region and penalty increase.
+
+Schulman et al., IJRR 2014, alg. 1. The loop knows only the term kinds of `scopt.terms`:
+
+    merit(x) = sum of quadratic costs + mu * (sum_i max(0, h_i(x)) + sum_j |e_j(x)|)
+
+Each convexification linearizes the hinge rows h and equality rows e once and assembles
+one QP (`ConvexSubproblem`): the costs (plus a proximal term), one slack per row, the
+hard linear rows; across trust-region retries only the box bounds change. A step is
+accepted when the true merit improvement is a fair share of the model's (`accept_ratio`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..qp import QP, QPSolution, solve_qp
+from .base import Optimizer, OptimizerOutcome, register
+
+
+def _hinge(v):
+    return np.maximum(0.0, v)
+
+
+@dataclass
+class _Iterate:
+    """A trajectory with its cost f and violations (hinge + |equality| sum, largest single one)."""
+
+    trajectory: np.ndarray
+    x: np.ndarray
+    cost: float
+    violation: float
+    violation_max: float
+
+    def merit(self, mu: float) -> float:
+        return self.cost + mu * self.violation
+
+
+class ConvexSubproblem:
+    """The QP of one convexification: min model(x) s.t. linear rows, limits and a box |x - x0| <= delta.
+
+    Variables z = (x, t, s_plus, s_minus): t >= A_h x + b_h, t >= 0 for the hinge rows; for
+    the equality rows A_e x + b_e = s_plus - s_minus with s >= 0, so |.| <= s_plus + s_minus.
+    The objective is the costs' quadratic, rho/2 ||x - x0||^2 and mu times the slacks.
+    """
+
+    def __init__(self, H, g, rho, x0, hinge, equality, G_hard, h_hard, lower, upper, mu):
+        nx = len(x0)
+        mh, me = len(hinge.b), len(equality.b)
+        self.nx, self.mh, self.me, self.x0 = nx, mh, me, x0
+        self.hinge, self.equality = hinge, equality
+        ns = mh + 2 * me
+        P = sp.block_diag([H + rho * sp.identity(nx, format="csc"), sp.csc_matrix((ns, ns))], format="csc")
+        q = np.concatenate([g - rho * x0, np.full(ns, mu)])
+        rows, rhs = [], []
+        if mh:
+            rows.append(sp.hstack([hinge.A, -sp.identity(mh), sp.csr_matrix((mh, 2 * me))], format="csc"))
+            rhs.append(-hinge.b)
+        if me:
+            Ae = sp.hstack([equality.A, sp.csr_matrix((me, mh)), -sp.identity(me), sp.identity(me)], format="csc")
+            rows += [Ae, -Ae]
+            rhs += [-equality.b, equality.b]
+        if G_hard is not None:
+            rows.append(sp.hstack([G_hard, sp.csr_matrix((G_hard.shape[0], ns))], format="csc"))
+            rhs.append(h_hard)
+        self.P, self.q = P, q
+        self.G = sp.vstack(rows, format="csc") if rows else None
+        self.h = np.concatenate(rhs) if rhs else None
+        self.lower, self.upper = lower, upper
+        self.ns = ns
+
+    def qp(self, delta: float) -> QP:
+        """The QP for trust region `delta` (rad): only the bounds depend on it."""
+        lb = np.concatenate([np.maximum(self.lower, self.x0 - delta), np.zeros(self.ns)])
+        ub = np.concatenate([np.minimum(self.upper, self.x0 + delta), np.full(self.ns, np.inf)])
+        return QP(self.P, self.q, self.G, self.h, lb, ub)
+
+    def warm_start(self) -> np.ndarray:
+        """z at x0 with the smallest feasible slacks."""
+        parts = [self.x0]
+        if self.mh:
+            parts.append(_hinge(self.hinge.A @ self.x0 + self.hinge.b))
+        if self.me:
+            e = self.equality.A @ self.x0 + self.equality.b
+            parts += [_hinge(e), _hinge(-e)]
+        return np.concatenate(parts)
+
+    def model_violation(self, x: np.ndarray) -> float:
+        """The linearized violation at x: sum max(0, A_h x + b_h) + sum |A_e x + b_e|."""
+        v = float(_hinge(self.hinge.A @ x + self.hinge.b).sum()) if self.mh else 0.0
+        if self.me:
+            v += float(np.abs(self.equality.A @ x + self.equality.b).sum())
+        return v
+
+
+@register
+class SCP(Optimizer):
+    """TrajOpt's sequential convex optimization over the problem's terms (see the module doc)."""
+
+    name = "scp"
+    uses_qp_solver = True
+    description = "TrajOpt-style sequential convex programming (l1 penalty, trust region, sparse QPs)"
+
+    def __init__(self, problem, terms, options):
+        super().__init__(problem, terms, options)
+        layout = terms.costs[0].layout if terms.costs else None
+        nx = layout.size if layout is not None else problem.robot.dof * (options.waypoints - 2)
+        H = sp.csc_matrix((nx, nx))
+        g = np.zeros(nx)
+        c = 0.0
+        for term in terms.costs:
+            quad = term.quadratic()
+            H, g, c = H + quad.H, g + quad.g, c + quad.c
+        self.H, self.g, self.c = sp.csc_matrix(H), g, c
+        self.nx = nx
+        N1 = options.waypoints
+        self.lower = np.tile(problem.robot.lower, N1 - 2)
+        self.upper = np.tile(problem.robot.upper, N1 - 2)
+        self.G_hard, self.h_hard = None, None
+        if terms.constraints:
+            rows = [t.rows() for t in terms.constraints]
+            self.G_hard = sp.vstack([r[0] for r in rows], format="csr")
+            self.h_hard = np.concatenate([r[1] for r in rows])
+        self.timings: dict = {}
+
+    # ------------------------------------------------------------------ the steps
+
+    def cost(self, x: np.ndarray) -> float:
+        """Sum of the quadratic costs at x."""
+        return 0.5 * float(x @ (self.H @ x)) + float(self.g @ x) + self.c
+
+    def evaluate(self, trajectory: np.ndarray) -> _Iterate:
+        """Cost and true violations (FCL queries for the collision term) at a trajectory."""
+        t0 = time.perf_counter()
+        res = [p.residuals(trajectory) for p in self.terms.penalties]
+        eq = [e.residuals(trajectory) for e in self.terms.equalities]
+        self.timings["collision_s"] += time.perf_counter() - t0
+        hinge = _hinge(np.concatenate(res)) if res else np.zeros(0)
+        absolute = np.abs(np.concatenate(eq)) if eq else np.zeros(0)
+        x = trajectory[1:-1].reshape(-1)
+        both = np.concatenate([hinge, absolute])
+        return _Iterate(trajectory, x, self.cost(x), float(both.sum()), float(both.max(initial=0.0)))
+
+    def convexify(self, it: _Iterate, mu: float, rho: float) -> ConvexSubproblem:
+        """Linearize every row term at the iterate and assemble its QP (once per convexification)."""
+        t0 = time.perf_counter()
+        hinge = _stack([p.linearize(it.trajectory) for p in self.terms.penalties], self.nx)
+        equality = _stack([e.linearize(it.trajectory) for e in self.terms.equalities], self.nx)
+        t1 = time.perf_counter()
+        self.timings["collision_s"] += t1 - t0
+        sub = ConvexSubproblem(self.H, self.g, rho, it.x, hinge, equality, self.G_hard, self.h_hard,
+                               self.lower, self.upper, mu)
+        self.timings["qp_build_s"] += time.perf_counter() - t1
+        return sub
+
+    def solve(self, sub: ConvexSubproblem, delta: float) -> QPSolution:
+        """Solve the subproblem's QP; when the solver fails, ask the fallback solver once."""
+        t0 = time.perf_counter()
+        qp = sub.qp(delta)
+        init = sub.warm_start()
+        self.timings["qp_build_s"] += time.perf_counter() - t0
+        sol = solve_qp(qp, self.options.solver, initvals=init)
+        self.timings["qp_solve_s"] += sol.solve_time
+        fallback = self.options.qp_fallback_solver
+        if not sol.success and fallback and fallback != self.options.solver:
+            # A first-order solver can stall on a badly conditioned QP: ask the
+            # interior-point fallback before shrinking the trust region.
+            sol = solve_qp(qp, fallback, initvals=init)
+            self.timings["qp_solve_s"] += sol.solve_time
+            self.timings["qp_fallbacks"] = self.timings.get("qp_fallbacks", 0) + 1
+        sol.qp = qp
+        return sol
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self, initial: np.ndarray, deadline: float) -> OptimizerOutcome:
+        """Minimize the merit from `initial` (N+1, n), endpoints fixed, until converged or a budget ends."""
+        opts = self.options
+        t_start = time.perf_counter()
+        self.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
+        traj = np.array(initial, dtype=float)
+        traj[1:-1] = np.clip(traj[1:-1], self.problem.robot.lower, self.problem.robot.upper)
+        it = self.evaluate(traj)
+        mu, delta, rho = opts.penalty_initial, opts.trust_region_initial, opts.qp_regularization
+        log: list = []
+        counts = {"iterations": 0, "qp_solves": 0}
+        status, message, last = None, "", None
+
+        def record(row):
+            log.append(row)
+            if opts.verbose:
+                _print_row(row, header=len(log) == 1)
+
+        while status is None:  # penalty loop
+            converged_mu = False
+            while not converged_mu and status is None:  # convexify
+                sub = self.convexify(it, mu, rho)
+                step = self._trust_region(sub, it, mu, delta, deadline, counts, record)
+                status, message, it, delta, converged_mu, sol = step
+                last = sol or last
+            if status is not None:
+                break
+            if it.violation_max <= opts.constraint_tolerance:
+                if rho > opts.qp_regularization_final:
+                    # Proximal continuation: the proximal term damps the flat, low-frequency
+                    # modes of the smoothness cost; weaken it and converge again.
+                    rho = max(opts.qp_regularization_final, rho * 0.01)
+                    delta = max(delta, opts.trust_region_initial * 0.5)
+                    continue
+                status, message = "converged", "converged with every constraint satisfied"
+            elif it.violation_max > opts.stuck_violation:
+                status, message = "infeasible", (f"stuck in a local minimum: constraints violated by "
+                                                 f"{it.violation_max * 1000:.1f} mm after convergence at penalty {mu:g}")
+            elif mu * opts.penalty_scale > opts.penalty_max:
+                status, message = "infeasible", (f"constraints still violated by {it.violation_max * 1000:.2f} mm "
+                                                 f"at the largest penalty")
+            else:
+                mu *= opts.penalty_scale
+                delta = max(delta, opts.trust_region_initial * 0.5)
+
+        kkt = self._stationarity(it.x, last) if last is not None else np.nan
+        self.timings["total_s"] = time.perf_counter() - t_start
+        return OptimizerOutcome(it.trajectory, status, message, counts["iterations"], counts["qp_solves"], mu,
+                                it.cost, it.violation, it.violation_max, kkt, log, dict(self.timings))
+
+    def _trust_region(self, sub, it, mu, delta, deadline, counts, record):
+        """Trust-region retries on one convexification.
+
+        Returns (status or None, message, iterate, delta, converged_at_this_penalty, last good QP solution).
+        """
+        opts = self.options
+        merit0 = it.merit(mu)
+        failures = 0
+        last = None
+        while True:
+            if time.perf_counter() > deadline:
+                return "time_limit", "wall-time budget exhausted", it, delta, False, last
+            if counts["qp_solves"] >= opts.max_iterations:
+                return "max_iterations", f"{counts['qp_solves']} QP solves without convergence", it, delta, False, last
+            sol = self.solve(sub, delta)
+            counts["qp_solves"] += 1
+            if not sol.success:
+                failures += 1
+                delta *= opts.trust_shrink
+                record(_row(counts, mu, delta, merit0, np.nan, np.nan, it, sol.solve_time, "qp failed"))
+                if failures >= 3 or delta < opts.trust_region_min:
+                    return ("qp_failure", f"QP solver {opts.solver} failed {failures} times ({sol.message})",
+                            it, delta, False, last)
+                continue
+            failures = 0
+            last = sol
+            x_new = sol.z[:self.nx]
+            model_impr = merit0 - (self.cost(x_new) + mu * sub.model_violation(x_new))
+            if model_impr < opts.cost_tolerance or model_impr < opts.relative_cost_tolerance * abs(merit0):
+                record(_row(counts, mu, delta, merit0, model_impr, np.nan, it, sol.solve_time, "converged"))
+                return None, "", it, delta, True, last
+            traj_new = it.trajectory.copy()
+            traj_new[1:-1] = x_new.reshape(traj_new[1:-1].shape)
+            candidate = self.evaluate(traj_new)
+            true_impr = merit0 - candidate.merit(mu)
+            counts["iterations"] += 1
+            accepted = true_impr / model_impr > opts.accept_ratio
+            record(_row(counts, mu, delta, merit0, model_impr, true_impr, candidate if accepted else it,
+                        sol.solve_time, "accept" if accepted else "reject"))
+            if accepted:
+                return None, "", candidate, min(delta * opts.trust_expand, opts.trust_region_max), False, last
+            delta *= opts.trust_shrink
+            if delta < opts.trust_region_min:
+                return None, "", it, delta, True, last
+
+    def _stationarity(self, x, sol) -> float:
+        """||H x + g + G_x^T z + z_box(limits)||_inf from the last QP's multipliers.
+
+        The trust-region bounds are left out: at a converged point they are inactive, and the
+        residual measures how far the end point is from a KKT point of the penalized problem.
+        """
+        qp = sol.qp
+        r = self.H @ x + self.g
+        if qp.G is not None and sol.dual_ineq is not None:
+            r = r + (qp.G[:, :self.nx].T @ sol.dual_ineq)
+        if sol.dual_box is not None:
+            zb = sol.dual_box[:self.nx]
+            at_limit = (np.abs(x - self.lower) < 1e-7) | (np.abs(x - self.upper) < 1e-7)
+            r = r + np.where(at_limit, zb, 0.0)
+        return float(np.max(np.abs(r))) if len(r) else 0.0
+
+
+def _stack(linearizations, nx):
+    """One Linearization of many terms' rows."""
+    from ..terms import Linearization
+
+    if not linearizations:
+        return Linearization(sp.csr_matrix((0, nx)), np.zeros(0))
+    return Linearization(sp.vstack([l.A for l in linearizations], format="csr"),
+                         np.concatenate([l.b for l in linearizations]))
+
+
+def _row(counts, mu, delta, merit, model_impr, true_impr, it, qp_time, note):
+    return {"iteration": counts["iterations"], "qp": counts["qp_solves"], "penalty": mu, "trust_region": delta,
+            "merit": merit, "model_improvement": model_impr, "true_improvement": true_impr,
+            "violation": it.violation, "max_violation": it.violation_max, "qp_time_s": qp_time, "step": note}
+
+
+def _print_row(row, header=False):
+    if header:
+        print(f"{'it':>4} {'qp':>4} {'merit':>11} {'model impr':>11} {'true impr':>11} {'trust':>8} "
+              f"{'penalty':>8} {'viol(mm)':>9} {'qp ms':>7}  step")
+    print(f"{row['iteration']:>4} {row['qp']:>4} {row['merit']:>11.5g} {row['model_improvement']:>11.4g} "
+          f"{row['true_improvement']:>11.4g} {row['trust_region']:>8.3g} {row['penalty']:>8.3g} "
+          f"{row['max_violation'] * 1000:>9.3f} {row['qp_time_s'] * 1000:>7.2f}  {row['step']}")

@@ -1,0 +1,170 @@
+"""Optimizers: the registry, the SCP loop on small problems with known optima, and terms
+defined outside the package planned through both optimizers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+import scipy.sparse as sp
+
+import scopt
+from scopt.optimizers import Optimizer, OptimizerOutcome, get_optimizer, optimizer_names, register
+from scopt.optimizers.scp import SCP
+from scopt.options import PlannerOptions
+from scopt.terms import (HingePenalty, Linearization, QuadraticCost, Quadratic, SmoothnessCost, TermSet,
+                         TrajectoryLayout)
+
+M = 12  # waypoints of the small problems
+
+
+def free_point_problem() -> scopt.Problem:
+    """The lesson's point robot (x, y prismatic, m) with no obstacles, from (0, 0) to (1, 0)."""
+    robot = scopt.load_robot("point2d")
+    return scopt.Problem(robot, scopt.CollisionWorld(robot, []), np.zeros(2), np.array([1.0, 0.0]))
+
+
+class JointCentering(QuadraticCost):
+    """weight/2 sum_k ||q_k - centre||^2 over the free waypoints: a user's cost, outside scopt."""
+
+    name = "centering"
+
+    def __init__(self, centre, weight):
+        self.centre, self.weight = np.asarray(centre, float), float(weight)
+
+    def quadratic(self) -> Quadratic:
+        m, n = self.layout.num_free, self.layout.dof
+        H = self.weight * sp.identity(m * n, format="csc")
+        g = -self.weight * np.tile(self.centre, m)
+        return Quadratic(H, g, 0.5 * self.weight * m * float(self.centre @ self.centre))
+
+
+class Floor(HingePenalty):
+    """y_k >= height at the waypoints `at` (h = height - y_k <= 0): a user's constraint."""
+
+    name = "floor"
+
+    def __init__(self, at, height):
+        self.at, self.height = list(at), float(height)
+
+    def _A(self):
+        rows = np.arange(len(self.at))
+        cols = (np.array(self.at) - 1) * self.layout.dof + 1  # the y column of each waypoint
+        return sp.csr_matrix((-np.ones(len(rows)), (rows, cols)), shape=(len(rows), self.layout.size))
+
+    def residuals(self, trajectory):
+        return self.height - np.asarray(trajectory)[self.at, 1]
+
+    def linearize(self, trajectory):
+        return Linearization(self._A(), np.full(len(self.at), self.height))
+
+
+def _smoothness_quadratic(problem, opts):
+    cost = SmoothnessCost(M, problem.robot.dof, problem.start, problem.goal, opts.velocity_weight,
+                          opts.acceleration_weight, opts.jerk_weight)
+    return cost.quadratic()
+
+
+def test_scp_finds_the_constrained_optimum_of_a_small_qp():
+    """Smoothness + a floor on two waypoints: the l1 penalty is exact, so SCP must land on the
+    hard-constrained QP's solution (solved independently by clarabel). The cost is ~1e-2 here,
+    so the stopping tolerances are tightened to see the optimum, not the default's 1e-4 stop."""
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, cost_tolerance=1e-12,
+                          relative_cost_tolerance=1e-12, solver="clarabel", qp_regularization=0.0,
+                          qp_regularization_final=0.0)
+    layout = TrajectoryLayout(M, 2, problem.start, problem.goal)
+    floor = Floor(at=[4, 7], height=0.2)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), floor])
+    terms.setup(layout)
+    line = np.linspace(problem.start, problem.goal, M)
+    outcome = SCP(problem, terms, opts).run(line, deadline=np.inf)
+    assert outcome.status == "converged", outcome.message
+    quad = _smoothness_quadratic(problem, opts)
+    A = floor._A()
+    expected = qpsolvers.solve_qp(quad.H, quad.g, A, -np.full(2, 0.2), solver="clarabel")
+    np.testing.assert_allclose(outcome.positions[1:-1].ravel(), expected, atol=1e-5)
+    assert outcome.violation_max <= opts.constraint_tolerance
+    assert 1 <= outcome.qp_solves <= 20
+    assert outcome.stationarity < 1e-3
+
+
+def test_scp_unconstrained_is_the_straight_line_in_one_step():
+    """Without a proximal term the first QP is the exact minimizer: one step to the line."""
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel", qp_regularization=0.0,
+                          qp_regularization_final=0.0, trust_region_initial=1.0)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal)])
+    terms.setup(TrajectoryLayout(M, 2, problem.start, problem.goal))
+    bent = np.linspace(problem.start, problem.goal, M)
+    bent[1:-1, 1] += 0.1 * np.sin(np.linspace(0, np.pi, M))[1:-1]
+    outcome = SCP(problem, terms, opts).run(bent, deadline=np.inf)
+    assert outcome.status == "converged"
+    np.testing.assert_allclose(outcome.positions, np.linspace(problem.start, problem.goal, M), atol=1e-6)
+    assert outcome.iterations == 1
+
+
+@pytest.mark.parametrize("optimizer", ["scp", "chomp"])
+def test_a_cost_defined_outside_the_package_plans_through_both_optimizers(optimizer):
+    """Smoothness plus a joint-centering cost towards (0.5, 0.6): the optimum solves one linear
+    system; both optimizers reach it and report the new term under its own name."""
+    problem = free_point_problem()
+    centre, weight = np.array([0.5, 0.6]), 0.05
+    result = scopt.plan(problem, optimizer=optimizer, terms=[JointCentering(centre, weight)], waypoints=M,
+                        solver="clarabel", cost_tolerance=1e-12, relative_cost_tolerance=1e-12, qp_regularization=0.0,
+                        qp_regularization_final=0.0, chomp_tolerance=1e-9)
+    assert result.success, result.message
+    opts = PlannerOptions(waypoints=M)
+    quad = _smoothness_quadratic(problem, opts)
+    m = M - 2
+    H = quad.H + weight * sp.identity(2 * m)
+    expected = sp.linalg.spsolve(H.tocsc(), -(quad.g - weight * np.tile(centre, m)))
+    tolerance = 1e-5 if optimizer == "scp" else 2e-3
+    np.testing.assert_allclose(result.positions[1:-1].ravel(), expected, atol=tolerance)
+    assert result.positions[1:-1, 1].max() > 0.1  # pulled off the straight line
+    costs = result.metrics["costs"]
+    assert set(costs) == {"smoothness", "collision", "centering"}
+    x = result.positions[1:-1].ravel()
+    assert costs["centering"] == pytest.approx(0.5 * weight * np.sum((x - np.tile(centre, m)) ** 2), rel=1e-9)
+
+
+def test_a_constraint_defined_outside_the_package_holds_through_plan():
+    problem = free_point_problem()
+    result = scopt.plan(problem, terms=[Floor(at=[3, 8], height=0.15)], waypoints=M)
+    assert result.success and result.status == "converged", result.message
+    assert result.positions[[3, 8], 1].min() >= 0.15 - 1e-4
+    assert result.metrics["costs"]["floor"] <= 1e-4
+
+
+def test_terms_are_checked():
+    with pytest.raises(scopt.ScoptError, match="QuadraticCost"):
+        scopt.plan(free_point_problem(), terms=["centering"])
+    with pytest.raises(scopt.ScoptError, match="built for"):
+        scopt.plan(free_point_problem(), terms=[SmoothnessCost(7, 2, np.zeros(2), np.ones(2))], waypoints=M)
+
+
+def test_registry_lists_the_builtins_and_takes_a_new_optimizer():
+    assert optimizer_names()[:2] == ["scp", "chomp"]
+    assert get_optimizer("scp").uses_qp_solver and not get_optimizer("chomp").uses_qp_solver
+    with pytest.raises(scopt.OptionError, match="one of scp, chomp"):
+        get_optimizer("rrt")
+    with pytest.raises(scopt.OptionError, match="optimizer"):
+        scopt.plan(free_point_problem(), optimizer="rrt")
+
+    @register
+    class StraightLine(Optimizer):
+        """Returns its initialization: the smallest optimizer there is."""
+
+        name = "test_identity"
+
+        def run(self, initial, deadline):
+            return OptimizerOutcome(np.array(initial), "converged", "as given", 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    try:
+        result = scopt.plan(free_point_problem(), optimizer="test_identity", waypoints=M, init_perturbation=0.0)
+        assert result.success and result.metrics["optimizer"] == "test_identity"
+        np.testing.assert_allclose(result.positions, np.linspace([0, 0], [1, 0], M))
+    finally:
+        from scopt.optimizers import base
+
+        base._REGISTRY.pop("test_identity")
