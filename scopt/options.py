@@ -103,7 +103,11 @@ class PlannerOptions:
     stuck_violation: float = _opt(0.02, float, "give up an initialization whose violation stays above this after a "
                                   "penalty level converges, m", **_POS, high=10.0)
     max_iterations: int = _opt(60, int, "budget of QP solves per initialization", low=0, high=100000)
-    time_limit: float = _opt(30.0, float, "wall-time budget of the whole plan call, s", **_POS, high=1e6)
+    work_budget: float = _opt(4.0, float, "total work over all initializations, in per-initialization budgets "
+                              "(max_iterations QP solves for SCP, chomp_iterations for CHOMP): decides when "
+                              "restarts stop, the same on any machine", low=1.0, high=1000.0)
+    time_limit: float = _opt(120.0, float, "wall-time safety limit of the whole plan call, s (the work budget "
+                             "normally ends planning first; when this binds the status says so)", **_POS, high=1e6)
     # --- QP solver
     qp_regularization: float = _opt(1e-2, float, "proximal weight rho/2 ||x - x_k||^2 added to each QP",
                                     **_NONNEG, high=1e6)

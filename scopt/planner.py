@@ -56,14 +56,22 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     term_set.setup(TrajectoryLayout(opts.waypoints, problem.robot.dof, problem.start, problem.goal))
     runner = optimizer_class(problem, term_set, opts)
 
+    # The work budget (deterministic) ends the restarts; the deadline is only a safety limit.
+    budget = int(round(opts.work_budget * getattr(opts, optimizer_class.work_option)))
+    used = 0
     best = None
     attempts = 0
     totals: dict = {}
+    out_of_time = False
     for name, init in initializations(problem, opts):
+        if attempts > 0 and used >= budget:
+            break
         if attempts > 0 and time.perf_counter() > deadline:
+            out_of_time = True
             break
         attempts += 1
-        outcome = runner.run(init, deadline)
+        outcome = runner.run(init, deadline, max_work=budget - used)
+        used += outcome.work_done
         t_val = time.perf_counter()
         report = validate(problem, outcome.positions, opts.validation_resolution)
         for key, value in outcome.timings.items():
@@ -78,8 +86,11 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
         if report.valid:
             break
     _, name, outcome, report = best
-    result = _result(problem, outcome.positions, outcome.status, report.valid, outcome.message, opts,
+    status, message = _status(outcome, report, out_of_time, opts)
+    result = _result(problem, outcome.positions, status, report.valid, message, opts,
                      optimizer, t0, outcome, report, name, attempts, term_set)
+    result.metrics["work"] = used
+    result.metrics["work_budget"] = budget
     totals.pop("total_s", None)
     fallbacks = int(totals.pop("qp_fallbacks", 0))
     result.metrics["qp_solves_all_attempts"] = int(totals.pop("qp_solves_all", 0))
@@ -104,6 +115,20 @@ def _endpoint_problem(problem) -> str | None:
             return (f"{label} is in collision: {world.describe_pair(contacts, i)} "
                     f"(penetration {-contacts.distance[i] * 1000:.1f} mm)")
     return None
+
+
+def _status(outcome, report, out_of_time: bool, opts) -> tuple:
+    """The Result's (status, message): the optimizer's, except that a trajectory the dense check
+    passed is never called a failure ('feasible' when the optimizer had not converged), and a
+    plan whose restarts were cut by the wall-time safety limit says so."""
+    status, message = outcome.status, outcome.message
+    if report.valid and status != "converged":
+        return "feasible", (f"valid under the dense check (clearance {report.min_distance * 1000:.1f} mm) but the "
+                            f"optimizer had not converged ({status}: {message})")
+    if out_of_time and not report.valid and status != "time_limit":
+        return "time_limit", (f"the wall-time safety limit ({opts.time_limit:g} s) stopped the restarts: this answer "
+                              f"depends on the machine's load; best attempt: {status}: {message}")
+    return status, message
 
 
 def _result(problem, positions, status, success, message, opts, optimizer, t0, outcome, report, init_name,

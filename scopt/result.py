@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-#: statuses a Result can carry
-STATUSES = ("converged", "infeasible", "max_iterations", "time_limit", "qp_failure")
+#: statuses a Result can carry: converged (and valid when success); feasible (valid under the
+#: dense check, but the optimizer stopped before converging or inside the safety margin);
+#: the rest are failures of the optimizer (success is then always False)
+STATUSES = ("converged", "feasible", "infeasible", "max_iterations", "time_limit", "qp_failure")
 
 
 @dataclass

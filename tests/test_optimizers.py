@@ -157,7 +157,7 @@ def test_registry_lists_the_builtins_and_takes_a_new_optimizer():
 
         name = "test_identity"
 
-        def run(self, initial, deadline):
+        def run(self, initial, deadline, max_work=None):
             return OptimizerOutcome(np.array(initial), "converged", "as given", 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     try:

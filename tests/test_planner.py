@@ -171,10 +171,28 @@ def test_unknown_solver_and_option_are_clear_errors(lesson_2r):
 
 
 def test_budgets_give_their_status(panda_shelf):
+    """A budget that binds names itself unless the path is valid anyway ('feasible'): status
+    and success never disagree."""
     result = scopt.plan(panda_shelf, max_iterations=2, restarts=0)
-    assert result.status == "max_iterations"
+    assert (result.status, result.success) in {("max_iterations", False), ("feasible", True)}
+    assert "max_iterations" in result.message
     result = scopt.plan(panda_shelf, time_limit=1e-3, restarts=0)
-    assert result.status == "time_limit"
+    assert result.status in ("time_limit", "feasible") and "wall-time safety limit" in result.message
+    assert result.success == (result.status == "feasible")
+
+
+def test_the_work_budget_ends_restarts_deterministically():
+    """A wall across the whole workspace of the point robot: every attempt fails, and the work
+    budget (2 x 3 QP solves) ends the restarts after two attempts, whatever the machine's speed."""
+    robot = scopt.load_robot("point2d")
+    wall = Obstacle.at("wall", Box((0.1, 10.0, 1.0)), position=(0.5, 0.0, 0.0))
+    problem = Problem(robot, CollisionWorld(robot, [wall]), np.zeros(2), np.array([1.0, 0.0]))
+    result = scopt.plan(problem, max_iterations=3, work_budget=2.0)
+    assert not result.success and result.status != "feasible"
+    assert result.metrics["work"] <= result.metrics["work_budget"] == 6
+    assert 2 <= result.metrics["attempts"] < 9  # the budget, not the restart count (8 + 1), ended it
+    again = scopt.plan(problem, max_iterations=3, work_budget=2.0)
+    assert np.array_equal(again.positions, result.positions) and again.metrics["attempts"] == result.metrics["attempts"]
 
 
 def test_velocity_limits_hold(lesson_2r):

@@ -43,6 +43,12 @@ class OptimizerOutcome:
     stationarity: float
     log: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    work: int | None = None  #: units of work done (QP solves, iterations); None: the iterations
+
+    @property
+    def work_done(self) -> int:
+        """Work this run used, in its optimizer's unit."""
+        return int(self.iterations if self.work is None else self.work)
 
     @property
     def kkt_residual(self) -> float:
@@ -60,13 +66,17 @@ class Optimizer(ABC):
     name = ""
     uses_qp_solver = False
     description = ""
+    #: the option that bounds one run's work (the unit of `OptimizerOutcome.work`)
+    work_option = "max_iterations"
 
     def __init__(self, problem, terms, options):
         self.problem, self.terms, self.options = problem, terms, options
 
     @abstractmethod
-    def run(self, initial: np.ndarray, deadline: float) -> OptimizerOutcome:
-        """Optimize from `initial` (N+1, n); stop by `deadline` (a time.perf_counter() value)."""
+    def run(self, initial: np.ndarray, deadline: float, max_work: int | None = None) -> OptimizerOutcome:
+        """Optimize from `initial` (N+1, n); stop by `deadline` (a time.perf_counter() value)
+        or after `max_work` units of work (QP solves, iterations; default: the option
+        `work_option`), with status 'max_iterations'."""
 
 
 _REGISTRY: dict = {}

@@ -442,15 +442,19 @@ class Chomp(Optimizer):
 
     name = "chomp"
     uses_qp_solver = False
+    work_option = "chomp_iterations"
     description = "CHOMP covariant gradient descent (banded smoothness metric, projection on the limits)"
 
     def __init__(self, problem, terms, options):
         super().__init__(problem, terms, options)
         self.objective = ChompObjective(problem, options, terms)
 
-    def run(self, initial: np.ndarray, deadline: float) -> OptimizerOutcome:
+    def run(self, initial: np.ndarray, deadline: float, max_work: int | None = None) -> OptimizerOutcome:
         Q = initial_trajectory(self.problem, initial, self.options, tie_break=False)
-        return _descend(self.objective, self.problem, Q, self.options, deadline)
+        opts = self.options
+        if max_work is not None and max_work < opts.chomp_iterations:
+            opts = opts.updated(chomp_iterations=int(max_work))
+        return _descend(self.objective, self.problem, Q, opts, deadline)
 
 
 def run_chomp(problem, init: np.ndarray, opts: PlannerOptions, deadline: float) -> OptimizerOutcome:
@@ -484,7 +488,8 @@ def _descend(objective: "ChompObjective", problem, Q: np.ndarray, opts: PlannerO
             status, message = "max_iterations", f"{iterations} CHOMP iterations without convergence"
             break
         if time.perf_counter() > deadline:
-            status, message = "time_limit", "wall-time budget exhausted"
+            status, message = "time_limit", (f"the wall-time safety limit ({opts.time_limit:g} s) was reached: "
+                                             "this answer depends on the machine's load")
             break
         iterations += 1
         direction = covariant_step(objective.metric, ev.gradient, Q[1:-1], lower, upper)

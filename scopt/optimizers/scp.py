@@ -177,9 +177,11 @@ class SCP(Optimizer):
 
     # ------------------------------------------------------------------ the loop
 
-    def run(self, initial: np.ndarray, deadline: float) -> OptimizerOutcome:
-        """Minimize the merit from `initial` (N+1, n), endpoints fixed, until converged or a budget ends."""
+    def run(self, initial: np.ndarray, deadline: float, max_work: int | None = None) -> OptimizerOutcome:
+        """Minimize the merit from `initial` (N+1, n), endpoints fixed, until converged or a budget
+        ends: `max_work` QP solves (default `max_iterations`) or the deadline."""
         opts = self.options
+        self.max_qp_solves = opts.max_iterations if max_work is None else min(opts.max_iterations, int(max_work))
         t_start = time.perf_counter()
         self.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
         traj = np.array(initial, dtype=float)
@@ -225,7 +227,8 @@ class SCP(Optimizer):
         kkt = self._stationarity(it.x, last) if last is not None else np.nan
         self.timings["total_s"] = time.perf_counter() - t_start
         return OptimizerOutcome(it.trajectory, status, message, counts["iterations"], counts["qp_solves"], mu,
-                                it.cost, it.violation, it.violation_max, kkt, log, dict(self.timings))
+                                it.cost, it.violation, it.violation_max, kkt, log, dict(self.timings),
+                                work=counts["qp_solves"])
 
     def _trust_region(self, sub, it, mu, delta, deadline, counts, record):
         """Trust-region retries on one convexification.
@@ -238,8 +241,9 @@ class SCP(Optimizer):
         last = None
         while True:
             if time.perf_counter() > deadline:
-                return "time_limit", "wall-time budget exhausted", it, delta, False, last
-            if counts["qp_solves"] >= opts.max_iterations:
+                return ("time_limit", f"the wall-time safety limit ({opts.time_limit:g} s) was reached: this answer "
+                        "depends on the machine's load", it, delta, False, last)
+            if counts["qp_solves"] >= self.max_qp_solves:
                 return "max_iterations", f"{counts['qp_solves']} QP solves without convergence", it, delta, False, last
             sol = self.solve(sub, delta)
             counts["qp_solves"] += 1
