@@ -109,12 +109,13 @@ class PlannerOptions:
     time_limit: float = _opt(120.0, float, "wall-time safety limit of the whole plan call, s (the work budget "
                              "normally ends planning first; when this binds the status says so)", **_POS, high=1e6)
     # --- QP solver
-    qp_regularization: float = _opt(1e-2, float, "proximal weight rho/2 ||x - x_k||^2 added to each QP",
-                                    **_NONNEG, high=1e6)
-    qp_regularization_final: float = _opt(1e-4, float, "once feasible, rho falls by 100x per convergence down to this",
+    qp_regularization: float = _opt(1e-2, float, "proximal weight rho/2 ||x - x_k||^2 added to each QP while the "
+                                    "path is infeasible (it keeps the steps of that phase stable)", **_NONNEG, high=1e6)
+    qp_regularization_final: float = _opt(1e-4, float, "the proximal weight once the path is feasible (a strong "
+                                          "one would damp the smoothing steps)",
                                           **_NONNEG, high=1e6)
-    solver: str = _opt("osqp", str, "sparse QP solver: osqp, clarabel, proxqp, piqp, highs, scs",
-                       choices=SOLVER_NAMES)
+    solver: str = _opt("clarabel", str, "sparse QP solver: clarabel (interior point), osqp (ADMM), proxqp, "
+                       "piqp, highs, scs", choices=SOLVER_NAMES)
     qp_fallback_solver: str | None = _opt("clarabel", str, "solver asked when `solver` fails on a QP "
                                           "(none: shrink at once)", choices=SOLVER_NAMES, nullable=True)
     # --- restarts

@@ -187,7 +187,8 @@ class SCP(Optimizer):
         traj = np.array(initial, dtype=float)
         traj[1:-1] = np.clip(traj[1:-1], self.problem.robot.lower, self.problem.robot.upper)
         it = self.evaluate(traj)
-        mu, delta, rho = opts.penalty_initial, opts.trust_region_initial, opts.qp_regularization
+        mu, delta = opts.penalty_initial, opts.trust_region_initial
+        rho, rho_final = opts.qp_regularization, opts.qp_regularization_final
         log: list = []
         counts = {"iterations": 0, "qp_solves": 0}
         status, message, last = None, "", None
@@ -204,15 +205,14 @@ class SCP(Optimizer):
                 step = self._trust_region(sub, it, mu, delta, deadline, counts, record)
                 status, message, it, delta, converged_mu, sol = step
                 last = sol or last
+                if it.violation_max <= opts.constraint_tolerance and rho > rho_final:
+                    # Proximal continuation, as soon as the path is feasible: the proximal term
+                    # keeps the infeasible phase's steps stable, but it damps the flat,
+                    # low-frequency modes of the smoothness cost that the rest is about.
+                    rho, converged_mu = rho_final, False
             if status is not None:
                 break
             if it.violation_max <= opts.constraint_tolerance:
-                if rho > opts.qp_regularization_final:
-                    # Proximal continuation: the proximal term damps the flat, low-frequency
-                    # modes of the smoothness cost; weaken it and converge again.
-                    rho = max(opts.qp_regularization_final, rho * 0.01)
-                    delta = max(delta, opts.trust_region_initial * 0.5)
-                    continue
                 status, message = "converged", "converged with every constraint satisfied"
             elif it.violation_max > opts.stuck_violation:
                 status, message = "infeasible", (f"stuck in a local minimum: constraints violated by "
