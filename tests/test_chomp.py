@@ -157,13 +157,14 @@ def test_covariant_step_with_entries_at_a_limit_solves_the_reduced_metric():
     assert np.sum(G * step) > 0  # a descent direction
 
 
-def test_metric_gradient_is_the_smoothness_gradient():
+def test_metric_is_the_smoothness_hessian():
+    """A (x) I_n is the Hessian of the SCP's smoothness term: both optimizers see one cost."""
     M, n = 20, 3
     rng = np.random.default_rng(2)
     Q = rng.normal(size=(M, n))
     metric = CovariantMetric(M, {1: 0.3, 2: 1.0, 3: 0.1})
-    reference = SmoothnessCost(M, n, Q[0], Q[-1], velocity=0.3, acceleration=1.0, jerk=0.1).gradient(Q)
-    assert np.allclose(metric.smoothness_gradient(Q).ravel(), reference, atol=1e-12)
+    H = SmoothnessCost(M, n, Q[0], Q[-1], velocity=0.3, acceleration=1.0, jerk=0.1).quadratic().H
+    assert np.allclose(np.kron(metric.matrix.toarray(), np.eye(n)), H.toarray(), atol=1e-12)
 
 
 def test_metric_needs_a_definite_smoothness_cost():

@@ -102,14 +102,13 @@ class CovariantMetric:
             raise ModelError(f"CHOMP needs at least 3 waypoints, got {num_waypoints}")
         if not any(weights.get(o, 0.0) > 0 for o in (1, 2)):
             raise ModelError("CHOMP needs a positive velocity or acceleration weight (the metric must be definite)")
-        H_int, H_ie = reduced_smoothness(num_waypoints, weights)
+        H_int, _ = reduced_smoothness(num_waypoints, weights)
         m = H_int.shape[0]
         orders = [o for o, w in weights.items() if w]
         self.bandwidth = min(max(orders), m - 1)
         self.banded = _upper_banded(H_int, self.bandwidth)  # (bandwidth + 1, N-1)
         self.factor = cholesky_banded(self.banded, lower=False)
         self.matrix = H_int.tocsr()  # sparse (N-1, N-1), for products
-        self.coupling = np.asarray(H_ie)  # (N-1, 2)
 
     def solve(self, gradient: np.ndarray, fixed: np.ndarray | None = None) -> np.ndarray:
         """A^{-1} G for G (N-1, n): every joint's column at once, O(N n).
@@ -133,10 +132,6 @@ class CovariantMetric:
                 out[free, j] = cho_solve_banded((cholesky_banded(banded, lower=False), False), gradient[free, j],
                                                 check_finite=False)
         return out
-
-    def smoothness_gradient(self, positions: np.ndarray) -> np.ndarray:
-        """d f_smooth / d X (N-1, n) of a trajectory Q (N+1, n)."""
-        return self.matrix @ positions[1:-1] + self.coupling @ positions[[0, -1]]
 
 
 def _upper_banded(matrix, bandwidth: int) -> np.ndarray:
