@@ -1,6 +1,6 @@
 """Profile: where planning time goes, by function, over a fixed set of MotionBenchMaker problems.
 
-    python benchmarks/profile.py [--data ../shared/data/mbm-dev] [--ids 0003,0007] [--top 30]
+    python benchmarks/profile_planning.py [--data ../shared/data/mbm-dev] [--ids 0003,0007] [--top 30]
                                  [--sort cumulative|tottime] [--out profile.pstats] [--set key=value ...]
 
 Plans problems `--ids` of every scenario with the defaults under cProfile and prints the
