@@ -19,7 +19,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from scopt.scene import load_scene  # noqa: E402
+from scopt.scenes import load_scene  # noqa: E402
 
 
 def timed(fn, repeats):

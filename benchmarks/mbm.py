@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import scopt  # noqa: E402
-from scopt.scene import load_scene  # noqa: E402
+from scopt.scenes import load_scene  # noqa: E402
 
 
 def find_problems(data: Path) -> list:

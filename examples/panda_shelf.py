@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import scopt
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 

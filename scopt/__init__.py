@@ -4,22 +4,23 @@ The public surface: load a robot or a scene, plan, validate.
 """
 
 from .collision import CollisionWorld, ContactSet, Obstacle
-from .errors import OptionError, PlanningError, RobotModelError, SceneError, ScoptError, SolverNotFound
+from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotModelError, SceneError, ScoptError,
+                     SolverNotFound)
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
 from .options import PlannerOptions
 from .planner import plan
 from .problem import Problem
 from .result import Result
 from .robot import Robot
-from .scene import load_scene
+from .scenes import load_scene
 from .urdf import load_robot, shipped_robots
 from .validate import ValidationReport, validate
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "Obstacle", "OptionError",
-    "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError", "ScoptError",
-    "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
+    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OptionError",
+    "OutputError", "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError",
+    "ScoptError", "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
     "plan", "pose_matrix", "shipped_robots", "validate",
 ]

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import fcl
 import numpy as np
 
-from .geometry import Box, Capsule, Cylinder, Shape, Sphere, fcl_convex, hull_triangles, pose_matrix
+from .errors import ModelError, UnknownNameError
+from .geometry import Shape, Sphere, fcl_convex, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
@@ -89,13 +90,15 @@ class CollisionWorld:
         self.obstacles = list(obstacles)
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
-            raise ValueError(f"obstacle names must be unique, got {names}")
+            twice = sorted({n for n in names if names.count(n) > 1})
+            raise ModelError(f"obstacle names must be unique; used more than once: {', '.join(map(repr, twice))}")
         allowed = {frozenset(p) for p in allowed_pairs}
         if links is None:
             links = robot.collision_links
         unknown = [l for l in links if l not in robot.collision_links]
         if unknown:
-            raise KeyError(f"links without collision geometry: {unknown}; links with geometry: {robot.collision_links}")
+            raise UnknownNameError(f"links without collision geometry: {', '.join(map(str, unknown))}; "
+                                   f"links of {robot.name} with geometry: {', '.join(robot.collision_links)}")
         self.links = list(links)
         self.body_indices = np.array([i for i, b in enumerate(robot.collision_bodies) if b.link in self.links], dtype=int)
         bodies = robot.collision_bodies
@@ -117,13 +120,13 @@ class CollisionWorld:
              if frozenset((bodies[b].link, o.name)) not in allowed], dtype=int).reshape(-1, 2)
         self._pair_id = np.full((len(bodies), max(1, len(self.obstacles))), -1, dtype=int)
         self._pair_id[self.world_pairs[:, 0], self.world_pairs[:, 1]] = np.arange(len(self.world_pairs))
-        self._hull_excess = np.array([_hull_excess(b.shape) for b in bodies])
-        # GJK stops within ~1e-5 m on curved shapes; sphere-vs-primitive pairs are done exactly.
+        self._hull_excess = np.array([b.shape.hull_excess() for b in bodies])
+        # GJK stops within ~1e-5 m on curved shapes; a sphere body against an obstacle with a
+        # closed form (`Shape.sphere_distance`) is done exactly.
+        closed_form = np.array([o.shape.sphere_distance(np.zeros(3), 1.0) is not None for o in self.obstacles], bool)
+        sphere_body = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
         self._analytic = np.zeros((len(bodies), max(1, len(self.obstacles))), dtype=bool)
-        for bi, body in enumerate(bodies):
-            for oi, obstacle in enumerate(self.obstacles):
-                self._analytic[bi, oi] = isinstance(body.shape, Sphere) and isinstance(
-                    obstacle.shape, (Box, Sphere, Cylinder, Capsule))
+        self._analytic[:, :len(self.obstacles)] = sphere_body[:, None] & closed_form[None, :]
         # Self pairs (body_a, body_b).
         link_pairs = robot.self_collision_pairs(extra_allowed=allowed_pairs) if self_collision else []
         link_pairs = {frozenset(p) for p in link_pairs if p[0] in self.links and p[1] in self.links}
@@ -335,66 +338,16 @@ class CollisionWorld:
 
 
 def _sphere_to_primitive(centre, radius, shape, pose):
-    """Exact signed distance of a sphere (centre (3,), world; radius, m) to a primitive obstacle.
+    """Exact signed distance of a sphere (centre (3,), world; radius, m) to an obstacle whose
+    shape has a closed form (`Shape.sphere_distance`).
 
     Returns (distance, witness on the sphere, witness on the obstacle, unit normal from the
     obstacle to the sphere), all in world coordinates.
     """
     R, t = pose[:3, :3], pose[:3, 3]
-    c = R.T @ (centre - t)
-    if isinstance(shape, Sphere):
-        surface, normal, inside = _closest_on_ball(c, np.zeros(3), shape.radius)
-    elif isinstance(shape, Capsule):
-        axis_point = np.array([0.0, 0.0, np.clip(c[2], -shape.length / 2, shape.length / 2)])
-        surface, normal, inside = _closest_on_ball(c, axis_point, shape.radius)
-    elif isinstance(shape, Box):
-        h = np.asarray(shape.size) / 2
-        q = np.clip(c, -h, h)
-        if np.any(np.abs(c) > h):
-            v = c - q
-            normal, surface, inside = v / np.linalg.norm(v), q, False
-        else:  # inside: leave through the nearest face
-            i = int(np.argmin(h - np.abs(c)))
-            sign = 1.0 if c[i] >= 0 else -1.0
-            normal = np.zeros(3)
-            normal[i] = sign
-            surface = c.copy()
-            surface[i] = sign * h[i]
-            inside = True
-    else:  # Cylinder along z
-        rc, hz = shape.radius, shape.length / 2
-        rho = np.hypot(c[0], c[1])
-        u = np.array([c[0] / rho, c[1] / rho, 0.0]) if rho > 1e-12 else np.array([1.0, 0.0, 0.0])
-        if rho > rc or abs(c[2]) > hz:
-            q = np.array([0.0, 0.0, np.clip(c[2], -hz, hz)]) + min(rho, rc) * u
-            v = c - q
-            normal, surface, inside = v / np.linalg.norm(v), q, False
-        elif rc - rho < hz - abs(c[2]):
-            normal, surface, inside = u, np.array([rc * u[0], rc * u[1], c[2]]), True
-        else:
-            sign = 1.0 if c[2] >= 0 else -1.0
-            normal, surface, inside = np.array([0.0, 0.0, sign]), np.array([c[0], c[1], sign * hz]), True
-    gap = np.linalg.norm(c - surface)
-    d = (-gap if inside else gap) - radius
+    d, surface, normal, _ = shape.sphere_distance(R.T @ (centre - t), radius)
     n_world = R @ normal
     return d, centre - radius * n_world, R @ surface + t, n_world
-
-
-def _closest_on_ball(c, centre, r):
-    """Closest point on a ball's surface to c, the outward normal there, and whether c is inside."""
-    v = c - centre
-    norm = np.linalg.norm(v)
-    normal = v / norm if norm > 1e-12 else np.array([0.0, 0.0, 1.0])
-    return centre + r * normal, normal, norm < r
-
-
-def _hull_excess(shape) -> float:
-    """How far the hull of a shape's `hull_points` may stick out of the shape itself, m."""
-    if isinstance(shape, Capsule):
-        return 0.26 * shape.radius
-    if isinstance(shape, Cylinder):
-        return shape.radius * (1 / np.cos(np.pi / 16) - 1)
-    return 0.0  # polytopes are exact; a swept sphere is an exact capsule
 
 
 def _rows_to_set(rows, swept: bool) -> ContactSet:

@@ -58,6 +58,28 @@ class ModelError(ScoptError, ValueError):
     """A robot model, shape or collision world was built with inconsistent arguments in code."""
 
 
+class UnknownNameError(ModelError, KeyError):
+    """A link, joint or other named part asked for in code does not exist (the message lists
+    the valid names). Also a KeyError, so lookups keep their usual exception."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class OutputError(ScoptError):
+    """A file cannot be written where asked.
+
+    kind: "exists" (and overwriting was not asked for), "input" (it is one of the command's
+    input files), "not_regular" (a folder, device, pipe or socket), "no_folder" (its folder
+    does not exist) or "write" (the operating system refused). reason: the words after the
+    path, e.g. "file exists". The message is one line: "PATH: REASON".
+    """
+
+    def __init__(self, path, reason: str, kind: str):
+        self.path, self.reason, self.kind = str(path), reason, kind
+        super().__init__(f"{self.path}: {reason}")
+
+
 class UsageError(ScoptError):
     """Bad command-line arguments (exit status 2, one line on stderr)."""
 

@@ -1,4 +1,5 @@
-"""Collision shapes, rigid poses and their conversion to FCL objects.
+"""Collision shapes (each owning its bounds, hull, drawing, closed-form distances and scene
+parsing), rigid poses and the conversion to FCL objects.
 
 All lengths are meters. Quaternions are (x, y, z, w), ROS order.
 Every shape is centred in its own frame the way FCL expects it (boxes, cylinders and
@@ -7,13 +8,15 @@ capsules centred on the origin, cylinder and capsule axes along z).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, NamedTuple
 
 import fcl
 import numpy as np
 
-from .errors import SceneError
+from .errors import ModelError, SceneError
 
 # --------------------------------------------------------------------------- poses
 
@@ -23,7 +26,7 @@ def quaternion_to_matrix(quaternion_xyzw) -> np.ndarray:
     x, y, z, w = np.asarray(quaternion_xyzw, dtype=float)
     norm = np.sqrt(x * x + y * y + z * z + w * w)
     if not np.isfinite(norm) or norm < 1e-9:
-        raise ValueError("quaternion (x, y, z, w) must be finite and non-zero")
+        raise ModelError(f"quaternion (x, y, z, w) must be finite and non-zero, got {list(quaternion_xyzw)}")
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return np.array(
         [
@@ -57,25 +60,162 @@ def pose_matrix(position=(0.0, 0.0, 0.0), quaternion_xyzw=(0.0, 0.0, 0.0, 1.0)) 
 
 # --------------------------------------------------------------------------- shapes
 
+#: scene/URDF type name -> shape class ("box" -> Box, ...), filled as the classes are defined
+SHAPE_TYPES: dict = {}
 
-def _circle_polygon(radius: float, sides: int = 16) -> np.ndarray:
+_HULL_SIDES = 16  # sides of the polygon around a cylinder's or capsule's circle in `hull_points`
+
+
+class SphereDistance(NamedTuple):
+    """Closed-form signed distance of a sphere to a shape, in the shape's frame.
+
+    distance: m, negative when they overlap; surface: the closest point on the shape's
+    surface (3,); normal: unit (3,), outward from the shape at `surface`, pointing to the
+    sphere; inside: whether the sphere's centre is inside the shape.
+    """
+
+    distance: float
+    surface: np.ndarray
+    normal: np.ndarray
+    inside: bool
+
+
+def _sphere_result(centre, surface, normal, inside, radius) -> SphereDistance:
+    gap = float(np.linalg.norm(centre - surface))
+    return SphereDistance((-gap if inside else gap) - radius, surface, normal, bool(inside))
+
+
+def _closest_on_ball(c, centre, r):
+    """Closest point on a ball's surface to c, the outward normal there, and whether c is inside."""
+    v = c - centre
+    norm = np.linalg.norm(v)
+    normal = v / norm if norm > 1e-12 else np.array([0.0, 0.0, 1.0])
+    return centre + r * normal, normal, norm < r
+
+
+def _circle_polygon(radius: float, sides: int = _HULL_SIDES) -> np.ndarray:
     """Vertices (sides, 2) of a regular polygon circumscribing a circle of `radius`."""
     angles = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
     r_out = radius / np.cos(np.pi / sides)
     return r_out * np.stack([np.cos(angles), np.sin(angles)], axis=1)
 
 
+def _sphere_grid(radius, n_lat, n_lon, z_from=-np.pi / 2, z_to=np.pi / 2, offset=0.0) -> list:
+    """Quads (list of (4, 3)) on a sphere of `radius` around (0, 0, offset), latitudes z_from..z_to."""
+    lat = np.linspace(z_from, z_to, n_lat + 1)
+    lon = np.linspace(0, 2 * np.pi, n_lon + 1)
+    ring = radius * np.stack([np.cos(lat)[:, None] * np.cos(lon), np.cos(lat)[:, None] * np.sin(lon),
+                              np.broadcast_to(np.sin(lat)[:, None], (len(lat), len(lon)))], axis=-1)
+    ring[..., 2] += offset
+    return [np.array([ring[i, j], ring[i, j + 1], ring[i + 1, j + 1], ring[i + 1, j]])
+            for i in range(n_lat) for j in range(n_lon)]
+
+
+def _box_corners(half) -> np.ndarray:
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return signs * np.asarray(half, float)
+
+
+class Shape(ABC):
+    """A convex collision shape in its own frame, with everything scopt asks of a shape.
+
+    A new obstacle type is one subclass (a frozen dataclass): give it `scene_type` and
+    `scene_keys`, implement the abstract methods, and override `sphere_distance` when a
+    closed form exists. Defining the class registers it in `SHAPE_TYPES`, which the native
+    scene format, the URDF reader and the CLI read.
+    """
+
+    #: its name in scene files (`type: box`) and its URDF geometry tag
+    scene_type: ClassVar[str] = ""
+    #: (required, optional) keys of its dimensions in a native scene's obstacle entry
+    scene_keys: ClassVar[tuple] = ((), ())
+    #: draw its polygon edges (a few large flat faces) rather than a smooth translucent body
+    show_edges: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if cls.scene_type:
+            SHAPE_TYPES[cls.scene_type] = cls
+
+    @classmethod
+    @abstractmethod
+    def from_fields(cls, f, value: dict, field: str) -> "Shape":
+        """The shape of a native scene's obstacle mapping `value` at `field` (keys already
+        checked against `scene_keys`); `f` is a `scopt.scenes.Fields` of the scene file."""
+
+    @classmethod
+    @abstractmethod
+    def from_urdf(cls, attributes: dict, resolve_path) -> "Shape":
+        """The shape of a URDF geometry element's attributes (text values); resolve_path(name)
+        gives the file of a referenced name. Raises ValueError/KeyError for bad attributes."""
+
+    @abstractmethod
+    def to_fcl(self):
+        """The FCL geometry (in the shape's frame)."""
+
+    @abstractmethod
+    def local_bounds(self) -> np.ndarray:
+        """(2, 3): lowest and highest corner of its axis-aligned box in its frame, m."""
+
+    @abstractmethod
+    def hull_points(self) -> np.ndarray:
+        """(P, 3) points whose convex hull contains the shape (the swept-hull corners)."""
+
+    @abstractmethod
+    def describe(self) -> str:
+        """Its dimensions in one line, m: 'size 1 x 0.5 x 0.05', 'radius 0.1, length 0.3'."""
+
+    @abstractmethod
+    def surface_polygons(self, sides: int = 24) -> list:
+        """Polygons (list of (k, 3) arrays) covering its surface in its frame, for drawing;
+        `sides`: facets around round shapes."""
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """Centre (3,) and radius (m) of a sphere around the shape, in its frame."""
+        pts = self.hull_points()
+        centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+        return centre, float(np.max(np.linalg.norm(pts - centre, axis=1)))
+
+    def hull_excess(self) -> float:
+        """How far the body swept between two poses (the hull of `hull_points` at both) may
+        stick out of the shape's own sweep, m: zero for polytopes."""
+        return 0.0
+
+    def sphere_distance(self, centre: np.ndarray, radius: float) -> SphereDistance | None:
+        """Exact signed distance of a sphere (centre (3,) in this shape's frame, radius m) to
+        the shape, or None when there is no closed form (then FCL's GJK computes it)."""
+        return None
+
+
+def _float_list(text, count: int) -> tuple:
+    values = tuple(float(v) for v in str(text).split())
+    if len(values) != count:
+        raise ModelError(f"expected {count} numbers, got {text!r}")
+    return values
+
+
 @dataclass(frozen=True)
-class Box:
+class Box(Shape):
     """Box with full side lengths `size` = (x, y, z), m, centred on its frame."""
 
     size: tuple
+    scene_type: ClassVar[str] = "box"
+    scene_keys: ClassVar[tuple] = (("size",), ())
+    show_edges: ClassVar[bool] = True
 
     def __post_init__(self):
-        size = tuple(float(s) for s in self.size)
+        size = tuple(float(s) for s in np.ravel(self.size))
         if len(size) != 3 or not all(np.isfinite(s) and s > 0 for s in size):
-            raise ValueError(f"box size must be three positive lengths (m), got {self.size}")
+            raise ModelError(f"box size must be three positive lengths (m), got {self.size}")
         object.__setattr__(self, "size", size)
+
+    @classmethod
+    def from_fields(cls, f, value, field):
+        return cls(tuple(f.vector(value["size"], f"{field}.size", 3, positive=True)))
+
+    @classmethod
+    def from_urdf(cls, attributes, resolve_path):
+        return cls(_float_list(attributes["size"], 3))
 
     def to_fcl(self):
         return fcl.Box(*self.size)
@@ -85,22 +225,57 @@ class Box:
         return np.stack([-h, h])
 
     def hull_points(self) -> np.ndarray:
-        h = np.array(self.size) / 2
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-        return signs * h
+        return _box_corners(np.array(self.size) / 2)
+
+    def describe(self) -> str:
+        return "size " + " x ".join(f"{s:g}" for s in self.size)
+
+    def surface_polygons(self, sides: int = 24) -> list:
+        v = self.hull_points()
+        faces = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
+        return [v[list(face)] for face in faces]
+
+    def sphere_distance(self, centre, radius):
+        h = np.asarray(self.size) / 2
+        if np.any(np.abs(centre) > h):
+            surface = np.clip(centre, -h, h)
+            v = centre - surface
+            return _sphere_result(centre, surface, v / np.linalg.norm(v), False, radius)
+        i = int(np.argmin(h - np.abs(centre)))  # inside: leave through the nearest face
+        sign = 1.0 if centre[i] >= 0 else -1.0
+        normal = np.zeros(3)
+        normal[i] = sign
+        surface = np.array(centre, float)
+        surface[i] = sign * h[i]
+        return _sphere_result(centre, surface, normal, True, radius)
+
+
+def _positive(value: float, what: str, allow_zero: bool = False) -> float:
+    """float(value), checked finite and > 0 (>= 0 with allow_zero); ModelError naming `what` otherwise."""
+    x = float(value)
+    if not (np.isfinite(x) and (x >= 0 if allow_zero else x > 0)):
+        raise ModelError(f"{what} must be {'non-negative' if allow_zero else 'positive'} (m), got {value}")
+    return x
 
 
 @dataclass(frozen=True)
-class Sphere:
+class Sphere(Shape):
     """Sphere of `radius`, m, centred on its frame."""
 
     radius: float
+    scene_type: ClassVar[str] = "sphere"
+    scene_keys: ClassVar[tuple] = (("radius",), ())
 
     def __post_init__(self):
-        r = float(self.radius)
-        if not (np.isfinite(r) and r > 0):
-            raise ValueError(f"sphere radius must be a positive length (m), got {self.radius}")
-        object.__setattr__(self, "radius", r)
+        object.__setattr__(self, "radius", _positive(self.radius, "sphere radius"))
+
+    @classmethod
+    def from_fields(cls, f, value, field):
+        return cls(f.number(value["radius"], f"{field}.radius", positive=True))
+
+    @classmethod
+    def from_urdf(cls, attributes, resolve_path):
+        return cls(float(attributes["radius"]))
 
     def to_fcl(self):
         return fcl.Sphere(self.radius)
@@ -120,20 +295,53 @@ class Sphere:
         v /= np.linalg.norm(v, axis=1, keepdims=True)
         return v * self.radius * 1.26  # inradius of a unit-circumradius icosahedron is 0.795
 
+    def bounding_sphere(self):
+        return np.zeros(3), self.radius
+
+    def hull_excess(self) -> float:
+        return 0.0  # a sphere is swept exactly (a capsule), not through its hull points
+
+    def describe(self) -> str:
+        return f"radius {self.radius:g}"
+
+    def surface_polygons(self, sides: int = 24) -> list:
+        return _sphere_grid(self.radius, max(8, sides // 3), max(14, sides))
+
+    def sphere_distance(self, centre, radius):
+        return _sphere_result(centre, *_closest_on_ball(centre, np.zeros(3), self.radius), radius)
+
+
+class _AxialShape(Shape):
+    """What cylinders and capsules share: a `radius` and a `length` along z (m), read by name."""
+
+    scene_keys: ClassVar[tuple] = (("radius", "length"), ())
+    zero_length: ClassVar[bool] = False  #: whether length 0 is allowed
+
+    def __post_init__(self):
+        object.__setattr__(self, "radius", _positive(self.radius, f"{self.scene_type} radius"))
+        object.__setattr__(self, "length", _positive(self.length, f"{self.scene_type} length",
+                                                     allow_zero=self.zero_length))
+
+    @classmethod
+    def from_fields(cls, f, value, field):
+        return cls(f.number(value["radius"], f"{field}.radius", positive=True),
+                   f.number(value["length"], f"{field}.length", positive=not cls.zero_length, nonnegative=True))
+
+    @classmethod
+    def from_urdf(cls, attributes, resolve_path):
+        return cls(float(attributes["radius"]), float(attributes["length"]))
+
+    def describe(self) -> str:
+        return f"radius {self.radius:g}, length {self.length:g}"
+
 
 @dataclass(frozen=True)
-class Cylinder:
+class Cylinder(_AxialShape):
     """Cylinder of `radius` and `length` (m) along its z axis, centred on its frame."""
 
     radius: float
     length: float
-
-    def __post_init__(self):
-        r, h = float(self.radius), float(self.length)
-        if not (np.isfinite(r) and r > 0 and np.isfinite(h) and h > 0):
-            raise ValueError(f"cylinder radius and length must be positive (m), got {self.radius}, {self.length}")
-        object.__setattr__(self, "radius", r)
-        object.__setattr__(self, "length", h)
+    scene_type: ClassVar[str] = "cylinder"
 
     def to_fcl(self):
         return fcl.Cylinder(self.radius, self.length)
@@ -147,20 +355,46 @@ class Cylinder:
         h = self.length / 2
         return np.vstack([np.column_stack([ring, np.full(len(ring), z)]) for z in (-h, h)])
 
+    def bounding_sphere(self):
+        return np.zeros(3), float(np.hypot(self.radius, self.length / 2))
+
+    def hull_excess(self) -> float:
+        return self.radius * (1 / np.cos(np.pi / _HULL_SIDES) - 1)
+
+    def surface_polygons(self, sides: int = 24) -> list:
+        lo, hi = _rings(self.radius, self.length / 2, sides)
+        return [np.array([lo[i], lo[i + 1], hi[i + 1], hi[i]]) for i in range(sides)] + [lo[:-1], hi[:-1]]
+
+    def sphere_distance(self, centre, radius):
+        rc, hz = self.radius, self.length / 2
+        c = centre
+        rho = np.hypot(c[0], c[1])
+        u = np.array([c[0] / rho, c[1] / rho, 0.0]) if rho > 1e-12 else np.array([1.0, 0.0, 0.0])
+        if rho > rc or abs(c[2]) > hz:
+            surface = np.array([0.0, 0.0, np.clip(c[2], -hz, hz)]) + min(rho, rc) * u
+            v = c - surface
+            return _sphere_result(c, surface, v / np.linalg.norm(v), False, radius)
+        if rc - rho < hz - abs(c[2]):  # inside, nearer the mantle than the caps
+            return _sphere_result(c, np.array([rc * u[0], rc * u[1], c[2]]), u, True, radius)
+        sign = 1.0 if c[2] >= 0 else -1.0
+        return _sphere_result(c, np.array([c[0], c[1], sign * hz]), np.array([0.0, 0.0, sign]), True, radius)
+
+
+def _rings(radius, half, sides):
+    """Two closed rings (sides + 1, 3) of `radius` at z = -half and z = +half."""
+    a = np.linspace(0, 2 * np.pi, sides + 1)
+    ring = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)]) * radius
+    return ring + [0, 0, -half], ring + [0, 0, half]
+
 
 @dataclass(frozen=True)
-class Capsule:
+class Capsule(_AxialShape):
     """Capsule: a cylinder of `radius` and `length` (m, between cap centres) along z, plus caps."""
 
     radius: float
     length: float
-
-    def __post_init__(self):
-        r, h = float(self.radius), float(self.length)
-        if not (np.isfinite(r) and r > 0 and np.isfinite(h) and h >= 0):
-            raise ValueError(f"capsule radius must be positive and length non-negative (m), got {self.radius}, {self.length}")
-        object.__setattr__(self, "radius", r)
-        object.__setattr__(self, "length", h)
+    scene_type: ClassVar[str] = "capsule"
+    zero_length: ClassVar[bool] = True  # two caps touching: a sphere
 
     def to_fcl(self):
         return fcl.Capsule(self.radius, self.length)
@@ -174,25 +408,46 @@ class Capsule:
         h = self.length / 2
         return np.vstack([cap + [0, 0, -h], cap + [0, 0, h]])
 
+    def bounding_sphere(self):
+        return np.zeros(3), self.length / 2 + self.radius
+
+    def hull_excess(self) -> float:
+        return 0.26 * self.radius  # the caps' icosahedra (Sphere.hull_points) reach 1.26 r
+
+    def surface_polygons(self, sides: int = 24) -> list:
+        h = self.length / 2
+        lo, hi = _rings(self.radius, h, sides)
+        faces = [np.array([lo[i], lo[i + 1], hi[i + 1], hi[i]]) for i in range(sides)]
+        n_lat, n_lon = max(4, sides // 6), max(14, sides)
+        return (faces + _sphere_grid(self.radius, n_lat, n_lon, 0, np.pi / 2, offset=h)
+                + _sphere_grid(self.radius, n_lat, n_lon, -np.pi / 2, 0, offset=-h))
+
+    def sphere_distance(self, centre, radius):
+        axis_point = np.array([0.0, 0.0, np.clip(centre[2], -self.length / 2, self.length / 2)])
+        return _sphere_result(centre, *_closest_on_ball(centre, axis_point, self.radius), radius)
+
 
 @dataclass(frozen=True, eq=False)
-class ConvexMesh:
+class ConvexMesh(Shape):
     """Convex polytope given by its vertices (V, 3), m, and outward triangles (F, 3).
 
     Built with `ConvexMesh.from_points`, which takes the convex hull, so the faces are
-    always those of a convex body and FCL can return penetration depths.
+    always those of a convex body and FCL can return penetration depths. In scene files and
+    URDFs it is a mesh file (`load_convex_mesh`).
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     source: str = ""
+    scene_type: ClassVar[str] = "mesh"
+    scene_keys: ClassVar[tuple] = (("file",), ("scale",))
 
     @staticmethod
     def from_points(points, source: str = "") -> "ConvexMesh":
         """Convex hull of `points` (P, 3), m."""
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         if len(pts) < 4 or not np.all(np.isfinite(pts)):
-            raise ValueError("a convex mesh needs at least four finite points")
+            raise ModelError(f"a convex mesh needs at least four finite points, got {len(pts)}")
         used, faces, _ = hull_triangles(pts)
         verts = pts[used]
         # Orient every triangle outward (qhull does not promise an order).
@@ -203,6 +458,22 @@ class ConvexMesh:
         faces[flip] = faces[flip][:, ::-1]
         return ConvexMesh(verts, faces, source)
 
+    @classmethod
+    def from_fields(cls, f, value, field):
+        mesh_path = f.file(value["file"], f"{field}.file")
+        scale = f.vector(value["scale"], f"{field}.scale", 3, positive=True) if "scale" in value else np.ones(3)
+        try:
+            return load_convex_mesh(mesh_path, scale=scale)
+        except SceneError as exc:
+            raise f.error(f"{field}.file", str(exc)) from None
+
+    @classmethod
+    def from_urdf(cls, attributes, resolve_path):
+        if not attributes.get("filename"):
+            raise KeyError("filename")
+        scale = _float_list(attributes["scale"], 3) if "scale" in attributes else (1.0, 1.0, 1.0)
+        return load_convex_mesh(resolve_path(attributes["filename"]), scale=scale)
+
     def to_fcl(self):
         return fcl_convex(self.vertices, self.faces)
 
@@ -212,20 +483,24 @@ class ConvexMesh:
     def hull_points(self) -> np.ndarray:
         return self.vertices
 
+    def describe(self) -> str:
+        lo, hi = self.local_bounds()
+        return f"{len(self.vertices)} hull vertices, extent " + " x ".join(f"{e:.3g}" for e in hi - lo)
 
-Shape = Box | Sphere | Cylinder | Capsule | ConvexMesh
+    def surface_polygons(self, sides: int = 24) -> list:
+        return [self.vertices[face] for face in self.faces]
 
 
 def hull_triangles(points: np.ndarray) -> tuple:
     """Convex hull of points (P, 3): the indices of its vertices in `points` (V,), its
     triangles (F, 3) as indices into those vertices, and their planes (F, 4), outward
-    normal and offset. Raises ValueError when the points span no volume."""
+    normal and offset. Raises ModelError (a ValueError) when the points span no volume."""
     from scipy.spatial import ConvexHull, QhullError
 
     try:
         hull = ConvexHull(points, qhull_options="Qt")  # triangulated facets; twice as fast as the default
     except QhullError as exc:
-        raise ValueError(f"points do not span a volume ({str(exc).splitlines()[0]})") from None
+        raise ModelError(f"points do not span a volume ({str(exc).splitlines()[0]})") from None
     used = np.sort(hull.vertices)
     remap = np.empty(len(points), dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -266,22 +541,3 @@ def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
         return ConvexMesh.from_points(vertices, source=str(path))
     except ValueError as exc:
         raise SceneError(f"mesh is not usable as a convex body: {exc}", path=str(path)) from None
-
-
-def shape_bounding_sphere(shape: Shape) -> tuple[np.ndarray, float]:
-    """Centre (3,) and radius (m) of a sphere around `shape`, in the shape's frame."""
-    pts = shape.hull_points()
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre = (lo + hi) / 2
-    if isinstance(shape, Sphere):
-        return np.zeros(3), shape.radius
-    if isinstance(shape, Capsule):
-        return np.zeros(3), shape.length / 2 + shape.radius
-    if isinstance(shape, Cylinder):
-        return np.zeros(3), float(np.hypot(shape.radius, shape.length / 2))
-    return centre, float(np.max(np.linalg.norm(pts - centre, axis=1)))
-
-
-def fcl_transform(T: np.ndarray) -> fcl.Transform:
-    """FCL transform of a homogeneous matrix (4, 4)."""
-    return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))

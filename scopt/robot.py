@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import Shape, shape_bounding_sphere
+from .errors import ModelError, UnknownNameError
+from .geometry import Shape
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,9 @@ class Robot:
     disabled_collisions: set = field(default_factory=set)  # frozenset({link_a, link_b})
     fixed_positions: dict = field(default_factory=dict)
     group_states: dict = field(default_factory=dict)  # name -> {joint: value}
-    source: str = ""
+    planning_groups: dict = field(default_factory=dict)  # SRDF group name -> its joint names
+    source: str = ""  # the URDF file
+    srdf_source: str = ""  # the SRDF file ("" without one)
 
     def __post_init__(self):
         self.link_names = list(self.links)
@@ -100,7 +103,9 @@ class Robot:
         self._joint_by_name = {j.name: j for j in self.joints}
         for name in self.joint_names:
             if name not in self._joint_by_name or not self._joint_by_name[name].movable:
-                raise ValueError(f"planning group joint {name!r} is not a movable joint of {self.name}")
+                movable = [j.name for j in self.joints if j.movable]
+                raise ModelError(f"planning group joint {name!r} is not a movable joint of {self.name}; "
+                                 f"movable joints: {', '.join(movable) or '(none)'}")
         group_index = {name: i for i, name in enumerate(self.joint_names)}
         self.lower = np.array([self._joint_by_name[n].lower for n in self.joint_names], float)
         self.upper = np.array([self._joint_by_name[n].upper for n in self.joint_names], float)
@@ -142,15 +147,21 @@ class Robot:
         return len(self.joint_names)
 
     def link_index(self, link: str) -> int:
-        """Index of `link` in `link_names`; KeyError listing the valid names otherwise."""
+        """Index of `link` in `link_names`; UnknownNameError (a KeyError) listing the valid names otherwise."""
         try:
             return self._link_index[link]
         except KeyError:
-            raise KeyError(f"unknown link {link!r}; links of {self.name}: {', '.join(self.link_names)}") from None
+            raise UnknownNameError(f"unknown link {link!r}; links of {self.name}: {', '.join(self.link_names)}") from None
 
     def joint(self, name: str) -> Joint:
-        """The joint called `name`."""
-        return self._joint_by_name[name]
+        """The joint called `name`; UnknownNameError (a KeyError) listing the joints otherwise."""
+        try:
+            return self._joint_by_name[name]
+        except KeyError:
+            raise self._unknown_joint(name) from None
+
+    def _unknown_joint(self, name: str) -> UnknownNameError:
+        return UnknownNameError(f"unknown joint {name!r}; joints of {self.name}: {', '.join(self.all_joint_names)}")
 
     @property
     def all_joint_names(self) -> list:
@@ -161,7 +172,7 @@ class Robot:
         """Hold joints outside the planning group at `positions` (name -> rad or m)."""
         for name, value in positions.items():
             if name not in self._joint_by_name:
-                raise KeyError(f"unknown joint {name!r}; joints of {self.name}: {', '.join(self.all_joint_names)}")
+                raise self._unknown_joint(name)
             if name in self.joint_names:
                 continue
             self.fixed_positions[name] = float(value)
@@ -192,7 +203,7 @@ class Robot:
         """Link frames and joint axes for configurations (M, n); see `Kinematics`."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
         if q.shape[-1] != self.dof:
-            raise ValueError(f"positions must have {self.dof} columns ({', '.join(self.joint_names)}), got shape {q.shape}")
+            raise ModelError(f"positions must have {self.dof} columns ({', '.join(self.joint_names)}), got shape {q.shape}")
         M, L, K = q.shape[0], len(self.link_names), len(self._tree_joints)
         tree_q = q @ self._tree_to_group.T + self._tree_fixed  # (M, K)
         frames = np.empty((M, L, 4, 4))
@@ -309,5 +320,5 @@ def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 
 def make_collision_body(link: str, link_index: int, shape: Shape, origin: np.ndarray) -> CollisionBody:
     """A CollisionBody with its bounding sphere and hull points precomputed (shape frame)."""
-    centre, radius = shape_bounding_sphere(shape)
+    centre, radius = shape.bounding_sphere()
     return CollisionBody(link, link_index, shape, np.asarray(origin, float), centre, radius, shape.hull_points())

@@ -1,18 +1,22 @@
-"""URDF and SRDF reading: robot descriptions -> `Robot`.
+"""URDF and SRDF reading: robot descriptions -> `Robot`; planning groups; a cache of parsed robots.
 
 Collision meshes become convex hulls (FCL returns penetration depths only for convex
-bodies). `package://` and relative mesh paths resolve against the URDF's folder.
+bodies). `package://` and relative mesh paths resolve against the URDF's folder. The SRDF
+is parsed once per robot: its groups travel with the robot (`Robot.planning_groups`), so
+switching the planning group (`with_planning_group`) needs no second parse.
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from .errors import RobotModelError
-from .geometry import Box, Capsule, Cylinder, Sphere, load_convex_mesh, rpy_to_matrix
+from .errors import RobotModelError, SceneError
+from .geometry import SHAPE_TYPES, rpy_to_matrix
 from .robot import Joint, Robot, make_collision_body
 
 ROBOTS_DIR = Path(__file__).parent / "robots"
@@ -32,13 +36,8 @@ def load_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: 
     planning group by name (default: the SRDF's first chain group, else every movable joint).
     """
     text = str(name_or_urdf)
-    if text in shipped_robots():
-        folder = ROBOTS_DIR / text
-        urdf_path = folder / f"{text}.urdf"
-        if srdf is None and (folder / f"{text}.srdf").is_file():
-            srdf = folder / f"{text}.srdf"
-    else:
-        urdf_path = Path(text)
+    urdf_path, srdf = _description_files(name_or_urdf, srdf)
+    if text not in shipped_robots():
         if not urdf_path.suffix and not urdf_path.exists():
             raise RobotModelError(
                 f"unknown robot {text!r}; shipped robots: {', '.join(shipped_robots())}, or give a URDF path"
@@ -46,6 +45,72 @@ def load_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: 
         if not urdf_path.is_file():
             raise RobotModelError("URDF file not found", path=str(urdf_path))
     return parse_urdf(urdf_path, srdf_path=srdf, group=group)
+
+
+def _description_files(name_or_urdf, srdf) -> tuple:
+    """(URDF path, SRDF path or None) of a shipped robot's name or a URDF path; a shipped
+    robot brings its own SRDF unless `srdf` is given."""
+    text = str(name_or_urdf)
+    if text in shipped_robots():
+        folder = ROBOTS_DIR / text
+        if srdf is None and (folder / f"{text}.srdf").is_file():
+            srdf = folder / f"{text}.srdf"
+        return folder / f"{text}.urdf", srdf
+    return Path(text), srdf
+
+
+# --------------------------------------------------------------------------- cache and groups
+
+_ROBOT_CACHE: dict = {}
+_CACHE_SIZE = 16
+
+
+def _file_key(p) -> tuple | None:
+    if p is None:
+        return None
+    p = Path(p)
+    try:
+        st = p.stat()
+    except OSError:
+        return (str(p), None)
+    return (str(p.resolve()), st.st_mtime_ns, st.st_size)
+
+
+def cached_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: str | None = None) -> Robot:
+    """`load_robot` through a small cache of parsed models (mesh hulls are the slow part).
+
+    A file changed on disk is read again. Returns a fresh copy each time: callers may change
+    its fixed positions. A description the reader cannot make sense of raises RobotModelError.
+    """
+    urdf_file, srdf = _description_files(name_or_urdf, srdf)
+    key = (_file_key(urdf_file), _file_key(srdf))
+    if key not in _ROBOT_CACHE:
+        try:
+            robot = load_robot(name_or_urdf, srdf=srdf)
+        except SceneError:
+            raise
+        except (ValueError, TypeError, KeyError) as exc:  # a malformed description the URDF reader let through
+            where = f"{urdf_file}" + (f" / {srdf}" if srdf is not None else "")
+            raise RobotModelError(f"{where}: malformed robot description ({type(exc).__name__}: "
+                                  f"{' '.join(str(exc).split())})") from None
+        if len(_ROBOT_CACHE) >= _CACHE_SIZE:
+            _ROBOT_CACHE.clear()
+        _ROBOT_CACHE[key] = robot
+    return with_planning_group(copy.deepcopy(_ROBOT_CACHE[key]), group)
+
+
+def with_planning_group(robot: Robot, group: str | None) -> Robot:
+    """`robot` planning the joints of its SRDF group `group` (None or its current group:
+    `robot` itself). RobotModelError listing the groups when there is no such group."""
+    groups = robot.planning_groups
+    if group is None or list(robot.joint_names) == groups.get(group):
+        return robot
+    if group not in groups:
+        if not groups:
+            raise RobotModelError(f"unknown planning group {group!r}: robot {robot.name} has no SRDF groups"
+                                  + ("" if robot.srdf_source else " (no SRDF given)"))
+        raise RobotModelError(f"unknown planning group {group!r}; groups of {robot.name}: {', '.join(groups)}")
+    return dataclasses.replace(robot, joint_names=list(groups[group]), fixed_positions=dict(robot.fixed_positions))
 
 
 def _floats(text: str | None, count: int, default, path, field) -> np.ndarray:
@@ -98,26 +163,16 @@ def _geometry(geom, urdf_dir: Path, path: str, field: str):
     if geom is None or len(geom) == 0:
         raise RobotModelError("collision element has no geometry", path=path, field=field)
     g = geom[0]
+    shape_class = SHAPE_TYPES.get(g.tag)
+    if shape_class is None:
+        raise RobotModelError(f"unsupported geometry <{g.tag}>; expected {', '.join(SHAPE_TYPES)}",
+                              path=path, field=field)
     try:
-        if g.tag == "box":
-            return Box(tuple(_floats(g.get("size"), 3, None, path, f"{field}/box/size")))
-        if g.tag == "sphere":
-            return Sphere(float(g.get("radius")))
-        if g.tag == "cylinder":
-            return Cylinder(float(g.get("radius")), float(g.get("length")))
-        if g.tag == "capsule":
-            return Capsule(float(g.get("radius")), float(g.get("length")))
+        return shape_class.from_urdf(dict(g.attrib), lambda name: resolve_mesh_path(name, urdf_dir))
+    except KeyError as exc:
+        raise RobotModelError(f"<{g.tag}> needs the attribute {exc}", path=path, field=f"{field}/{g.tag}") from None
     except (TypeError, ValueError) as exc:
         raise RobotModelError(f"bad {g.tag} dimensions ({exc})", path=path, field=f"{field}/{g.tag}") from None
-    if g.tag == "mesh":
-        filename = g.get("filename")
-        if not filename:
-            raise RobotModelError("mesh has no filename", path=path, field=f"{field}/mesh")
-        scale = _floats(g.get("scale"), 3, [1, 1, 1], path, f"{field}/mesh/scale")
-        return load_convex_mesh(resolve_mesh_path(filename, urdf_dir), scale=scale)
-    raise RobotModelError(
-        f"unsupported geometry <{g.tag}>; expected box, sphere, cylinder, capsule or mesh", path=path, field=field
-    )
 
 
 def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None) -> Robot:
@@ -203,17 +258,11 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
             bodies.append(make_collision_body(lname, link_index[lname], shape, _origin(ce, path, field)))
 
     movable = [j.name for j in ordered_joints if j.movable and j.mimic is None]
-    disabled, group_joints, states = set(), None, {}
+    disabled, groups, group_joints, states = set(), {}, None, {}
     if srdf_path is not None:
         disabled, groups, states = parse_srdf(srdf_path, ordered_joints)
-        if group is not None:
-            if group not in groups:
-                raise RobotModelError(f"unknown group {group!r}; groups: {', '.join(groups)}", path=str(srdf_path))
-            group_joints = groups[group]
-        elif groups:
+        if groups:
             group_joints = next(iter(groups.values()))
-    elif group is not None:
-        raise RobotModelError(f"group {group!r} asked for but no SRDF given", path=path)
     if group_joints is None:
         group_joints = movable
     if not group_joints:
@@ -227,9 +276,11 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
         collision_bodies=bodies,
         disabled_collisions=disabled,
         group_states=states,
+        planning_groups=groups,
         source=path,
+        srdf_source="" if srdf_path is None else str(srdf_path),
     )
-    return robot
+    return with_planning_group(robot, group)
 
 
 def parse_srdf(srdf_path, joints) -> tuple:

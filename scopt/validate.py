@@ -1,4 +1,5 @@
-"""Dense validation of a finished trajectory: interpolate finely and check every state."""
+"""Validation: the dense check of a finished trajectory (interpolate finely, check every
+state), and the checks of single configurations and of a trajectory's endpoints."""
 
 from __future__ import annotations
 
@@ -7,6 +8,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .collision import ContactSet
+from .errors import ModelError
+
+_LIMIT_TOLERANCE = 1e-9  # rad or m: values this close outside a limit count as inside
 
 
 @dataclass
@@ -77,14 +81,11 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
     checked too. See `ValidationReport`.
     """
     robot, world = problem.robot, problem.world
-    q = np.asarray(positions, dtype=float)
-    if q.ndim != 2 or q.shape[1] != robot.dof:
-        raise ValueError(f"positions must be (M, {robot.dof}), got {q.shape}")
-    endpoints = bool(np.all(np.abs(q[0] - problem.start) <= endpoint_tolerance)
-                     and np.all(np.abs(q[-1] - problem.goal) <= endpoint_tolerance))
+    q = _trajectory(problem, positions)
+    endpoints = not endpoint_errors(problem, q, endpoint_tolerance)
     states, times = interpolate(q, resolution)
     violations = []
-    bad = (states < robot.lower - 1e-9) | (states > robot.upper + 1e-9)
+    bad = (states < robot.lower - _LIMIT_TOLERANCE) | (states > robot.upper + _LIMIT_TOLERANCE)
     for s, j in zip(*np.nonzero(bad)):
         violations.append({"state": int(s), "time": float(times[s]), "joint": robot.joint_names[j], "value": float(states[s, j])})
     clearance = np.full(len(states), query_distance)
@@ -117,3 +118,114 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
         first_collision=first, limit_violations=violations, states_checked=len(states),
         clearance=clearance, state_time=times,
     )
+
+
+def _trajectory(problem, positions) -> np.ndarray:
+    q = np.asarray(positions, dtype=float)
+    if q.ndim != 2 or q.shape[1] != problem.robot.dof or len(q) == 0:
+        raise ModelError(f"positions must be (M, {problem.robot.dof}) joint values "
+                         f"({', '.join(problem.robot.joint_names)}), got shape {q.shape}")
+    return q
+
+
+def endpoint_errors(problem, positions, tolerance: float = 1e-6) -> list:
+    """How a trajectory's first and last waypoints miss the problem's start and goal.
+
+    positions: (M, n) joint positions. One dict per endpoint off by more than `tolerance`
+    (rad or m) in some joint: {"endpoint": "start" or "goal", "waypoint": "first" or "last",
+    "joint": the joint that is off most, "error": by how much}; empty when both match.
+    """
+    q = _trajectory(problem, positions)
+    out = []
+    ends = (("start", "first", q[0], problem.start), ("goal", "last", q[-1], problem.goal))
+    for endpoint, waypoint, row, want in ends:
+        err = np.abs(row - want)
+        if err.max() > tolerance:
+            j = int(np.argmax(err))
+            out.append({"endpoint": endpoint, "waypoint": waypoint, "joint": problem.joint_names[j],
+                        "error": float(err[j])})
+    return out
+
+
+@dataclass
+class StateReport:
+    """What one configuration is: inside the limits, collision-free, what it is closest to.
+
+    label: its name ("start", "goal"); positions: (n,) joint positions;
+    limit_violations: (joint, value, lower, upper) of every joint outside its limits;
+    closest: (pair name, signed distance m) of the nearest pairs, nearest first, each pair once;
+    collision: (pair name, distance m) of the deepest penetration, None when collision-free.
+    """
+
+    label: str
+    positions: np.ndarray
+    limit_violations: list
+    closest: list
+    collision: tuple | None
+
+    @property
+    def within_limits(self) -> bool:
+        return not self.limit_violations
+
+    @property
+    def collision_free(self) -> bool:
+        return self.collision is None
+
+    @property
+    def valid(self) -> bool:
+        return self.within_limits and self.collision_free
+
+    def message(self) -> str | None:
+        """Why the configuration is invalid, in one line (the first reason), or None when valid."""
+        if self.limit_violations:
+            name, v, lo, hi = self.limit_violations[0]
+            return f"{self.label} is outside the joint limits: {name} = {v:.4f} not in [{lo:.4f}, {hi:.4f}]"
+        if self.collision is not None:
+            pair, d = self.collision
+            return f"{self.label} is in collision: {pair} (penetration {-d * 1000:.1f} mm)"
+        return None
+
+
+def state_report(problem, positions, label: str = "state", pairs: int = 3,
+                 query_distance: float = np.inf) -> StateReport:
+    """Check one configuration (n,) of `problem`: joint limits, collisions, closest pairs.
+
+    pairs: how many of the nearest pairs to keep; query_distance (m): pairs farther apart are
+    not computed (0 gives only the colliding ones, the fastest check).
+    """
+    robot, world = problem.robot, problem.world
+    q = np.asarray(positions, dtype=float).reshape(-1)
+    if q.shape != (robot.dof,):
+        raise ModelError(f"a configuration of {robot.name} has {robot.dof} joint values, got {q.shape[0]}")
+    violations = [(n, float(v), float(lo), float(hi))
+                  for n, v, lo, hi in zip(robot.joint_names, q, robot.lower, robot.upper)
+                  if v < lo - _LIMIT_TOLERANCE or v > hi + _LIMIT_TOLERANCE]
+    contacts = world.distances(q, query_distance=query_distance)
+    closest, seen = [], set()
+    for i in np.argsort(contacts.distance, kind="stable"):
+        name = world.describe_pair(contacts, int(i))
+        if name not in seen:
+            seen.add(name)
+            closest.append((name, float(contacts.distance[i])))
+        if len(closest) >= pairs:
+            break
+    collision = None
+    if len(contacts) and contacts.distance.min() <= 0:
+        i = int(np.argmin(contacts.distance))
+        collision = (world.describe_pair(contacts, i), float(contacts.distance[i]))
+    return StateReport(label, q, violations, closest, collision)
+
+
+def endpoint_report(problem, pairs: int = 3, query_distance: float = np.inf) -> tuple:
+    """(start, goal) `StateReport`s of `problem`; see `state_report`."""
+    return tuple(state_report(problem, q, label, pairs, query_distance)
+                 for label, q in (("start", problem.start), ("goal", problem.goal)))
+
+
+def endpoint_problem(problem) -> str | None:
+    """Why the problem cannot be planned as posed (start or goal outside the joint limits or
+    in collision), in one line, or None when both endpoints are valid."""
+    for report in endpoint_report(problem, pairs=1, query_distance=0.0):
+        if not report.valid:
+            return report.message()
+    return None

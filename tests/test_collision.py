@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from robots_for_tests import write_gantry
 
 import scopt
 from scopt import Box, Capsule, CollisionWorld, Obstacle, Sphere
-from robots_for_tests import write_gantry
 
 
 def gantry(tmp_path, geometry):
@@ -135,13 +135,41 @@ def test_panda_ready_pose_is_free_and_folded_pose_self_collides(panda):
     assert np.all(c.other_body >= 0)  # self pairs only: there are no obstacles
 
 
-def test_self_pair_normal_is_the_distance_gradient(panda):
-    world = CollisionWorld(panda, [])
+def test_distance_gradient_is_normal_times_jacobian(panda):
+    # d(signed distance)/dq = n^T J(witness) (n^T (J_a - J_b) for a self pair) against central
+    # differences, for every pair within 15 cm of a folded Panda among tilted boards and a table
+    # (polytopes: FCL's distances on them carry no GJK noise at this step).
+    obstacles = [Obstacle.at("table", Box((1.0, 1.0, 0.05)), position=(0.5, 0.0, 0.05)),
+                 Obstacle.at("board", Box((0.3, 0.4, 0.02)), position=(0.35, 0.15, 0.45),
+                             quaternion_xyzw=(0.1, 0.2, 0.0, 0.97)),
+                 Obstacle.at("wall", Box((0.02, 0.6, 0.8)), position=(0.2, -0.3, 0.4),
+                             quaternion_xyzw=(0.0, 0.0, 0.38, 0.92))]
+    world = CollisionWorld(panda, obstacles)
     q = np.array([0.0, 0.3, 0.0, -2.9, 0.0, 0.6, 0.785])
-    c = world.distances(q, query_distance=0.05)
-    assert len(c)
-    i = int(np.argmin(c.distance))
-    assert np.linalg.norm(c.normal[i]) == pytest.approx(1.0)
+    c = world.distances(q, query_distance=0.15)
+    kinds = {(c.obstacle[i] >= 0) for i in range(len(c))}
+    assert len(c) > 20 and kinds == {True, False}  # world and self pairs
+    kin = panda.kinematics(q)
+    link = np.array([b.link_index for b in panda.collision_bodies])
+
+    def pair_distances(qq):
+        cc = world.distances(qq, query_distance=np.inf)
+        return {(cc.body[i], cc.other_body[i], cc.obstacle[i]): cc.distance[i] for i in range(len(cc))}
+
+    eps = 1e-4
+    plus = [pair_distances(q + e) for e in np.eye(panda.dof) * eps]
+    minus = [pair_distances(q - e) for e in np.eye(panda.dof) * eps]
+    moving = 0
+    for i in range(len(c)):
+        key = (c.body[i], c.other_body[i], c.obstacle[i])
+        J = kin.point_jacobians([0], [link[c.body[i]]], [c.point[i]])[0]
+        if c.other_body[i] >= 0:
+            J = J - kin.point_jacobians([0], [link[c.other_body[i]]], [c.other_point[i]])[0]
+        analytic = c.normal[i] @ J
+        numeric = np.array([(p[key] - m[key]) / (2 * eps) for p, m in zip(plus, minus)])
+        np.testing.assert_allclose(analytic, numeric, atol=2e-3, err_msg=world.describe_pair(c, i))
+        moving += np.abs(numeric).max() > 0.05
+    assert moving > 20  # the test is not passed by pairs that do not move
 
 
 @pytest.mark.parametrize("shape", [Box((0.3, 0.2, 0.5)), Sphere(0.15), scopt.Cylinder(0.1, 0.4), Capsule(0.08, 0.3)])

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import scopt
+from scopt.errors import ModelError, UnknownNameError
 from scopt.geometry import rpy_to_matrix
 from robots_for_tests import write_tree
 
@@ -148,3 +149,40 @@ def test_self_collision_pairs_exclude_srdf_and_adjacent(panda):
     assert frozenset(("panda_hand", "panda_link7")) not in pairs  # SRDF
     assert frozenset(("panda_hand", "panda_leftfinger")) not in pairs  # rigidly attached
     assert frozenset(("panda_link0", "panda_hand")) in pairs
+
+
+def test_cached_robots_are_copies_and_parse_the_srdf_once(tmp_path, monkeypatch):
+    import scopt.urdf as urdf_module
+    from test_scenes import tree_robot
+
+    urdf, srdf = tree_robot(tmp_path)
+    calls = []
+    parse = urdf_module.parse_srdf
+    monkeypatch.setattr(urdf_module, "parse_srdf", lambda *a: calls.append(a) or parse(*a))
+    first = urdf_module.cached_robot(urdf, srdf)
+    second = urdf_module.cached_robot(urdf, srdf, group="all")
+    assert len(calls) == 1  # one parse serves every group
+    assert first.joint_names == ["shoulder_l", "shoulder_r"] and first.planning_groups.keys() == {"arms", "all"}
+    assert second.joint_names == ["waist", "shoulder_l", "shoulder_r", "slider"]
+    first.set_fixed_positions({"waist": 0.3})
+    assert urdf_module.cached_robot(urdf, srdf).fixed_positions == {}  # callers get their own copy
+    assert urdf_module.with_planning_group(first, "arms") is first
+    with pytest.raises(scopt.RobotModelError, match="groups of tree: arms, all"):
+        urdf_module.with_planning_group(first, "legs")
+    with pytest.raises(scopt.RobotModelError, match="no SRDF groups"):
+        urdf_module.with_planning_group(urdf_module.cached_robot(urdf), "arms")
+
+
+def test_model_errors_name_what_was_expected(panda):
+    with pytest.raises(ModelError, match="7 columns"):
+        panda.forward_kinematics([0.0, 0.0])
+    with pytest.raises(UnknownNameError, match="unknown joint 'elbow'; joints of panda: panda_joint1"):
+        panda.set_fixed_positions({"elbow": 0.1})
+    with pytest.raises(UnknownNameError, match="panda_joint1") as info:
+        panda.joint("elbow")
+    assert str(info.value).startswith("unknown joint")  # not quoted like a plain KeyError
+    with pytest.raises(UnknownNameError, match="links of panda with geometry"):
+        scopt.CollisionWorld(panda, [], links=["gripper"])
+    box = scopt.Obstacle("b", scopt.Box((1, 1, 1)))
+    with pytest.raises(ModelError, match="used more than once: 'b'"):
+        scopt.CollisionWorld(panda, [box, box])

@@ -11,7 +11,7 @@ import yaml
 from conftest import SCENES, shared_data
 from scopt import Box, Capsule, ConvexMesh, Cylinder, Problem, SceneError, Sphere, validate
 from scopt.collision import CollisionWorld
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 
 SHIPPED_SCENES = ["lesson_2r", "lesson_point", "planar2r_links", "panda_shelf"]
 

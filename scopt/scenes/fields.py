@@ -1,0 +1,256 @@
+"""Scene-file plumbing shared by the formats: YAML reading, the typed field checker
+`Fields`, and the checks and constants both formats use.
+
+Every bad input raises `SceneError` with one line: "<file>: <field>: <what was expected>".
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ..collision import CollisionWorld
+from ..errors import ModelError, RobotModelError, SceneError
+from ..urdf import cached_robot, with_planning_group
+
+__all__ = [
+    "LIMIT_TOLERANCE",
+    "Fields",
+    "check_limits",
+    "check_obstacle_names",
+    "join_field",
+    "kind_of",
+    "make_world",
+    "read_yaml",
+    "robot_for_group",
+]
+
+LIMIT_TOLERANCE = 1e-9  # rad or m: values this close outside a limit count as inside
+
+
+# =========================================================================== YAML reading
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads 1e-3 as a float (YAML 1.2) and rejects duplicate keys."""
+
+
+# YAML 1.1 (PyYAML) reads "1e-3" as a string; accept exponents without a dot, as YAML 1.2 does.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _construct_mapping(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, "found an unhashable key (a list or mapping used as a key)", key_node.start_mark
+            ) from None
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen[key] = True
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def read_yaml(path: Path, what: str) -> dict:
+    """The top-level mapping of a YAML file; SceneError for unreadable or malformed files."""
+    if not path.is_file():
+        raise SceneError(f"{what} file not found" if not path.exists() else f"{what} path is not a file", path=str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(f"cannot read the {what} file ({type(exc).__name__}: {exc})", path=str(path)) from None
+    try:
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise SceneError(f"malformed YAML: {_yaml_error_text(exc)}", path=str(path)) from None
+    if data is None:
+        raise SceneError(f"the {what} file is empty; expected a mapping of fields", path=str(path))
+    if not isinstance(data, dict):
+        raise SceneError(f"expected a mapping of fields at the top level, got {kind_of(data)}", path=str(path))
+    return data
+
+
+def _yaml_error_text(exc: yaml.YAMLError) -> str:
+    problem = getattr(exc, "problem", None)
+    mark = getattr(exc, "problem_mark", None)
+    if problem is None:
+        return " ".join(str(exc).split())
+    context = getattr(exc, "context", None)
+    text = f"{context}, {problem}" if context else problem
+    if mark is not None:
+        text += f" (line {mark.line + 1}, column {mark.column + 1})"
+    return " ".join(text.split())
+
+
+# =========================================================================== field checking
+
+
+def kind_of(value) -> str:
+    """Short description of a YAML value for error messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"boolean {value}".lower()
+    if isinstance(value, (int, float)):
+        return f"number {value!r}"
+    if isinstance(value, str):
+        text = value if len(value) <= 40 else value[:37] + "..."
+        return f"string {text!r}"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    return type(value).__name__
+
+
+def join_field(field: str, key) -> str:
+    if isinstance(key, int):
+        return f"{field}[{key}]"
+    return f"{field}.{key}" if field else str(key)
+
+
+class Fields:
+    """Typed access to YAML values with errors naming the file and the field path."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def error(self, field: str | None, message: str) -> SceneError:
+        return SceneError(message, path=str(self.path), field=field or None)
+
+    def mapping(self, value, field: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.error(field, f"expected a mapping, got {kind_of(value)}")
+        for key in value:
+            if not isinstance(key, str):
+                raise self.error(field, f"expected field names (strings) as keys, got {kind_of(key)}")
+        return value
+
+    def check_keys(self, value: dict, field: str, allowed, required=(), what="field", context="") -> None:
+        for key in value:
+            if key not in allowed:
+                raise self.error(join_field(field, key), f"unknown {what} {key!r}{context}; valid {what}s: {', '.join(allowed)}")
+        for key in required:
+            if key not in value:
+                raise self.error(join_field(field, key), f"missing required {what} (needed: {', '.join(required)})")
+
+    def require(self, value: dict, key: str, field: str):
+        if key not in value:
+            raise self.error(join_field(field, key), "missing required field")
+        return value[key]
+
+    def list(self, value, field: str, length: int | None = None) -> list:
+        if not isinstance(value, list):
+            raise self.error(field, f"expected a list, got {kind_of(value)}")
+        if length is not None and len(value) != length:
+            raise self.error(field, f"expected a list of {length} values, got {len(value)}")
+        return value
+
+    def string(self, value, field: str) -> str:
+        if not isinstance(value, str):
+            raise self.error(field, f"expected a string, got {kind_of(value)}")
+        return value
+
+    def boolean(self, value, field: str) -> bool:
+        if not isinstance(value, bool):
+            raise self.error(field, f"expected true or false, got {kind_of(value)}")
+        return value
+
+    def number(self, value, field: str, positive: bool = False, nonnegative: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(field, f"expected a number, got {kind_of(value)}")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.error(field, f"expected a finite number, got {value!r}")
+        if positive and not x > 0:
+            raise self.error(field, f"expected a positive number, got {value!r}")
+        if nonnegative and not x >= 0:
+            raise self.error(field, f"expected a non-negative number, got {value!r}")
+        return x
+
+    def vector(self, value, field: str, length: int, positive: bool = False) -> np.ndarray:
+        items = self.list(value, field, length)
+        return np.array([self.number(v, join_field(field, i), positive=positive) for i, v in enumerate(items)])
+
+    def xyz(self, value, field: str, keys=("x", "y", "z")) -> np.ndarray:
+        """A vector given as a list or as a mapping {x, y, z(, w)} (ROS message style)."""
+        if isinstance(value, dict):
+            self.check_keys(value, field, keys, required=keys, what="component")
+            return np.array([self.number(value[k], join_field(field, k)) for k in keys])
+        return self.vector(value, field, len(keys))
+
+    def quaternion(self, value, field: str) -> np.ndarray:
+        q = self.xyz(value, field, keys=("x", "y", "z", "w"))
+        norm = float(np.linalg.norm(q))
+        if norm < 1e-9:
+            raise self.error(field, f"quaternion (x, y, z, w) must be non-zero, got {q.tolist()}")
+        return q / norm
+
+    def file(self, value, field: str) -> Path:
+        """A path relative to this file's folder (absolute paths are kept)."""
+        text = self.string(value, field)
+        if not text:
+            raise self.error(field, "expected a file path, got an empty string")
+        p = Path(os.path.expanduser(text))
+        return p if p.is_absolute() else self.path.parent / p
+
+
+# =========================================================================== shared checks
+
+
+def robot_for_group(f: Fields, urdf, srdf, group, field: str):
+    """The robot (cached, a fresh copy) with planning group `group` (None: the default group);
+    SceneError at `field` when it cannot be loaded or has no such group."""
+    try:
+        robot = cached_robot(urdf, srdf)
+    except RobotModelError as exc:
+        raise f.error(field, f"cannot load the robot: {exc}") from None
+    try:
+        return with_planning_group(robot, group)
+    except RobotModelError as exc:
+        raise f.error(field, str(exc)) from None
+
+
+def check_limits(f: Fields, robot, q: np.ndarray, field_of) -> None:
+    """SceneError for the first joint of q outside its limits; field_of(i) names the field."""
+    for i, name in enumerate(robot.joint_names):
+        lo, hi, v = robot.lower[i], robot.upper[i], q[i]
+        if v < lo - LIMIT_TOLERANCE or v > hi + LIMIT_TOLERANCE:
+            raise f.error(field_of(i), f"joint {name} = {v:g} is outside its limits [{lo:g}, {hi:g}]")
+
+
+def check_obstacle_names(f: Fields, robot, names: list, field_of) -> None:
+    links = set(robot.link_names)
+    seen = set()
+    for i, name in enumerate(names):
+        if name in seen:
+            raise f.error(field_of(i), f"obstacle name {name!r} is used twice; names must be unique")
+        if name in links:
+            raise f.error(field_of(i), f"obstacle name {name!r} is also a link of {robot.name}; choose another name")
+        seen.add(name)
+
+
+def make_world(f: Fields, robot, obstacles, links, self_collision, allowed, field: str) -> CollisionWorld:
+    try:
+        return CollisionWorld(robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed)
+    except ModelError as exc:  # pre-checked; kept so that nothing escapes unexplained
+        raise f.error(field, str(exc)) from None

@@ -1,0 +1,255 @@
+"""The native scene format (YAML): robot, start, goal, obstacles, planner options -> `Problem`.
+
+The format is documented in scenes/README.md. Obstacle types are the shape classes of
+`scopt.geometry.SHAPE_TYPES`: each parses its own dimensions (`Shape.from_fields`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..collision import Obstacle
+from ..errors import OptionError
+from ..geometry import SHAPE_TYPES, pose_matrix
+from ..options import check_option, option_names
+from ..problem import Problem
+from ..urdf import shipped_robots
+from .fields import (LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, kind_of, make_world, read_yaml,
+                     robot_for_group)
+
+__all__ = ["NATIVE_KEYS", "load_native_scene", "obstacle_types"]
+
+#: Top-level keys of the native format, in documentation order.
+NATIVE_KEYS = (
+    "name", "description", "robot", "fixed_joints", "collision_links", "self_collision",
+    "allowed_collisions", "start", "goal", "obstacles", "planner",
+)
+_REQUIRED_KEYS = ("robot", "start", "goal")
+
+
+
+def obstacle_types() -> dict:
+    """Obstacle type -> its dimension keys (required, optional): every shape class of
+    `scopt.geometry.SHAPE_TYPES`, including ones defined after import."""
+    return {name: cls.scene_keys for name, cls in SHAPE_TYPES.items()}
+
+_OBSTACLE_COMMON = ("name", "type", "position", "orientation")
+
+
+def load_native_scene(path, urdf=None, srdf=None) -> Problem:
+    """The problem of a native scene file; `urdf`/`srdf` replace the robot it names."""
+    return _NativeScene(Path(path), urdf, srdf).problem()
+
+
+def _unknown_robot_message(name: str) -> str:
+    return (f"unknown robot {name!r}; shipped robots: {', '.join(shipped_robots()) or '(none)'}"
+            " (or give {urdf: path, srdf: path})")
+
+
+class _NativeScene:
+    def __init__(self, path: Path, urdf, srdf):
+        self.path = path
+        self.f = Fields(path)
+        self.urdf_override = urdf
+        self.srdf_override = srdf
+
+    def problem(self) -> Problem:
+        f = self.f
+        data = read_yaml(self.path, "scene")
+        if "world" in data or "robot_model_name" in data:
+            raise f.error(None, "this looks like a MoveIt PlanningScene; load it together with its "
+                                "MotionPlanRequest (load_scene(scene, request), scopt --moveit-scene/--moveit-request)")
+        f.check_keys(data, "", NATIVE_KEYS, required=_REQUIRED_KEYS)
+        name = f.string(data["name"], "name") if "name" in data else self.path.stem
+        if "description" in data:
+            f.string(data["description"], "description")
+        robot = self.robot(data["robot"])
+        if "fixed_joints" in data:
+            robot.set_fixed_positions(self.fixed_joints(robot, data["fixed_joints"]))
+        links = self.collision_links(robot, data["collision_links"]) if "collision_links" in data else None
+        self_collision = f.boolean(data["self_collision"], "self_collision") if "self_collision" in data else True
+        obstacles = self.obstacles(robot, data.get("obstacles", []))
+        allowed = self.allowed(robot, obstacles, data["allowed_collisions"]) if "allowed_collisions" in data else []
+        start = self.configuration(robot, data["start"], "start")
+        goal = self.configuration(robot, data["goal"], "goal")
+        options = self.planner(data["planner"]) if "planner" in data else {}
+        world = make_world(f, robot, obstacles, links, self_collision, allowed, "collision_links")
+        return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path))
+
+    # ----------------------------------------------------------------- robot
+
+    def robot(self, value):
+        f = self.f
+        group = urdf = srdf = None
+        if isinstance(value, str):
+            if value not in shipped_robots() and self.urdf_override is None:
+                raise f.error("robot", _unknown_robot_message(value))
+            urdf = value
+        elif isinstance(value, dict):
+            f.mapping(value, "robot")
+            f.check_keys(value, "robot", ("name", "urdf", "srdf", "group"))
+            if ("name" in value) == ("urdf" in value):
+                raise f.error("robot", "expected either name (a shipped robot) or urdf (a URDF path), not "
+                                       + ("both" if "name" in value else "neither"))
+            if "name" in value:
+                urdf = f.string(value["name"], "robot.name")
+                if urdf not in shipped_robots() and self.urdf_override is None:
+                    raise f.error("robot.name", _unknown_robot_message(urdf))
+            else:
+                urdf = f.file(value["urdf"], "robot.urdf")
+                if not urdf.is_file() and self.urdf_override is None:
+                    raise f.error("robot.urdf", f"URDF file not found: {urdf}")
+            if "srdf" in value:
+                srdf = f.file(value["srdf"], "robot.srdf")
+                if not srdf.is_file() and self.srdf_override is None and self.urdf_override is None:
+                    raise f.error("robot.srdf", f"SRDF file not found: {srdf}")
+            if "group" in value:
+                group = f.string(value["group"], "robot.group")
+        else:
+            raise f.error("robot", f"expected a shipped robot name or a mapping {{urdf, srdf, group}}, got {kind_of(value)}")
+        if self.urdf_override is not None:  # the caller's robot replaces the scene's
+            urdf, srdf = self.urdf_override, None
+        if self.srdf_override is not None:
+            srdf = self.srdf_override
+        return robot_for_group(f, urdf, srdf, group, "robot.group" if group is not None else "robot")
+
+    def fixed_joints(self, robot, value) -> dict:
+        f = self.f
+        f.mapping(value, "fixed_joints")
+        out = {}
+        for name, v in value.items():
+            field = f"fixed_joints.{name}"
+            if name not in robot.all_joint_names:
+                raise f.error(field, f"unknown joint {name!r}; joints of {robot.name}: {', '.join(robot.all_joint_names)}")
+            joint = robot.joint(name)
+            if name in robot.joint_names:
+                raise f.error(field, f"joint {name} is in the planning group; give it in start and goal")
+            if not joint.movable:
+                raise f.error(field, f"joint {name} is a fixed joint in the URDF; it cannot be moved")
+            if joint.mimic is not None:
+                raise f.error(field, f"joint {name} mimics {joint.mimic[0]}; set {joint.mimic[0]} instead")
+            x = f.number(v, field)
+            if x < joint.lower - LIMIT_TOLERANCE or x > joint.upper + LIMIT_TOLERANCE:
+                raise f.error(field, f"joint {name} = {x:g} is outside its limits [{joint.lower:g}, {joint.upper:g}]")
+            out[name] = x
+        return out
+
+    def collision_links(self, robot, value) -> list:
+        f = self.f
+        items = f.list(value, "collision_links")
+        if not items:
+            raise f.error("collision_links", "expected a non-empty list of link names (omit the field to check every link)")
+        links = []
+        for i, v in enumerate(items):
+            name = f.string(v, f"collision_links[{i}]")
+            if name not in robot.collision_links:
+                what = "link without collision geometry" if name in robot.link_names else "unknown link"
+                raise f.error(f"collision_links[{i}]", f"{what} {name!r}; links with geometry: {', '.join(robot.collision_links)}")
+            if name not in links:
+                links.append(name)
+        return links
+
+    def allowed(self, robot, obstacles, value) -> list:
+        f = self.f
+        items = f.list(value, "allowed_collisions")
+        names = list(robot.link_names) + [o.name for o in obstacles]
+        pairs = []
+        for i, pair in enumerate(items):
+            field = f"allowed_collisions[{i}]"
+            if not isinstance(pair, list) or len(pair) != 2:
+                raise f.error(field, f"expected a pair [name, name] of links or obstacles, got {kind_of(pair)}")
+            for j, n in enumerate(pair):
+                f.string(n, f"{field}[{j}]")
+                if n not in names:
+                    raise f.error(f"{field}[{j}]", f"unknown link or obstacle {n!r}; links: {', '.join(robot.link_names)}; "
+                                                   f"obstacles: {', '.join(o.name for o in obstacles) or '(none)'}")
+            pairs.append((pair[0], pair[1]))
+        return pairs
+
+    # ----------------------------------------------------------------- configurations
+
+    def configuration(self, robot, value, field: str) -> np.ndarray:
+        f = self.f
+        n = robot.dof
+        joints = robot.joint_names
+        if isinstance(value, list):
+            if len(value) != n:
+                raise f.error(field, f"expected {n} joint values ({', '.join(joints)}), got {len(value)}")
+            q = np.array([f.number(v, f"{field}[{i}]") for i, v in enumerate(value)])
+            check_limits(f, robot, q, lambda i: f"{field}[{i}]")
+        elif isinstance(value, dict):
+            f.mapping(value, field)
+            if "pose" in value:
+                raise f.error(f"{field}.pose", "pose goals are not supported yet; give joint values")
+            for key in value:
+                if key not in joints:
+                    raise f.error(f"{field}.{key}", f"not a joint of the planning group; joints: {', '.join(joints)}")
+            missing = [j for j in joints if j not in value]
+            if missing:
+                raise f.error(field, f"missing joint values for {', '.join(missing)} (every planning-group joint is needed)")
+            q = np.array([f.number(value[j], f"{field}.{j}") for j in joints])
+            check_limits(f, robot, q, lambda i: f"{field}.{joints[i]}")
+        elif isinstance(value, str):
+            states = robot.group_states
+            if value not in states:
+                raise f.error(field, f"unknown group state {value!r}; states of {robot.name}: {', '.join(states) or '(none)'}"
+                                     f" (or give {n} joint values)")
+            state = states[value]
+            missing = [j for j in joints if j not in state]
+            if missing:
+                raise f.error(field, f"group state {value!r} does not set {', '.join(missing)}")
+            q = np.array([float(state[j]) for j in joints])
+            if not np.all(np.isfinite(q)):
+                raise f.error(field, f"group state {value!r} has non-finite values")
+            check_limits(f, robot, q, lambda i: field)
+        else:
+            raise f.error(field, f"expected a list of {n} joint values, a mapping joint -> value or a group state name, "
+                                 f"got {kind_of(value)}")
+        return q
+
+    # ----------------------------------------------------------------- obstacles
+
+    def obstacles(self, robot, value) -> list:
+        f = self.f
+        if value is None:
+            return []
+        items = f.list(value, "obstacles")
+        out = [self.obstacle(v, f"obstacles[{i}]") for i, v in enumerate(items)]
+        check_obstacle_names(f, robot, [o.name for o in out], lambda i: f"obstacles[{i}].name")
+        return out
+
+    def obstacle(self, value, field: str) -> Obstacle:
+        f = self.f
+        f.mapping(value, field)
+        name = f.string(f.require(value, "name", field), f"{field}.name")
+        if not name:
+            raise f.error(f"{field}.name", "expected a non-empty name")
+        kind = f.string(f.require(value, "type", field), f"{field}.type")
+        types = obstacle_types()
+        if kind not in types:
+            raise f.error(f"{field}.type", f"unknown obstacle type {kind!r}; expected one of {', '.join(types)}")
+        required, optional = types[kind]
+        f.check_keys(value, field, _OBSTACLE_COMMON + required + optional, context=f" for a {kind} obstacle")
+        for key in required:
+            f.require(value, key, field)
+        shape = SHAPE_TYPES[kind].from_fields(f, value, field)
+        position = f.vector(value["position"], f"{field}.position", 3) if "position" in value else np.zeros(3)
+        q = f.quaternion(value["orientation"], f"{field}.orientation") if "orientation" in value else np.array([0, 0, 0, 1.0])
+        return Obstacle(name, shape, pose_matrix(position, q))
+
+    # ----------------------------------------------------------------- planner options
+
+    def planner(self, value) -> dict:
+        f = self.f
+        f.mapping(value, "planner")
+        out = {}
+        for key, v in value.items():
+            try:
+                out[key] = check_option(key, v)
+            except OptionError as exc:
+                if exc.unknown:
+                    raise f.error(f"planner.{key}", f"unknown planner option; valid options: {', '.join(option_names())}") from None
+                raise f.error(f"planner.{key}", f"expected {exc.allowed}, got {kind_of(v)}") from None
+        return out

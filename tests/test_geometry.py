@@ -1,0 +1,145 @@
+"""Shapes own their behaviour: bounds, hulls, drawing, closed-form distances, scene parsing."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import fcl
+import numpy as np
+import pytest
+
+import scopt
+from scopt.errors import ModelError
+from scopt.geometry import SHAPE_TYPES, Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere
+from scopt.scenes import load_scene, obstacle_types
+
+MESH = ConvexMesh.from_points(np.random.default_rng(1).normal(size=(30, 3)) * [0.1, 0.2, 0.05])
+SHAPES = [Box((0.3, 0.2, 0.5)), Sphere(0.15), Cylinder(0.1, 0.4), Capsule(0.08, 0.3), MESH]
+
+
+def surface_samples(shape, count=400, seed=0):
+    """Points on the shape's surface: random directions pushed out until FCL says they touch."""
+    rng = np.random.default_rng(seed)
+    obj = fcl.CollisionObject(shape.to_fcl(), fcl.Transform())
+    probe = fcl.CollisionObject(fcl.Sphere(1e-4), fcl.Transform())
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    points = []
+    for d in rng.normal(size=(count, 3)):
+        probe.setTranslation(2.0 * d / np.linalg.norm(d))
+        result = fcl.DistanceResult()
+        fcl.distance(obj, probe, request, result)
+        points.append(np.array(result.nearest_points[0]))
+    return np.array(points)
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_bounds_spheres_and_hulls_contain_the_shape(shape):
+    pts = surface_samples(shape)
+    lo, hi = shape.local_bounds()
+    assert np.all(pts >= lo - 1e-6) and np.all(pts <= hi + 1e-6)
+    centre, radius = shape.bounding_sphere()
+    assert np.linalg.norm(pts - centre, axis=1).max() <= radius + 1e-6
+    # the hull of hull_points contains the shape, and sticks out of it by at most hull_excess
+    hull = ConvexMesh.from_points(shape.hull_points())
+    hull_obj = fcl.CollisionObject(hull.to_fcl(), fcl.Transform())
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    inside = [fcl.distance(hull_obj, fcl.CollisionObject(fcl.Sphere(1e-6), fcl.Transform(np.eye(3), 0.999 * p)),
+                           request, fcl.DistanceResult()) for p in pts[:40]]
+    assert max(inside) <= 1e-4
+    if shape.sphere_distance(np.zeros(3), 0.0) is not None:  # exact point distances (meshes: their own hull)
+        excess = 0.26 * shape.radius if isinstance(shape, Sphere) else shape.hull_excess()  # spheres sweep exactly
+        sticking_out = max(shape.sphere_distance(p, 0.0).distance for p in hull.vertices)
+        assert sticking_out <= excess + 1e-9
+        assert sticking_out >= 0.5 * excess  # and the bound is not loose
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_sphere_distance_is_closed_form_or_none(shape):
+    rng = np.random.default_rng(3)
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    obj = fcl.CollisionObject(shape.to_fcl(), fcl.Transform())
+    for c in rng.uniform(-0.4, 0.4, size=(30, 3)):
+        exact = shape.sphere_distance(c, 0.05)
+        if isinstance(shape, ConvexMesh):
+            assert exact is None  # no closed form: FCL does it
+            return
+        ball = fcl.CollisionObject(fcl.Sphere(0.05), fcl.Transform(np.eye(3), c))
+        assert exact.distance == pytest.approx(fcl.distance(obj, ball, request, fcl.DistanceResult()), abs=3e-4)
+        assert np.linalg.norm(exact.normal) == pytest.approx(1.0)
+        # the surface point plus the (gap + radius) along the normal is the centre
+        gap = exact.distance + 0.05
+        np.testing.assert_allclose(exact.surface + gap * exact.normal, c, atol=1e-9)
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_describe_and_drawing(shape):
+    assert "\n" not in shape.describe() and shape.describe()
+    polygons = shape.surface_polygons()
+    assert polygons and all(p.ndim == 2 and p.shape[1] == 3 for p in polygons)
+    lo, hi = shape.local_bounds()
+    pts = np.vstack(polygons)
+    assert np.all(pts >= lo - 1e-9) and np.all(pts <= hi + 1e-9)
+    assert SHAPE_TYPES[shape.scene_type] is type(shape)
+
+
+def test_shape_constructors_raise_model_errors_naming_the_dimension():
+    for make, words in [(lambda: Box((1, 0, 1)), "box size"), (lambda: Sphere(-1), "sphere radius"),
+                        (lambda: Cylinder(0.1, 0), "cylinder length"), (lambda: Capsule(0.0, 1), "capsule radius"),
+                        (lambda: ConvexMesh.from_points(np.zeros((3, 3))), "four finite points"),
+                        (lambda: ConvexMesh.from_points(np.zeros((5, 3))), "span a volume")]:
+        with pytest.raises(ModelError, match=words):
+            make()
+    with pytest.raises(ValueError):  # ModelError is still a ValueError
+        Sphere(float("nan"))
+
+
+@dataclass(frozen=True)
+class Slab(Shape):
+    """A new obstacle type defined outside the package: a square plate of side `side`, thickness 2 cm."""
+
+    side: float
+    scene_type: ClassVar[str] = "test_slab"
+    scene_keys: ClassVar[tuple] = (("side",), ())
+
+    def _box(self):
+        return Box((self.side, self.side, 0.02))
+
+    @classmethod
+    def from_fields(cls, f, value, field):
+        return cls(f.number(value["side"], f"{field}.side", positive=True))
+
+    @classmethod
+    def from_urdf(cls, attributes, resolve_path):
+        return cls(float(attributes["side"]))
+
+    def to_fcl(self):
+        return self._box().to_fcl()
+
+    def local_bounds(self):
+        return self._box().local_bounds()
+
+    def hull_points(self):
+        return self._box().hull_points()
+
+    def describe(self):
+        return f"side {self.side:g}"
+
+    def surface_polygons(self, sides=24):
+        return self._box().surface_polygons(sides)
+
+
+def test_a_new_obstacle_type_is_one_class(tmp_path):
+    try:
+        assert obstacle_types()["test_slab"] == (("side",), ())  # defining the class registered it
+        path = tmp_path / "slab.yaml"
+        path.write_text("robot: point2d\nstart: [-0.5, 0]\ngoal: [1, 0]\n"
+                        "obstacles:\n  - {name: plate, type: test_slab, side: 0.4, position: [0.25, 0, 0]}\n")
+        problem = load_scene(path)
+        assert isinstance(problem.world.obstacles[0].shape, Slab)
+        d = problem.world.distances([0.25, 0.0]).distance
+        assert len(d) == 1 and d[0] < 0  # the point robot sits inside the plate
+        report = scopt.validate(problem, np.linspace(problem.start, problem.goal, 5))
+        assert not report.collision_free
+    finally:
+        SHAPE_TYPES.pop("test_slab", None)
