@@ -25,7 +25,7 @@ def main(scene: str = str(SCENES / "panda_shelf.yaml"), out: str | None = None) 
     rows = run_benchmark([case], configs, time_limit=20.0)
     print(format_table(summarize(rows)))
     if out is not None:
-        write_csv(rows, out)
+        write_csv(rows, out, overwrite=True)  # the file named on the command line
         print(f"wrote {out}")
     return 0
 

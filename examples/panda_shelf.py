@@ -25,7 +25,7 @@ def main(out: str = "panda_shelf_traj.json") -> int:
           f"(QP solving {m['timings']['qp_solve_s']:.2f} s, collision queries {m['timings']['collision_s']:.2f} s)")
     print(f"  min clearance {m['min_distance_m'] * 1000:.1f} mm ({m['min_distance_pair']}), "
           f"smoothness cost {m['smoothness_cost']:.4g}, initialization: {m['initialization']}")
-    result.to_json(out)
+    result.to_json(out, overwrite=True)  # the file named on the command line
     print(f"wrote {out} ({len(result.positions)} waypoints x {len(result.joint_names)} joints)")
     return 0 if result.success else 1
 

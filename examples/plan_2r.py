@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 import scopt
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 from scopt.viz import plot_trajectory
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
@@ -24,7 +24,7 @@ def main(out: str = "plan_2r.png") -> int:
     m = result.metrics
     print(f"{problem.name}: {result.status}, {m['iterations']} iterations, {m['planning_time_s']:.2f} s")
     print(f"  {result.validation.summary()}")
-    plot_trajectory(problem, result.positions, out, report=result.validation)
+    plot_trajectory(problem, result.positions, out, report=result.validation, overwrite=True)  # a fresh picture each run
     print(f"wrote {out}")
     return 0 if result.success else 1
 

@@ -38,7 +38,7 @@ def main(out: str | None = None) -> int:
     print(f"  {result.status}: {m['iterations']} iterations, {m['qp_solves']} QP solves, "
           f"{m['planning_time_s']:.2f} s, initialization: {m['initialization']}")
     if out is not None:
-        result.to_json(out)
+        result.to_json(out, overwrite=True)  # the file named on the command line
         print(f"wrote {out}")
     return 0 if result.success else 1
 

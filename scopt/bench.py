@@ -17,6 +17,7 @@ With several workers the runs share the machine's cores, and times include that 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import re
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import PlanningError, SceneError
+from .files import write_text
 
 #: CSV columns, one row per run
 ROW_FIELDS = ("scene", "optimizer", "solver", "repeat", "success", "status", "planning_time_s", "qp_solve_s",
@@ -50,7 +52,7 @@ class Case:
     srdf: str | None = None
 
     def load(self):
-        from .scene import load_scene
+        from .scenes import load_scene
 
         return load_scene(self.scene, self.request, urdf=self.urdf, srdf=self.srdf)
 
@@ -102,13 +104,6 @@ def find_cases(paths=(), moveit_dirs=(), urdf=None, srdf=None) -> list:
             cases[i] = Case(str(Path(c.scene).with_suffix("")), c.scene, c.request, c.urdf, c.srdf)
         names[cases[i].name] = i
     return cases
-
-
-def parse_option_values(pairs) -> dict:
-    """Planner options from "key=value" texts (`--set`), converted and checked by `scopt.options`."""
-    from .options import parse_option_assignments
-
-    return parse_option_assignments(pairs)
 
 
 def plan_configurations(solvers, optimizers) -> tuple:
@@ -295,17 +290,24 @@ def _fmt_num(v, pattern):
 # =========================================================================== outputs
 
 
-def write_csv(rows, path) -> None:
-    """One line per run, columns `ROW_FIELDS` (empty cells for missing values)."""
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(ROW_FIELDS), extrasaction="ignore")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in ROW_FIELDS})
+def write_csv(rows, path, *, overwrite: bool = False) -> None:
+    """One line per run, columns `ROW_FIELDS` (empty cells for missing values).
+
+    Written atomically (`scopt.files`); an existing file is replaced only with `overwrite`.
+    """
+    out = io.StringIO(newline="")
+    w = csv.DictWriter(out, fieldnames=list(ROW_FIELDS), extrasaction="ignore")
+    w.writeheader()
+    for row in rows:
+        w.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in ROW_FIELDS})
+    write_text(path, out.getvalue(), overwrite=overwrite)
 
 
-def write_json(rows, summary, path, skipped=(), cases=(), settings=None) -> None:
-    """{"settings", "cases", "skipped", "summary", "runs"}: everything of the benchmark."""
+def write_json(rows, summary, path, skipped=(), cases=(), settings=None, *, overwrite: bool = False) -> None:
+    """{"settings", "cases", "skipped", "summary", "runs"}: everything of the benchmark.
+
+    Written atomically (`scopt.files`); an existing file is replaced only with `overwrite`.
+    """
     data = {
         "settings": settings or {},
         "cases": [asdict(c) for c in cases],
@@ -313,7 +315,7 @@ def write_json(rows, summary, path, skipped=(), cases=(), settings=None) -> None
         "summary": [_plain(s) for s in summary],
         "runs": [_plain(r) for r in rows],
     }
-    Path(path).write_text(json.dumps(data, indent=2) + "\n")
+    write_text(path, json.dumps(data, indent=2) + "\n", overwrite=overwrite)
 
 
 def _plain(d):

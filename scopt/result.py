@@ -45,11 +45,18 @@ class Result:
             "metrics": _plain(self.metrics),
         }
 
-    def to_json(self, path: str | Path | None = None) -> str:
-        """JSON text of `to_dict()`; written to `path` when given."""
+    def to_json(self, path: str | Path | None = None, *, overwrite: bool = False) -> str:
+        """JSON text of `to_dict()`; written to `path` when given.
+
+        The file is written atomically (`scopt.files`). An existing file is replaced only with
+        `overwrite=True`; otherwise `scopt.errors.OutputError` (a ScoptError) is raised and
+        nothing is written. A folder or device is never written over.
+        """
         text = json.dumps(self.to_dict(), indent=2)
         if path is not None:
-            Path(path).write_text(text + "\n")
+            from .files import write_text
+
+            write_text(path, text + "\n", overwrite=overwrite)
         return text
 
     def __repr__(self) -> str:

@@ -16,19 +16,14 @@ API with the Agg canvas: no window, no global backend switch.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from .errors import ScoptError
+from .errors import PlottingUnavailable
 
-__all__ = ["PlottingUnavailable", "is_planar", "plot_trajectory", "plot_bench_times", "end_effector_link"]
+__all__ = ["PlottingUnavailable", "end_effector_link", "is_planar", "plot_bench_times", "plot_trajectory",
+           "save_figure"]
 
 MATPLOTLIB_HINT = "plotting needs matplotlib: pip install 'scopt[plot]'"
-
-
-class PlottingUnavailable(ScoptError):
-    """matplotlib is not installed (the message says how to install it)."""
 
 
 def require_matplotlib():
@@ -115,11 +110,6 @@ def _transform(T, pts):
 # =========================================================================== shape geometry
 
 
-def _circle_points(centre, radius, sides=48):
-    a = np.linspace(0, 2 * np.pi, sides, endpoint=False)
-    return np.column_stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)])
-
-
 def _hull_2d(points):
     from scipy.spatial import ConvexHull, QhullError
 
@@ -138,17 +128,7 @@ def _plane_section(shape, T):
     when the plane cuts it (cut=True), else its outline projected onto the plane (cut=False)."""
     from scipy.spatial import ConvexHull, QhullError
 
-    from .geometry import Capsule, Cylinder, Sphere
-
-    c = T[:3, 3]
-    zaxis = T[:3, 2]
-    if isinstance(shape, Sphere):
-        r = shape.radius
-        return _circle_points(c, np.sqrt(max(r * r - c[2] ** 2, 0.0)) if abs(c[2]) < r else r), abs(c[2]) < r
-    if isinstance(shape, (Cylinder, Capsule)) and abs(abs(zaxis[2]) - 1.0) < 1e-9:
-        half = shape.length / 2 + (shape.radius if isinstance(shape, Capsule) else 0.0)
-        return _circle_points(c, shape.radius), abs(c[2]) < half
-    pts = _transform(T, shape.hull_points())
+    pts = _transform(T, np.vstack(shape.surface_polygons(sides=48)))
     z = pts[:, 2]
     if z.min() < 0 < z.max():
         try:
@@ -169,55 +149,9 @@ def _plane_section(shape, T):
     return _hull_2d(pts[:, :2]), False
 
 
-def _sphere_grid(centre, radius, n_lat=8, n_lon=14, z_from=-np.pi / 2, z_to=np.pi / 2, R=np.eye(3), offset=0.0):
-    lat = np.linspace(z_from, z_to, n_lat + 1)
-    lon = np.linspace(0, 2 * np.pi, n_lon + 1)
-    quads = []
-    for i in range(n_lat):
-        for j in range(n_lon):
-            corners = []
-            for a, b in ((i, j), (i, j + 1), (i + 1, j + 1), (i + 1, j)):
-                p = radius * np.array([np.cos(lat[a]) * np.cos(lon[b]), np.cos(lat[a]) * np.sin(lon[b]),
-                                       np.sin(lat[a])])
-                p[2] += offset
-                corners.append(R @ p + centre)
-            quads.append(np.array(corners))
-    return quads
-
-
 def _shape_faces(shape, T, sides: int = 24) -> list:
     """Polygons (list of (k, 3) arrays) drawing a shape posed at T in the world."""
-    from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere
-
-    R, c = T[:3, :3], T[:3, 3]
-    if isinstance(shape, Box):
-        h = np.array(shape.size) / 2
-        v = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * h
-        v = _transform(T, v)
-        faces = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
-        return [v[list(f)] for f in faces]
-    if isinstance(shape, Sphere):
-        return _sphere_grid(c, shape.radius, R=R)
-    if isinstance(shape, (Cylinder, Capsule)):
-        a = np.linspace(0, 2 * np.pi, sides + 1)
-        ring = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)]) * shape.radius
-        h = shape.length / 2
-        lo, hi = _transform(T, ring + [0, 0, -h]), _transform(T, ring + [0, 0, h])
-        faces = [np.array([lo[i], lo[i + 1], hi[i + 1], hi[i]]) for i in range(sides)]
-        if isinstance(shape, Cylinder):
-            faces += [lo[:-1], hi[:-1]]
-        else:
-            faces += _sphere_grid(c, shape.radius, n_lat=4, z_from=0, z_to=np.pi / 2, R=R, offset=h)
-            faces += _sphere_grid(c, shape.radius, n_lat=4, z_from=-np.pi / 2, z_to=0, R=R, offset=-h)
-        return faces
-    if isinstance(shape, ConvexMesh):
-        v = _transform(T, shape.vertices)
-        return [v[f] for f in shape.faces]
-    pts = _transform(T, shape.hull_points())  # anything else: its hull points' convex hull
-    from scipy.spatial import ConvexHull
-
-    hull = ConvexHull(pts)
-    return [pts[s] for s in hull.simplices]
+    return [_transform(T, polygon) for polygon in shape.surface_polygons(sides)]
 
 
 # =========================================================================== the trajectory figure
@@ -233,8 +167,9 @@ def _colors(cm, count, lo=0.3, hi=1.0):
 
 def plot_trajectory(problem, positions, path=None, *, title: str | None = None, report=None,
                     snapshots: int = 6, resolution: float = 0.01, safety_margin: float | None = None,
-                    view: tuple | None = None):
-    """Draw a trajectory (M, n) of `problem`; save a PNG to `path` when given. Returns the Figure.
+                    view: tuple | None = None, overwrite: bool = False):
+    """Draw a trajectory (M, n) of `problem`; save a PNG to `path` when given (`save_figure`:
+    an existing file only with `overwrite`). Returns the Figure.
 
     report: a `ValidationReport` of the trajectory (computed with `resolution` when None);
     snapshots: how many waypoints to draw the robot at; safety_margin: the dashed line of the
@@ -316,15 +251,16 @@ def plot_trajectory(problem, positions, path=None, *, title: str | None = None, 
     fig.text(0.5, 0.935, _clip(verdict, 170), ha="center", fontsize=9,
              color="darkgreen" if report.valid else "darkred")
     if path is not None:
-        save_figure(fig, path)
+        save_figure(fig, path, overwrite=overwrite)
     return fig
 
 
-def save_figure(fig, path) -> None:
-    """Save in the format the file name asks for (.png, .pdf, .svg, ...); PNG for any other name."""
-    suffix = Path(path).suffix.lower().lstrip(".")
-    fmt = suffix if suffix in fig.canvas.get_supported_filetypes() else "png"
-    fig.savefig(str(path), format=fmt, dpi=100)
+def save_figure(fig, path, *, overwrite: bool = False) -> None:
+    """Save in the format the file name asks for (.png, .pdf, .svg, ...; PNG for any other name),
+    atomically (`scopt.files`); an existing file is replaced only with `overwrite`."""
+    from .files import write_figure
+
+    write_figure(fig, path, overwrite=overwrite)
 
 
 def _short(name: str) -> str:
@@ -383,14 +319,12 @@ def _draw_3d(ax, problem, q, idx, colors, ee, ee_path, view):
 
     robot, world = problem.robot, problem.world
     points = [ee_path]
-    from .geometry import Box
-
     # Drawn in order (obstacles, then the robot from light to dark, then the path on top):
     # matplotlib's depth sorting of many translucent polygons flickers between neighbours.
     ax.computed_zorder = False
     for o in world.obstacles:
         faces = _shape_faces(o.shape, o.pose)
-        flat = isinstance(o.shape, Box)
+        flat = o.shape.show_edges
         ax.add_collection3d(Poly3DCollection(faces, facecolor=(0.55, 0.55, 0.6, 0.18 if flat else 0.35),
                                              edgecolor=(0.3, 0.3, 0.35, 0.6 if flat else 0.12),
                                              linewidths=0.4 if flat else 0.2, zorder=1))
@@ -446,8 +380,10 @@ def _draw_3d(ax, problem, q, idx, colors, ee, ee_path, view):
 # =========================================================================== benchmark figure
 
 
-def plot_bench_times(rows, path=None, title: str = "planning time per optimizer / solver"):
-    """Box plot of planning time per (optimizer, solver) from `scopt.bench` rows; saved to `path`.
+def plot_bench_times(rows, path=None, title: str = "planning time per optimizer / solver", *,
+                     overwrite: bool = False):
+    """Box plot of planning time per (optimizer, solver) from `scopt.bench` rows; saved to `path`
+    when given (`save_figure`: an existing file only with `overwrite`).
 
     Successful runs are dots in the configuration's colour, failed runs red crosses.
     """
@@ -484,5 +420,5 @@ def plot_bench_times(rows, path=None, title: str = "planning time per optimizer 
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     if path is not None:
-        save_figure(fig, path)
+        save_figure(fig, path, overwrite=overwrite)
     return fig

@@ -9,9 +9,9 @@ import pytest
 
 import scopt
 from conftest import SCENES, shared_data
-from scopt.bench import ROW_FIELDS, Case, find_cases, parse_option_values, plan_configurations, run_benchmark, summarize
+from scopt.bench import ROW_FIELDS, Case, find_cases, plan_configurations, run_benchmark, summarize
 from scopt.cli import main
-from scopt.errors import PlanningError, SceneError
+from scopt.errors import SceneError
 from test_cli_plan import needs_panda, one_error_line, run
 
 
@@ -63,6 +63,7 @@ def test_bench_reports_a_solver_that_is_not_installed_and_skips_it(tmp_path, mon
 
 
 def test_bench_json_plot_chomp_and_workers(tmp_path):
+    pytest.importorskip("matplotlib", reason="--plot needs matplotlib (pip install 'scopt[plot]')")
     js, png = tmp_path / "b.json", tmp_path / "b.png"
     code, stdout, err = run("bench", SCENES / "lesson_point.yaml", SCENES / "lesson_2r.yaml",
                             "--optimizers", "scp,chomp", "--workers", "2", "--time-limit", "20",
@@ -152,17 +153,6 @@ def test_bench_moveit_folder(tmp_path):
     code, stdout, err = run("bench", "--moveit", tmp_path, "--time-limit", "10", "--set", "waypoints=16", "--csv", out)
     assert code in (0, 1), err
     assert [r["scene"] for r in read_csv(out)] == ["box_panda/scene0001"]
-
-
-def test_parse_option_values():
-    assert parse_option_values(["waypoints=16", "safety_margin=0.02", "swept_collision=false", "solver=clarabel",
-                                "duration=none", "qp_fallback_solver=null", "time_limit=5"]) == {
-        "waypoints": 16, "safety_margin": 0.02, "swept_collision": False, "solver": "clarabel", "duration": None,
-        "qp_fallback_solver": None, "time_limit": 5.0}
-    for bad in (["waypoints"], ["waypoints=1.5"], ["safety_margin=nan"], ["verbose=maybe"], ["foo=1"],
-                ["safety_margin=-1"], ["qp_fallback_solver=gurobi"]):
-        with pytest.raises(scopt.OptionError):
-            parse_option_values(bad)
 
 
 def test_run_benchmark_and_summary_in_process():

@@ -13,7 +13,7 @@ import scopt
 from conftest import REPO, SCENES, shared_data
 from scopt.cli import main
 from scopt.errors import SceneError
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 from scopt.trajectory_io import load_trajectory
 
 
@@ -256,3 +256,16 @@ def test_shipped_panda_scene_is_a_real_planning_problem(name, capsys):
         assert problem.world.is_collision_free(q, margin=0.005)[0]
     line = scopt.validate(problem, np.linspace(problem.start, problem.goal, 32))
     assert not line.collision_free
+
+
+def test_set_texts_go_through_the_option_layer():
+    from scopt.options import parse_option_assignments
+
+    assert parse_option_assignments(["waypoints=16", "safety_margin=0.02", "swept_collision=false", "solver=clarabel",
+                                     "duration=none", "qp_fallback_solver=null", "time_limit=5"]) == {
+        "waypoints": 16, "safety_margin": 0.02, "swept_collision": False, "solver": "clarabel", "duration": None,
+        "qp_fallback_solver": None, "time_limit": 5.0}
+    for bad in (["waypoints"], ["waypoints=1.5"], ["safety_margin=nan"], ["verbose=maybe"], ["foo=1"],
+                ["safety_margin=-1"], ["qp_fallback_solver=gurobi"]):
+        with pytest.raises(scopt.OptionError):
+            parse_option_assignments(bad)

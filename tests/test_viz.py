@@ -10,7 +10,7 @@ import pytest
 import scopt
 from conftest import SCENES
 from scopt.cli import main
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 from scopt.viz import end_effector_link, is_planar, plot_trajectory
 from test_cli_plan import needs_panda, one_error_line, run
 

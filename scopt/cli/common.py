@@ -1,0 +1,223 @@
+"""What the subcommands share: the parser, scene and option arguments, argument types,
+output files and the small text formats.
+
+The CLI only parses arguments and prints; the work is done by the library. Errors are one
+line on stderr and exit status 2: a bad argument raises `UsageError`, bad input a
+`ScoptError` of the library.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError, UsageError
+
+EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line ("scopt: error: ...", exit status 2), like scene errors."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see: {self.prog} --help)")
+
+
+# =========================================================================== scenes
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scene to load: a native SCENE file, or a MoveIt scene + request pair."""
+    parser.add_argument("scene", nargs="?", metavar="SCENE", help="scopt scene file (YAML)")
+    moveit = parser.add_argument_group("MoveIt input (instead of SCENE)")
+    moveit.add_argument("--moveit-scene", metavar="S.yaml", help="moveit_msgs/PlanningScene YAML")
+    moveit.add_argument("--moveit-request", metavar="R.yaml", help="moveit_msgs/MotionPlanRequest YAML")
+    robot = parser.add_argument_group("robot description (instead of the one the scene names)")
+    robot.add_argument("--urdf", metavar="U.urdf", help="robot URDF")
+    robot.add_argument("--srdf", metavar="S.srdf", help="robot SRDF (planning groups, disabled collisions, states)")
+
+
+def load_problem(args):
+    """The Problem named by the arguments of `add_scene_arguments`."""
+    from ..scenes import load_scene
+
+    moveit = args.moveit_scene is not None or args.moveit_request is not None
+    if args.scene is not None and moveit:
+        raise UsageError("give either SCENE or --moveit-scene/--moveit-request, not both")
+    if moveit:
+        if args.moveit_scene is None or args.moveit_request is None:
+            raise UsageError("--moveit-scene and --moveit-request go together; give both")
+        return load_scene(args.moveit_scene, args.moveit_request, urdf=args.urdf, srdf=args.srdf)
+    if args.scene is None:
+        raise UsageError("no scene given; expected SCENE or --moveit-scene S.yaml --moveit-request R.yaml")
+    return load_scene(args.scene, urdf=args.urdf, srdf=args.srdf)
+
+
+def input_files(args) -> list:
+    """Every input file the arguments name (scene, MoveIt pair, URDF, SRDF, trajectory):
+    outputs may never be written over them."""
+    names = ("scene", "scenes", "moveit_scene", "moveit_request", "urdf", "srdf", "trajectory")
+    out = []
+    for name in names:
+        value = getattr(args, name, None)
+        out += [v for v in (value if isinstance(value, list) else [value]) if v is not None]
+    return out
+
+
+def add_trajectory_arguments(parser: argparse.ArgumentParser, trajectory_help: str, resolution_help: str) -> None:
+    """TRAJ.json after the scene, and the dense check's --resolution."""
+    parser.add_argument("trajectory", nargs="?", metavar="TRAJ.json", help=trajectory_help)
+    parser.add_argument("--resolution", type=positive_float, default=0.01, metavar="RAD",
+                        help=f"{resolution_help}, rad (default 0.01)")
+
+
+def scene_and_trajectory(args):
+    """`SCENE TRAJ` or `--moveit-scene S --moveit-request R TRAJ`: argparse gives the lone
+    positional of the MoveIt form to SCENE; move it to TRAJ."""
+    moveit = args.moveit_scene is not None or args.moveit_request is not None
+    if moveit and args.trajectory is None and args.scene is not None:
+        args.scene, args.trajectory = None, args.scene
+    if args.trajectory is None:
+        raise UsageError("no trajectory given; expected SCENE TRAJ.json "
+                         "(or --moveit-scene S --moveit-request R TRAJ.json)")
+    return args.trajectory
+
+
+# =========================================================================== planner options
+
+
+def add_set_argument(parser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="any planner option (scopt.PlannerOptions field), "
+                             "e.g. --set max_iterations=100; repeatable")
+
+
+def set_options(args) -> dict:
+    """The options of every `--set KEY=VALUE`, converted and checked by `scopt.options`."""
+    from ..options import parse_option_assignments
+
+    return parse_option_assignments(args.set)
+
+
+# =========================================================================== argument types
+
+
+def _float_type(accept, expected: str):
+    """argparse type: a finite number for which `accept(v)` holds, else 'expected <expected>'."""
+
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not np.isfinite(v) or not accept(v):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return v
+
+    return parse
+
+
+positive_float = _float_type(lambda v: v > 0, "a positive number")
+nonnegative_float = _float_type(lambda v: v >= 0, "a number >= 0")
+
+
+def positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return v
+
+
+def view_angles(text):
+    try:
+        elev, azim = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected ELEVATION,AZIMUTH in degrees, e.g. 25,-60; got {text!r}") from None
+    return elev, azim
+
+
+def check_resolution(resolution: float) -> None:
+    if resolution < 1e-4:
+        raise UsageError(f"--resolution {resolution:g}: expected at least 1e-4 rad")
+
+
+# =========================================================================== output files
+
+
+def _usage(exc: OutputError, option: str) -> UsageError:
+    hint = "; give --force to overwrite it (nothing was written)" if exc.kind == "exists" else ""
+    return UsageError(f"{option} {exc.path}: {exc.reason}{hint}")
+
+
+def check_output(path, force: bool, option: str, inputs=()):
+    """The Path to write for `option` (None when not given); UsageError naming the option when
+    it exists (without --force), is an input, is no regular file or its folder is missing."""
+    from ..files import check_output_path
+
+    if path is None:
+        return None
+    try:
+        return check_output_path(path, overwrite=force, inputs=inputs)
+    except OutputError as exc:
+        raise _usage(exc, option) from None
+
+
+def distinct_outputs(paths, message: str) -> None:
+    """UsageError(message) when two of the output paths (None: not given) are the same file."""
+    given = [Path(p).resolve() for p in paths if p is not None]
+    if len(set(given)) != len(given):
+        raise UsageError(message)
+
+
+def write_output(path, text: str, force: bool, option: str, inputs=()) -> None:
+    """Write text to a file checked by `check_output` (atomically, `scopt.files`)."""
+    from ..files import write_text
+
+    try:
+        write_text(path, text, overwrite=force, inputs=inputs)
+    except OutputError as exc:
+        raise _usage(exc, option) from None
+
+
+def write_picture(fig, path, force: bool, option: str, inputs=()) -> None:
+    """Save a figure to a file checked by `check_output` (atomically, `scopt.files`)."""
+    from ..files import write_figure
+
+    try:
+        write_figure(fig, path, overwrite=force, inputs=inputs)
+    except OutputError as exc:
+        raise _usage(exc, option) from None
+
+
+# =========================================================================== text
+
+
+def one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def fmt(values, digits: int = 4) -> str:
+    return "[" + ", ".join(f"{v:.{digits}f}" for v in np.asarray(values, float)) + "]"
+
+
+def unit(robot, joint: str) -> str:
+    return "m" if robot.joint(joint).type == "prismatic" else "rad"
+
+
+def mm(metres) -> str:
+    return "n/a" if metres is None or not np.isfinite(metres) else f"{metres * 1000:.1f} mm"
+
+
+def clearance_text(distance, pair) -> str:
+    """'min clearance 21.4 mm (a - b)', 'deepest penetration 3.0 mm (a - b)' or 'min clearance over 100 mm'."""
+    pair = pair or ""
+    if pair.startswith("nothing within"):  # the dense check looked no further than its query distance
+        return f"min clearance over {mm(distance)} ({pair})"
+    if distance is not None and distance <= 0:
+        return f"deepest penetration {mm(-distance)}" + (f" ({pair})" if pair else "")
+    return f"min clearance {mm(distance)}" + (f" ({pair})" if pair else "")

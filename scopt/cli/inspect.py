@@ -1,0 +1,68 @@
+"""`scopt inspect SCENE`: the robot, its joints and limits, the obstacles, and whether start
+and goal are valid and what they are closest to."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import EXIT_INVALID, EXIT_OK, add_scene_arguments, fmt, load_problem, unit
+
+HELP = "print a scene: robot, joints, obstacles, and whether start and goal are valid"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scene_arguments(parser)
+    parser.add_argument("--pairs", type=int, default=3, metavar="K", help="closest pairs to list per state (default 3)")
+
+
+def state_lines(report) -> list:
+    """Lines describing one configuration's `scopt.validate.StateReport`."""
+    why = []
+    if not report.within_limits:
+        why.append("outside joint limits: " + "; ".join(f"{n} = {v:.4f} outside [{lo:.4f}, {hi:.4f}]"
+                                                        for n, v, lo, hi in report.limit_violations))
+    if not report.collision_free:
+        why.append("in collision")
+    lines = [f"{report.label}: {fmt(report.positions)}",
+             f"  {'valid' if report.valid else 'INVALID'}" + ("" if report.valid else " (" + "; ".join(why) + ")")]
+    if report.closest:
+        lines.append(f"  clearance: {report.closest[0][1] * 1000:.1f} mm; closest pairs:")
+        lines += [f"    {d * 1000:9.1f} mm  {name}" for name, d in report.closest]
+    else:
+        lines.append("  clearance: no collision pairs are checked")
+    return lines
+
+
+def run(args) -> int:
+    from ..validate import endpoint_report
+
+    problem = load_problem(args)
+    robot, world = problem.robot, problem.world
+    out = [f"problem: {problem.name}", f"source: {problem.source}", f"robot: {robot.name} ({robot.source})"]
+    out.append(f"planning group: {robot.dof} joints")
+    width = max(len(n) for n in ["joint", *robot.joint_names])
+    out.append(f"  {'joint':<{width}}  {'type':<10}  {'lower':>9}  {'upper':>9}      {'velocity':>9}")
+    for i, name in enumerate(robot.joint_names):
+        u = unit(robot, name)
+        out.append(f"  {name:<{width}}  {robot.joint(name).type:<10}  {robot.lower[i]:9.4f}  {robot.upper[i]:9.4f} {u:<4} "
+                   f"{robot.velocity_limits[i]:9.4f} {u}/s")
+    held = [(j.name, robot.fixed_positions.get(j.name, 0.0)) for j in robot.joints
+            if j.movable and j.name not in robot.joint_names and j.mimic is None]
+    out.append("fixed joints: " + (", ".join(f"{n} = {v:g}" for n, v in held) if held else "(none)"))
+    out.append(f"collision links ({len(world.links)}): " + (", ".join(world.links) or "(none)"))
+    out.append(f"self-collision pairs checked: {len(world.self_pairs)}")
+    out.append(f"obstacles ({len(world.obstacles)}):")
+    if world.obstacles:
+        w = max(4, *(len(o.name) for o in world.obstacles))
+        out.append(f"  {'name':<{w}}  {'type':<8}  {'dimensions (m)':<32}  position (m)")
+        for o in world.obstacles:
+            out.append(f"  {o.name:<{w}}  {o.shape.scene_type:<8}  {o.shape.describe():<32}  {fmt(o.pose[:3, 3], 3)}")
+    if problem.options:
+        out.append("planner options: " + ", ".join(f"{k}={v}" for k, v in problem.options.items()))
+    reports = endpoint_report(problem, pairs=max(1, args.pairs))
+    for report in reports:
+        out += state_lines(report)
+    ok = all(r.valid for r in reports)
+    out.append("start and goal are valid" if ok else "start or goal is INVALID")
+    print("\n".join(out))
+    return EXIT_OK if ok else EXIT_INVALID
