@@ -109,28 +109,29 @@ def find_cases(paths=(), moveit_dirs=(), urdf=None, srdf=None) -> list:
 def plan_configurations(solvers, optimizers) -> tuple:
     """([(optimizer, solver), ...] to run, [(solver, reason), ...] skipped because not installed).
 
-    CHOMP uses no QP solver: it runs once per case with solver `NO_SOLVER`. An unknown
-    solver or optimizer name raises PlanningError (a typo should not pass as "not installed").
+    Optimizers that use no QP solver (CHOMP) run once per case with solver `NO_SOLVER`. An
+    unknown solver or optimizer name raises PlanningError (a typo should not pass as "not
+    installed").
     """
-    from .planner import OPTIMIZERS
+    from .optimizers import get_optimizer, optimizer_names
     from .qp import SOLVER_PACKAGES, available_solvers
 
     optimizers = list(dict.fromkeys(optimizers))
     solvers = list(dict.fromkeys(solvers))
     for o in optimizers:
-        if o not in OPTIMIZERS:
-            raise PlanningError(f"unknown optimizer {o!r}; choose from {', '.join(OPTIMIZERS)}")
+        if o not in optimizer_names():
+            raise PlanningError(f"unknown optimizer {o!r}; choose from {', '.join(optimizer_names())}")
     for s in solvers:
         if s not in SOLVER_PACKAGES:
             raise PlanningError(f"unknown QP solver {s!r}; choose from {', '.join(SOLVER_PACKAGES)}")
     installed = set(available_solvers())
     skipped = []
-    if "scp" in optimizers:
+    if any(get_optimizer(o).uses_qp_solver for o in optimizers):
         skipped = [(s, f"not installed (pip install {SOLVER_PACKAGES[s]})") for s in solvers if s not in installed]
     configs = []
     for o in optimizers:
-        if o == "scp":
-            configs += [("scp", s) for s in solvers if s in installed]
+        if get_optimizer(o).uses_qp_solver:
+            configs += [(o, s) for s in solvers if s in installed]
         else:
             configs.append((o, NO_SOLVER))
     return configs, skipped

@@ -13,7 +13,7 @@ from .options import resolve_options as _resolve
 from .qp import check_solver
 from .result import Result
 from .terms import TermSet, TrajectoryLayout, default_terms, smoothness_value
-from .validate import validate
+from .validate import endpoint_problem, validate
 
 #: the registered optimizers (see `scopt.optimizers`)
 OPTIMIZERS = tuple(optimizer_names())
@@ -45,7 +45,7 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     t0 = time.perf_counter()
     deadline = t0 + opts.time_limit
 
-    blocked = _endpoint_problem(problem)
+    blocked = endpoint_problem(problem)
     if blocked is not None:
         positions = straight_line(problem.start, problem.goal, opts.waypoints)
         report = validate(problem, positions, opts.validation_resolution)
@@ -98,23 +98,6 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     result.metrics["timings"] = totals
     result.metrics["qp_fallbacks"] = fallbacks
     return result
-
-
-def _endpoint_problem(problem) -> str | None:
-    """A message when start or goal is outside the limits or in collision, else None."""
-    robot, world = problem.robot, problem.world
-    for label, q in (("start", problem.start), ("goal", problem.goal)):
-        out = np.nonzero((q < robot.lower - 1e-9) | (q > robot.upper + 1e-9))[0]
-        if len(out):
-            j = out[0]
-            return (f"{label} is outside the joint limits: {robot.joint_names[j]} = {q[j]:.4f} not in "
-                    f"[{robot.lower[j]:.4f}, {robot.upper[j]:.4f}]")
-        contacts = world.distances(q, query_distance=0.0)
-        if len(contacts):
-            i = int(np.argmin(contacts.distance))
-            return (f"{label} is in collision: {world.describe_pair(contacts, i)} "
-                    f"(penetration {-contacts.distance[i] * 1000:.1f} mm)")
-    return None
 
 
 def _status(outcome, report, out_of_time: bool, opts) -> tuple:

@@ -18,7 +18,7 @@ from scopt.optimizers.chomp import (BARRIER_SWITCH, ChompObjective, CovariantMet
                          distance_gradients, initial_trajectory, run_chomp)
 from scopt.options import PlannerOptions
 from scopt.planner import plan, resolve_options, straight_line
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 from scopt.terms import SmoothnessCost, reduced_smoothness
 
 # ----------------------------------------------------------------- robots written for the tests

@@ -8,7 +8,7 @@ from scipy.optimize import minimize
 
 import scopt
 from scopt import Box, CollisionWorld, Obstacle, Problem
-from scopt.scene import load_scene
+from scopt.scenes import load_scene
 from scopt.terms import smoothness_value
 from conftest import SCENES
 

@@ -19,8 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="every sceneNNNN.yaml + requestNNNN.yaml pair below DIR (repeatable)")
     parser.add_argument("--urdf", metavar="U.urdf", help="robot URDF for every scene")
     parser.add_argument("--srdf", metavar="S.srdf", help="robot SRDF for every scene")
-    parser.add_argument("--solvers", default="osqp", metavar="A,B",
-                        help="QP solvers of scp, comma-separated (default osqp)")
+    parser.add_argument("--solvers", default="clarabel", metavar="A,B",
+                        help="QP solvers of scp, comma-separated (default clarabel)")
     parser.add_argument("--optimizers", default="scp", metavar="A,B",
                         help="scp and/or chomp, comma-separated (default scp)")
     parser.add_argument("--repeats", type=positive_int, default=1, metavar="K",

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     names = optimizer_names()
     p.add_argument("--optimizer", choices=names, default=names[0],
                    help=f"{' or '.join(names)} (default {names[0]}, TrajOpt-style SCP)")
-    p.add_argument("--solver", help="QP solver of scp: osqp (default), clarabel, proxqp, piqp, highs, scs")
+    p.add_argument("--solver", help="QP solver of scp: clarabel (default), osqp, proxqp, piqp, highs, scs")
     p.add_argument("--waypoints", type=int, metavar="N", help="waypoints including start and goal")
     p.add_argument("--safety-margin", type=nonnegative_float, metavar="M", help="clearance to aim for, m")
     p.add_argument("--time-limit", type=positive_float, metavar="S", help="wall-time budget, s")
