@@ -71,7 +71,7 @@ def test_bench_json_plot_chomp_and_workers(tmp_path):
     assert code == 0, err
     data = json.loads(js.read_text())
     assert len(data["runs"]) == 4
-    assert {(r["optimizer"], r["solver"]) for r in data["runs"]} == {("scp", "osqp"), ("chomp", "-")}
+    assert {(r["optimizer"], r["solver"]) for r in data["runs"]} == {("scp", "clarabel"), ("chomp", "-")}
     assert [r["scene"] for r in data["runs"]] == ["lesson_point", "lesson_point", "lesson_2r", "lesson_2r"]
     assert data["settings"]["options"] == {"waypoints": 21} and data["settings"]["workers"] == 2
     assert {s["optimizer"] for s in data["summary"]} == {"scp", "chomp"}
