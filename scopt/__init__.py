@@ -3,6 +3,7 @@
 The public surface: load a robot or a scene, plan, validate.
 """
 
+from .batch import plan_many
 from .collision import CollisionWorld, ContactSet, Obstacle
 from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotModelError, SceneError, ScoptError,
                      SolverNotFound)
@@ -22,5 +23,5 @@ __all__ = [
     "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OptionError",
     "OutputError", "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError",
     "ScoptError", "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
-    "plan", "pose_matrix", "shipped_robots", "validate",
+    "plan", "plan_many", "pose_matrix", "shipped_robots", "validate",
 ]

@@ -151,35 +151,54 @@ def _problem(case: Case):
 
 
 def run_case(case: Case, optimizer: str, solver: str, repeat: int = 0, time_limit=None, options=None) -> dict:
-    """Plan `case` once; the row of `ROW_FIELDS` (plus message and timings). Never raises on
-    a planning failure: an unexpected exception becomes a row with status "error"."""
-    import scopt
+    """Plan `case` once in this process; the row of `ROW_FIELDS` (plus message and timings).
+    Never raises on a planning failure: an unexpected exception becomes a row with status "error"."""
+    from .batch import _plan
 
-    row = {"scene": case.name, "optimizer": optimizer, "solver": solver, "repeat": int(repeat)}
-    opts = dict(options or {})
-    if time_limit is not None:
-        opts["time_limit"] = float(time_limit)
-    opts["verbose"] = False
+    job = _job(case, optimizer, solver, repeat, time_limit, options)
     t0 = time.perf_counter()
     try:
         problem = _problem(case)
-        result = scopt.plan(problem, solver=None if solver == NO_SOLVER else solver, optimizer=optimizer, **opts)
-    except Exception as exc:  # a bug or a bad scene must not end a long benchmark; it shows in the table
-        from .errors import ScoptError
+    except Exception as exc:  # noqa: BLE001 - a bad scene must not end a long benchmark
+        from .batch import Failure, _one_line
 
-        text = " ".join(str(exc).split())
-        row.update(success=False, status="error", planning_time_s=time.perf_counter() - t0, qp_solve_s=0.0,
+        return _row(case, optimizer, solver, repeat, Failure(job.name, "bad_input", _one_line(exc),
+                                                             time.perf_counter() - t0))
+    return _row(case, optimizer, solver, repeat, _plan(problem, job.name, optimizer, dict(job.options), t0))
+
+
+def _job(case: Case, optimizer, solver, repeat, time_limit, options):
+    """The batch Job of one benchmark run (a unique name per case, configuration and repeat)."""
+    from .batch import Job
+
+    opts = dict(options or {})
+    if time_limit is not None:
+        opts["time_limit"] = float(time_limit)
+    if solver != NO_SOLVER:
+        opts["solver"] = solver
+    opts["verbose"] = False
+    job = Job(f"{case.name}|{optimizer}|{solver}|{repeat}", "", case.scene, case.request, case.urdf, case.srdf)
+    return job.with_settings(optimizer, opts)
+
+
+def _row(case: Case, optimizer, solver, repeat, outcome) -> dict:
+    """The row of `ROW_FIELDS` (plus message and timings) of a Result, or of a Failure (status "error")."""
+    from .batch import Failure
+
+    row = {"scene": case.name, "optimizer": optimizer, "solver": solver, "repeat": int(repeat)}
+    if isinstance(outcome, Failure):
+        row.update(success=False, status="error", planning_time_s=outcome.planning_time_s, qp_solve_s=0.0,
                    iterations=0, qp_solves=0, smoothness_cost=None, min_distance_m=None, initialization=None,
-                   message=text if isinstance(exc, ScoptError) else f"{type(exc).__name__}: {text}", timings={})
+                   message=outcome.reason, timings={})
         return row
-    m = result.metrics
+    m = outcome.metrics
     timings = m.get("timings") or {}
     row.update(
-        success=bool(result.success), status=result.status, planning_time_s=float(m.get("planning_time_s", 0.0)),
+        success=bool(outcome.success), status=outcome.status, planning_time_s=float(m.get("planning_time_s", 0.0)),
         qp_solve_s=float(timings.get("qp_solve_s", 0.0)), iterations=int(m.get("iterations", 0) or 0),
         qp_solves=int(m.get("qp_solves", 0) or 0), smoothness_cost=_num(m.get("smoothness_cost")),
         min_distance_m=_num(m.get("min_distance_m")), initialization=m.get("initialization"),
-        message=result.message, timings={k: float(v) for k, v in timings.items()},
+        message=outcome.message, timings={k: float(v) for k, v in timings.items()},
     )
     return row
 
@@ -188,44 +207,37 @@ def _num(v):
     return None if v is None or not np.isfinite(v) else float(v)
 
 
-def _run_task(task):
-    return run_case(*task)
-
-
 def run_benchmark(cases, configs, repeats: int = 1, workers: int = 1, time_limit=None, options=None,
                   progress=None) -> list:
     """Every case x configuration x repeat; rows in that order (whatever order they finished in).
 
-    workers > 1 runs that many processes (multiprocessing). progress(done, total, row) is
-    called after each run.
+    The runs go through `scopt.batch.plan_many` (the one execution layer of scopt batch and
+    bench): workers > 1 runs that many processes. progress(done, total, row) is called after
+    each run.
     """
+    from .batch import plan_many
+
     if repeats < 1:
         raise PlanningError(f"repeats must be at least 1, got {repeats}")
     if workers < 1:
         raise PlanningError(f"workers must be at least 1, got {workers}")
-    tasks = [(case, opt, solver, r, time_limit, options)
-             for case in cases for (opt, solver) in configs for r in range(repeats)]
-    rows = [None] * len(tasks)
-    total = len(tasks)
-    if workers == 1 or total <= 1:
+    tasks = [(case, opt, solver, r) for case in cases for (opt, solver) in configs for r in range(repeats)]
+    if workers == 1 or len(tasks) <= 1:
+        rows = []
         for i, task in enumerate(tasks):
-            rows[i] = _run_task(task)
+            rows.append(run_case(*task, time_limit=time_limit, options=options))
             if progress is not None:
-                progress(i + 1, total, rows[i])
+                progress(i + 1, len(tasks), rows[-1])
         return rows
-    import multiprocessing
-
-    with multiprocessing.Pool(processes=min(workers, total)) as pool:
-        for done, (i, row) in enumerate(pool.imap_unordered(_indexed, list(enumerate(tasks))), start=1):
-            rows[i] = row
-            if progress is not None:
-                progress(done, total, row)
+    jobs = [_job(*task, time_limit, options) for task in tasks]
+    index = {job.name: i for i, job in enumerate(jobs)}
+    rows = [None] * len(tasks)
+    for done, (name, outcome) in enumerate(plan_many(jobs, workers=min(workers, len(jobs))), start=1):
+        i = index[name]
+        rows[i] = _row(*tasks[i], outcome)
+        if progress is not None:
+            progress(done, len(tasks), rows[i])
     return rows
-
-
-def _indexed(item):
-    i, task = item
-    return i, _run_task(task)
 
 
 # =========================================================================== summaries
