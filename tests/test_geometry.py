@@ -143,3 +143,15 @@ def test_a_new_obstacle_type_is_one_class(tmp_path):
         assert not report.collision_free
     finally:
         SHAPE_TYPES.pop("test_slab", None)
+
+
+def test_collada_meshes_read_with_the_plain_install(tmp_path):
+    """.dae meshes (Kinova, Baxter, many ROS descriptions) load: pycollada is a core dependency."""
+    import trimesh
+
+    from scopt.geometry import load_convex_mesh
+
+    path = tmp_path / "box.dae"
+    path.write_bytes(trimesh.exchange.dae.export_collada(trimesh.creation.box((0.1, 0.2, 0.3))))
+    mesh = load_convex_mesh(path)
+    np.testing.assert_allclose(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0), [0.1, 0.2, 0.3], atol=1e-6)
