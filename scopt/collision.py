@@ -23,11 +23,33 @@ _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distanc
 
 @dataclass(frozen=True, eq=False)
 class Obstacle:
-    """A named obstacle: a shape placed in the world by `pose` (4, 4)."""
+    """A named obstacle: a shape placed in the world by `pose` (4, 4), a rigid transform whose
+    translation is at most `geometry.MAX_POSITION` m from the origin."""
 
     name: str
     shape: Shape
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self):
+        from .geometry import MAX_POSITION
+
+        if not isinstance(self.name, str) or not self.name:
+            raise ModelError(f"an obstacle needs a non-empty name (a string), got {self.name!r}")
+        if not isinstance(self.shape, Shape):
+            raise ModelError(f"obstacle {self.name!r}: shape must be a scopt Shape, got {type(self.shape).__name__}")
+        T = np.array(self.pose, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ModelError(f"obstacle {self.name!r}: pose must be a finite (4, 4) transform, got shape {T.shape}"
+                             + ("" if T.shape != (4, 4) else " with non-finite entries"))
+        R = T[:3, :3]
+        if (not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or not np.isclose(np.linalg.det(R), 1.0, atol=1e-6)
+                or not np.allclose(T[3], (0, 0, 0, 1))):
+            raise ModelError(f"obstacle {self.name!r}: pose must be a rigid transform (a proper rotation, "
+                             "last row 0 0 0 1)")
+        if np.max(np.abs(T[:3, 3])) > MAX_POSITION:
+            raise ModelError(f"obstacle {self.name!r}: position {T[:3, 3].tolist()} is beyond the limit of "
+                             f"{MAX_POSITION:g} m from the origin")
+        object.__setattr__(self, "pose", T)
 
     @staticmethod
     def at(name: str, shape: Shape, position=(0, 0, 0), quaternion_xyzw=(0, 0, 0, 1)) -> "Obstacle":

@@ -1,4 +1,7 @@
-"""Writing output files: one atomic writer for every file scopt writes.
+"""Reading input files and writing output files: the size limit of every file scopt reads,
+and one atomic writer for every file scopt writes.
+
+    read_input_text("scene.yaml", "scene")          # SceneError: missing, a folder, too big, not UTF-8
 
     check_output_path("traj.json")                  # before the work: fails early, writes nothing
     write_text("traj.json", text, overwrite=False)  # after it
@@ -16,9 +19,47 @@ import os
 import tempfile
 from pathlib import Path
 
-from .errors import OutputError
+from .errors import OutputError, SceneError
 
-__all__ = ["check_output_path", "write_atomic", "write_figure", "write_text"]
+__all__ = ["MAX_INPUT_BYTES", "check_input_file", "check_output_path", "parse_error_text", "read_input_text",
+           "write_atomic", "write_figure", "write_text"]
+
+#: largest scene, request, trajectory or mesh file scopt reads, bytes (100 MB)
+MAX_INPUT_BYTES = 100_000_000
+
+
+def check_input_file(path, what: str) -> Path:
+    """The Path of an existing regular file of at most MAX_INPUT_BYTES; SceneError naming the file
+    otherwise ("<what> file not found", "is a folder", ...)."""
+    p = Path(path)
+    if not p.exists():
+        raise SceneError(f"{what} file not found", path=str(p))
+    if p.is_dir():
+        raise SceneError(f"is a folder, expected a {what} file", path=str(p))
+    if not p.is_file():
+        raise SceneError(f"is not a regular file (a device, pipe or socket), expected a {what} file", path=str(p))
+    size = p.stat().st_size
+    if size > MAX_INPUT_BYTES:
+        raise SceneError(f"the {what} file has {size} bytes; at most {MAX_INPUT_BYTES} (100 MB) are read", path=str(p))
+    return p
+
+
+def parse_error_text(exc: Exception) -> str:
+    """A parser's ValueError (or RecursionError) in a reader's words, one line: Python's int()
+    refuses integers of more than 4300 digits and says so in terms of Python."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, RecursionError):
+        return "nested too deeply"
+    return "an integer with more than 4300 digits" if "integer string conversion" in text else text
+
+
+def read_input_text(path, what: str) -> str:
+    """The text (UTF-8) of an input file checked by `check_input_file`; SceneError naming the file."""
+    p = check_input_file(path, what)
+    try:
+        return p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(f"cannot read the {what} file ({type(exc).__name__}: {exc})", path=str(p)) from None
 
 
 def _same_file(a: Path, b) -> bool:

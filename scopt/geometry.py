@@ -8,6 +8,7 @@ capsules centred on the origin, cylinder and capsule axes along z).
 
 from __future__ import annotations
 
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,16 +19,36 @@ import numpy as np
 
 from .errors import ModelError, SceneError
 
+#: largest obstacle or link dimension (box side, radius, length, mesh extent), m: a robot cell
+#: is a few metres across; anything above is a unit mistake (mm given as m) or a hostile input
+MAX_EXTENT = 100.0
+#: largest distance of an obstacle (or a URDF joint origin) from the world origin, m
+MAX_POSITION = 1000.0
+#: most vertices of one mesh (a file's, or a MoveIt message's inline mesh)
+MAX_MESH_VERTICES = 100_000
+
 # --------------------------------------------------------------------------- poses
 
 
+def unit_quaternion(quaternion_xyzw) -> np.ndarray:
+    """The unit quaternion (4,) of a finite, non-zero (x, y, z, w); ModelError otherwise.
+
+    Scaled by its largest component first, so that huge (1e200) or tiny (1e-200) components
+    neither overflow nor vanish."""
+    q = np.asarray(quaternion_xyzw, dtype=float).reshape(-1)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise ModelError(f"quaternion (x, y, z, w) must be four finite numbers, got {q.tolist()}")
+    scale = float(np.max(np.abs(q)))
+    if scale == 0.0:
+        raise ModelError(f"quaternion (x, y, z, w) must be non-zero, got {q.tolist()}")
+    q = q / scale
+    return q / np.linalg.norm(q)
+
+
 def quaternion_to_matrix(quaternion_xyzw) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion given as (x, y, z, w), ROS order."""
-    x, y, z, w = np.asarray(quaternion_xyzw, dtype=float)
-    norm = np.sqrt(x * x + y * y + z * z + w * w)
-    if not np.isfinite(norm) or norm < 1e-9:
-        raise ModelError(f"quaternion (x, y, z, w) must be finite and non-zero, got {list(quaternion_xyzw)}")
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    """Rotation matrix (3, 3) of a quaternion given as (x, y, z, w), ROS order (normalized
+    first; `unit_quaternion`)."""
+    x, y, z, w = unit_quaternion(quaternion_xyzw)
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -205,13 +226,13 @@ class Box(Shape):
 
     def __post_init__(self):
         size = tuple(float(s) for s in np.ravel(self.size))
-        if len(size) != 3 or not all(np.isfinite(s) and s > 0 for s in size):
-            raise ModelError(f"box size must be three positive lengths (m), got {self.size}")
+        if len(size) != 3 or not all(np.isfinite(s) and 0 < s <= MAX_EXTENT for s in size):
+            raise ModelError(f"box size must be three positive lengths of at most {MAX_EXTENT:g} m, got {self.size}")
         object.__setattr__(self, "size", size)
 
     @classmethod
     def from_fields(cls, f, value, field):
-        return cls(tuple(f.vector(value["size"], f"{field}.size", 3, positive=True)))
+        return cls(tuple(f.vector(value["size"], f"{field}.size", 3, positive=True, limit=_EXTENT_LIMIT)))
 
     @classmethod
     def from_urdf(cls, attributes, resolve_path):
@@ -250,11 +271,16 @@ class Box(Shape):
         return _sphere_result(centre, surface, normal, True, radius)
 
 
+_EXTENT_LIMIT = (MAX_EXTENT, "m")  # Fields.number's limit for a dimension
+
+
 def _positive(value: float, what: str, allow_zero: bool = False) -> float:
-    """float(value), checked finite and > 0 (>= 0 with allow_zero); ModelError naming `what` otherwise."""
+    """float(value), checked finite, > 0 (>= 0 with allow_zero) and <= MAX_EXTENT; ModelError
+    naming `what` otherwise."""
     x = float(value)
-    if not (np.isfinite(x) and (x >= 0 if allow_zero else x > 0)):
-        raise ModelError(f"{what} must be {'non-negative' if allow_zero else 'positive'} (m), got {value}")
+    if not (np.isfinite(x) and (x >= 0 if allow_zero else x > 0) and x <= MAX_EXTENT):
+        raise ModelError(f"{what} must be {'non-negative' if allow_zero else 'positive'} and at most "
+                         f"{MAX_EXTENT:g} (m), got {value}")
     return x
 
 
@@ -271,7 +297,7 @@ class Sphere(Shape):
 
     @classmethod
     def from_fields(cls, f, value, field):
-        return cls(f.number(value["radius"], f"{field}.radius", positive=True))
+        return cls(f.number(value["radius"], f"{field}.radius", positive=True, limit=_EXTENT_LIMIT))
 
     @classmethod
     def from_urdf(cls, attributes, resolve_path):
@@ -324,8 +350,9 @@ class _AxialShape(Shape):
 
     @classmethod
     def from_fields(cls, f, value, field):
-        return cls(f.number(value["radius"], f"{field}.radius", positive=True),
-                   f.number(value["length"], f"{field}.length", positive=not cls.zero_length, nonnegative=True))
+        return cls(f.number(value["radius"], f"{field}.radius", positive=True, limit=_EXTENT_LIMIT),
+                   f.number(value["length"], f"{field}.length", positive=not cls.zero_length, nonnegative=True,
+                            limit=_EXTENT_LIMIT))
 
     @classmethod
     def from_urdf(cls, attributes, resolve_path):
@@ -442,10 +469,21 @@ class ConvexMesh(Shape):
     scene_type: ClassVar[str] = "mesh"
     scene_keys: ClassVar[tuple] = (("file",), ("scale",))
 
+    def __post_init__(self):
+        v = np.asarray(self.vertices, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 3 or len(v) < 4 or not np.all(np.isfinite(v)):
+            raise ModelError(f"a convex mesh needs (V, 3) finite vertices, V >= 4, got shape {v.shape}")
+        extent = v.max(axis=0) - v.min(axis=0)
+        if np.any(extent > MAX_EXTENT):
+            raise ModelError(f"the mesh is {' x '.join(f'{e:.4g}' for e in extent)} m; at most {MAX_EXTENT:g} m "
+                             "along each axis (a mesh in mm needs scale: [0.001, 0.001, 0.001])")
+
     @staticmethod
     def from_points(points, source: str = "") -> "ConvexMesh":
-        """Convex hull of `points` (P, 3), m."""
+        """Convex hull of `points` (P, 3), m (at most MAX_MESH_VERTICES of them)."""
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(pts) > MAX_MESH_VERTICES:
+            raise ModelError(f"a mesh of {len(pts)} vertices; at most {MAX_MESH_VERTICES} are read")
         if len(pts) < 4 or not np.all(np.isfinite(pts)):
             raise ModelError(f"a convex mesh needs at least four finite points, got {len(pts)}")
         used, faces, _ = hull_triangles(pts)
@@ -461,7 +499,8 @@ class ConvexMesh(Shape):
     @classmethod
     def from_fields(cls, f, value, field):
         mesh_path = f.file(value["file"], f"{field}.file")
-        scale = f.vector(value["scale"], f"{field}.scale", 3, positive=True) if "scale" in value else np.ones(3)
+        scale = (f.vector(value["scale"], f"{field}.scale", 3, positive=True, limit=(1e6, ""))
+                 if "scale" in value else np.ones(3))
         try:
             return load_convex_mesh(mesh_path, scale=scale)
         except SceneError as exc:
@@ -519,6 +558,25 @@ def fcl_convex(vertices: np.ndarray, triangles: np.ndarray) -> fcl.Convex:
     return fcl.Convex(np.ascontiguousarray(vertices, dtype=float), len(triangles), faces.ravel().tolist())
 
 
+def _check_stl(path: Path) -> None:
+    """SceneError unless `path` looks like a binary STL (84-byte header + 50 bytes a triangle)
+    or an ASCII one (text starting with "solid")."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    if len(head) == 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little"):
+        return
+    if head.lstrip().lower().startswith(b"solid"):
+        try:
+            with open(path, encoding="ascii") as fh:
+                fh.read(1 << 16)
+            return
+        except UnicodeDecodeError:
+            pass
+    raise SceneError("not a valid STL file (neither binary STL, whose size must be 84 + 50 x its triangle count, "
+                     "nor ASCII STL starting with 'solid')", path=str(path))
+
+
 def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
     """Convex hull of the mesh file at `path` (.obj, .stl, .dae, ... as trimesh reads them).
 
@@ -526,17 +584,27 @@ def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
     """
     import trimesh
 
-    path = Path(path)
-    if not path.is_file():
-        raise SceneError("mesh file not found", path=str(path))
+    from .files import check_input_file
+
+    path = check_input_file(path, "mesh")
+    if path.suffix.lower() == ".stl":
+        _check_stl(path)
     try:
-        mesh = trimesh.load(str(path), force="mesh", process=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = trimesh.load(str(path), force="mesh", process=True)
+    except ImportError:  # trimesh reaches for an optional package only for files it cannot parse
+        raise SceneError(f"not a readable {path.suffix or 'mesh'} file", path=str(path)) from None
     except Exception as exc:  # trimesh raises many kinds; report them as ours
-        raise SceneError(f"cannot read mesh ({type(exc).__name__}: {exc})", path=str(path)) from None
+        raise SceneError(f"cannot read mesh ({type(exc).__name__}: {' '.join(str(exc).split())})",
+                         path=str(path)) from None
     vertices = np.asarray(getattr(mesh, "vertices", np.empty((0, 3))), dtype=float)
     if len(vertices) < 4:
         raise SceneError("mesh has fewer than four vertices", path=str(path))
-    vertices = vertices * np.asarray(scale, dtype=float)
+    if len(vertices) > MAX_MESH_VERTICES:
+        raise SceneError(f"mesh has {len(vertices)} vertices; at most {MAX_MESH_VERTICES} are read", path=str(path))
+    with np.errstate(over="ignore", invalid="ignore"):
+        vertices = vertices * np.asarray(scale, dtype=float)
     try:
         return ConvexMesh.from_points(vertices, source=str(path))
     except ValueError as exc:

@@ -8,7 +8,7 @@ import numpy as np
 
 from .collision import CollisionWorld
 from .errors import PlanningError
-from .robot import Robot
+from .robot import MAX_JOINT_VALUE, Robot
 
 
 @dataclass
@@ -38,6 +38,9 @@ class Problem:
                 )
             if not np.all(np.isfinite(value)):
                 raise PlanningError(f"{label} must be finite, got {value.tolist()}")
+            if np.max(np.abs(value)) > MAX_JOINT_VALUE:
+                raise PlanningError(f"{label} has a joint value beyond the limit of {MAX_JOINT_VALUE:g} (rad or m), "
+                                    f"got {value.tolist()}")
             setattr(self, label, value)
         if self.world.robot is not self.robot:
             raise PlanningError("the collision world was built for another robot object")

@@ -15,6 +15,10 @@ import numpy as np
 from .errors import ModelError, UnknownNameError
 from .geometry import Shape
 
+#: largest joint value scopt reads (start, goal, trajectory files), rad or m: beyond any real
+#: joint range, and small enough that a dense check at 1e-4 rad stays countable
+MAX_JOINT_VALUE = 1000.0
+
 
 @dataclass(frozen=True)
 class Joint:

@@ -13,13 +13,33 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
 from .errors import SceneError
+from .files import parse_error_text, read_input_text
+from .robot import MAX_JOINT_VALUE
 
-__all__ = ["load_trajectory", "read_trajectory_json"]
+__all__ = ["MAX_JSON_NESTING", "MAX_TRAJECTORY_WAYPOINTS", "load_trajectory", "read_trajectory_json"]
+
+#: deepest nesting of arrays and objects read in a trajectory file (the layout needs 3)
+MAX_JSON_NESTING = 32
+#: most waypoints (rows of positions) read from a trajectory file
+MAX_TRAJECTORY_WAYPOINTS = 100_000
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def json_nesting(text: str) -> int:
+    """How deeply arrays and objects nest in JSON `text` (strings skipped), without parsing it
+    (Python's parser recurses, and very deep input would exhaust its stack)."""
+    brackets = np.frombuffer(_JSON_STRING.sub("", text).encode("utf-8", "replace"), dtype=np.uint8)
+    step = np.zeros(len(brackets), dtype=np.int64)
+    step[(brackets == ord("[")) | (brackets == ord("{"))] = 1
+    step[(brackets == ord("]")) | (brackets == ord("}"))] = -1
+    return int(np.cumsum(step).max(initial=0))
 
 
 def _kind(value) -> str:
@@ -45,18 +65,17 @@ def read_trajectory_json(path) -> tuple:
     def error(field, message):
         return SceneError(message, path=str(path), field=field)
 
-    if not path.exists():
-        raise error(None, "trajectory file not found")
-    if path.is_dir():
-        raise error(None, "is a folder, expected a trajectory JSON file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(None, f"cannot read the trajectory file ({type(exc).__name__}: {exc})") from None
+    text = read_input_text(path, "trajectory")
+    depth = json_nesting(text)
+    if depth > MAX_JSON_NESTING:
+        raise error(None, f"arrays and objects nested {depth} levels deep; at most {MAX_JSON_NESTING} are read "
+                          "(a trajectory needs 3)")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise error(None, f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of more digits than Python converts
+        raise error(None, f"malformed JSON: {parse_error_text(exc)}") from None
     if not isinstance(data, dict):
         raise error(None, f"expected a JSON object with joint_names and positions, got {_kind(data)}")
     for key in ("joint_names", "positions"):
@@ -82,6 +101,8 @@ def read_trajectory_json(path) -> tuple:
         raise error("positions", f"expected a list of waypoints (lists of {len(names)} numbers), got {_kind(rows)}")
     if len(rows) < 2:
         raise error("positions", f"a trajectory needs at least 2 waypoints (start and goal), got {len(rows)}")
+    if len(rows) > MAX_TRAJECTORY_WAYPOINTS:
+        raise error("positions", f"{len(rows)} waypoints; at most {MAX_TRAJECTORY_WAYPOINTS} are read")
     out = np.empty((len(rows), len(names)))
     for k, row in enumerate(rows):
         if not isinstance(row, list):
@@ -91,9 +112,16 @@ def read_trajectory_json(path) -> tuple:
         for j, value in enumerate(row):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise error(f"positions[{k}][{j}]", f"expected a number ({names[j]}), got {_kind(value)}")
-            if not math.isfinite(value):
-                raise error(f"positions[{k}][{j}]", f"{names[j]} = {value}: values must be finite numbers")
-            out[k, j] = float(value)
+            try:
+                x = float(value)
+            except OverflowError:  # an integer beyond the float range
+                x = math.inf
+            if not math.isfinite(x):
+                raise error(f"positions[{k}][{j}]", f"{names[j]} = {x}: values must be finite numbers")
+            if abs(x) > MAX_JOINT_VALUE:
+                raise error(f"positions[{k}][{j}]", f"{names[j]} = {x:g}: beyond the limit of {MAX_JOINT_VALUE:g} "
+                                                   "(rad or m) of any joint value")
+            out[k, j] = x
     return list(names), out
 
 

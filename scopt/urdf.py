@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotModelError, SceneError
-from .geometry import SHAPE_TYPES, rpy_to_matrix
-from .robot import Joint, Robot, make_collision_body
+from .files import check_input_file
+from .geometry import MAX_POSITION, SHAPE_TYPES, rpy_to_matrix
+from .robot import MAX_JOINT_VALUE, Joint, Robot, make_collision_body
 
 ROBOTS_DIR = Path(__file__).parent / "robots"
 
@@ -105,15 +106,20 @@ def with_planning_group(robot: Robot, group: str | None) -> Robot:
     groups = robot.planning_groups
     if group is None or list(robot.joint_names) == groups.get(group):
         return robot
+    usable = [name for name, joints in groups.items() if joints]
     if group not in groups:
         if not groups:
             raise RobotModelError(f"unknown planning group {group!r}: robot {robot.name} has no SRDF groups"
                                   + ("" if robot.srdf_source else " (no SRDF given)"))
         raise RobotModelError(f"unknown planning group {group!r}; groups of {robot.name}: {', '.join(groups)}")
+    if not groups[group]:
+        raise RobotModelError(f"planning group {group!r} of {robot.srdf_source or robot.name} has no movable joints to plan "
+                              "(its <joint> and <chain> entries are fixed, mimic or absent); groups with movable joints: "
+                              + (", ".join(usable) or "(none)"))
     return dataclasses.replace(robot, joint_names=list(groups[group]), fixed_positions=dict(robot.fixed_positions))
 
 
-def _floats(text: str | None, count: int, default, path, field) -> np.ndarray:
+def _floats(text: str | None, count: int, default, path, field, limit: float | None = None) -> np.ndarray:
     if text is None:
         return np.array(default, dtype=float)
     try:
@@ -122,6 +128,8 @@ def _floats(text: str | None, count: int, default, path, field) -> np.ndarray:
         raise RobotModelError(f"expected {count} numbers, got {text!r}", path=path, field=field) from None
     if len(values) != count or not np.all(np.isfinite(values)):
         raise RobotModelError(f"expected {count} finite numbers, got {text!r}", path=path, field=field)
+    if limit is not None and np.max(np.abs(values)) > limit:
+        raise RobotModelError(f"{text!r} is beyond the limit of {limit:g} m", path=path, field=field)
     return values
 
 
@@ -129,7 +137,7 @@ def _origin(elem, path, field) -> np.ndarray:
     T = np.eye(4)
     o = elem.find("origin") if elem is not None else None
     if o is not None:
-        T[:3, 3] = _floats(o.get("xyz"), 3, [0, 0, 0], path, f"{field}/origin/xyz")
+        T[:3, 3] = _floats(o.get("xyz"), 3, [0, 0, 0], path, f"{field}/origin/xyz", limit=MAX_POSITION)
         T[:3, :3] = rpy_to_matrix(_floats(o.get("rpy"), 3, [0, 0, 0], path, f"{field}/origin/rpy"))
     return T
 
@@ -179,6 +187,7 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
     """Robot from a URDF file (and optionally an SRDF)."""
     urdf_path = Path(urdf_path)
     path = str(urdf_path)
+    check_input_file(urdf_path, "URDF")
     try:
         root = ET.parse(urdf_path).getroot()
     except (ET.ParseError, OSError) as exc:
@@ -219,6 +228,10 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
                     upper = float(lim.get("upper", "0"))
             except ValueError:
                 raise RobotModelError("limit values must be numbers", path=path, field=f"{field}/limit") from None
+            if not velocity >= 0 or np.isnan(lower) or np.isnan(upper) or (
+                    jtype != "continuous" and not (np.isfinite(lower) and np.isfinite(upper))):
+                raise RobotModelError(f"limits must be finite (lower {lower:g}, upper {upper:g}) and the velocity "
+                                      f"non-negative (or absent), got {velocity:g}", path=path, field=f"{field}/limit")
         elif jtype in ("revolute", "prismatic"):
             raise RobotModelError("revolute and prismatic joints need <limit>", path=path, field=field)
         if jtype in ("revolute", "prismatic") and not lower <= upper:
@@ -230,6 +243,8 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
                 mimic = (me.get("joint"), float(me.get("multiplier", "1")), float(me.get("offset", "0")))
             except ValueError:
                 raise RobotModelError("mimic multiplier and offset must be numbers", path=path, field=f"{field}/mimic") from None
+            if not (np.isfinite(mimic[1]) and np.isfinite(mimic[2])):
+                raise RobotModelError("mimic multiplier and offset must be finite", path=path, field=f"{field}/mimic")
         joints.append(Joint(name, jtype, parent, child, _origin(je, path, field), axis, lower, upper, velocity, mimic))
 
     children = {j.child for j in joints}
@@ -261,8 +276,7 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
     disabled, groups, group_joints, states = set(), {}, None, {}
     if srdf_path is not None:
         disabled, groups, states = parse_srdf(srdf_path, ordered_joints)
-        if groups:
-            group_joints = next(iter(groups.values()))
+        group_joints = next((joints for joints in groups.values() if joints), None)
     if group_joints is None:
         group_joints = movable
     if not group_joints:
@@ -286,6 +300,7 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
 def parse_srdf(srdf_path, joints) -> tuple:
     """Disabled collision pairs, planning groups (name -> joint names) and group states."""
     path = str(srdf_path)
+    check_input_file(srdf_path, "SRDF")
     try:
         root = ET.parse(srdf_path).getroot()
     except (ET.ParseError, OSError) as exc:
@@ -293,6 +308,7 @@ def parse_srdf(srdf_path, joints) -> tuple:
     disabled = {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
     by_child = {j.child: j for j in joints}
     joint_by_name = {j.name: j for j in joints}
+    virtual = {v.get("name") for v in root.findall("virtual_joint")}
     groups: dict = {}
     for g in root.findall("group"):
         names = []
@@ -307,16 +323,24 @@ def parse_srdf(srdf_path, joints) -> tuple:
             names += [j.name for j in reversed(seq) if j.movable and j.mimic is None]
         for je in g.findall("joint"):
             j = joint_by_name.get(je.get("name"))
+            if j is None and je.get("name") not in virtual:
+                raise RobotModelError(f"joint {je.get('name')!r} is not a joint of the URDF; its joints: "
+                                      f"{', '.join(joint_by_name)}", path=path,
+                                      field=f"group[{g.get('name')}]/joint[{je.get('name')}]")
             if j is not None and j.movable and j.mimic is None:
                 names.append(j.name)
-        if names:
-            groups[g.get("name")] = list(dict.fromkeys(names))
+        # A group without movable joints (an end effector's) is kept, empty: asking to plan
+        # for it says so, instead of "no such group".
+        groups[g.get("name")] = list(dict.fromkeys(names))
     states = {}
     for s in root.findall("group_state"):
         try:
             values = {j.get("name"): float(j.get("value")) for j in s.findall("joint")}
         except (TypeError, ValueError):
             raise RobotModelError("joint values must be numbers", path=path, field=f"group_state[{s.get('name')}]") from None
+        if any(not abs(v) <= MAX_JOINT_VALUE for v in values.values()):
+            raise RobotModelError(f"joint values must be finite and at most {MAX_JOINT_VALUE:g} in magnitude",
+                                  path=path, field=f"group_state[{s.get('name')}]")
         # States of the planning groups come first; a later group's state never hides one.
         states.setdefault(s.get("name"), values)
     return disabled, groups, states

@@ -9,8 +9,36 @@ import numpy as np
 
 from .collision import ContactSet
 from .errors import ModelError
+from .options import option_spec
 
 _LIMIT_TOLERANCE = 1e-9  # rad or m: values this close outside a limit count as inside
+#: most states one dense check looks at (about 10 minutes for a 7-joint arm)
+MAX_DENSE_STATES = 1_000_000
+
+
+def check_resolution(resolution) -> float:
+    """`resolution` (rad) as a float when the dense check can certify with it: the range of the
+    option validation_resolution, [1e-4, 0.05]; ModelError otherwise (also for nan)."""
+    spec = option_spec("validation_resolution")
+    try:
+        r = float(resolution)
+    except (TypeError, ValueError):
+        r = float("nan")
+    if not spec.low <= r <= spec.high:
+        raise ModelError(f"resolution = {resolution!r}: expected a number in [{spec.low:g}, {spec.high:g}] rad "
+                         "(a coarser check is no certificate, a finer one no more than needed)")
+    return r
+
+
+def dense_state_count(positions: np.ndarray, resolution: float) -> int:
+    """How many states `interpolate(positions, resolution)` gives, computed without making them."""
+    q = np.asarray(positions, dtype=float)
+    if len(q) < 2:
+        return len(q)
+    with np.errstate(over="ignore", invalid="ignore"):
+        steps = np.maximum(1.0, np.ceil(np.abs(np.diff(q, axis=0)).max(axis=1) / resolution))
+    total = float(np.sum(steps)) + 1
+    return int(total) if np.isfinite(total) and total < 2**62 else 2**62
 
 
 @dataclass
@@ -82,6 +110,11 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
     """
     robot, world = problem.robot, problem.world
     q = _trajectory(problem, positions)
+    resolution = check_resolution(resolution)
+    count = dense_state_count(q, resolution)
+    if count > MAX_DENSE_STATES:
+        raise ModelError(f"the dense check of this trajectory at {resolution:g} rad would look at {count:.3g} states; "
+                         f"at most {MAX_DENSE_STATES} (the joints move too far between waypoints)")
     endpoints = not endpoint_errors(problem, q, endpoint_tolerance)
     states, times = interpolate(q, resolution)
     violations = []
@@ -125,6 +158,8 @@ def _trajectory(problem, positions) -> np.ndarray:
     if q.ndim != 2 or q.shape[1] != problem.robot.dof or len(q) == 0:
         raise ModelError(f"positions must be (M, {problem.robot.dof}) joint values "
                          f"({', '.join(problem.robot.joint_names)}), got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ModelError("positions must be finite joint values")
     return q
 
 

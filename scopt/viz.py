@@ -180,9 +180,15 @@ def plot_trajectory(problem, positions, path=None, *, title: str | None = None, 
     from matplotlib import colormaps
     from matplotlib.gridspec import GridSpec
 
+    from .errors import ModelError
     from .options import PlannerOptions
-    from .validate import interpolate, validate
+    from .validate import check_resolution, interpolate, validate
 
+    if view is not None and (len(view) != 2 or not np.all(np.isfinite(np.asarray(view, float)))):
+        raise ModelError(f"view must be two finite angles (elevation, azimuth) in degrees, got {view}")
+    if not 1 <= int(snapshots) <= 1000:
+        raise ModelError(f"snapshots must be from 1 to 1000, got {snapshots}")
+    resolution = check_resolution(resolution)
     robot = problem.robot
     q = np.asarray(positions, float)
     if report is None:

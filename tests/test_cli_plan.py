@@ -191,9 +191,9 @@ def test_check_matches_joints_by_name_reordered_and_with_extra_joints(tmp_path, 
 def test_check_resolution_option(tmp_path, capsys):
     problem = load_scene(SCENES / "lesson_point.yaml")
     traj = write_traj(tmp_path / "t.json", problem.joint_names, np.linspace(problem.start, problem.goal, 3))
-    main(["check", str(SCENES / "lesson_point.yaml"), str(traj), "--resolution", "0.1"])
+    main(["check", str(SCENES / "lesson_point.yaml"), str(traj), "--resolution", "0.05"])  # the coarsest allowed
     coarse = capsys.readouterr().out
-    main(["check", str(SCENES / "lesson_point.yaml"), str(traj), "--resolution", "0.01"])
+    main(["check", str(SCENES / "lesson_point.yaml"), str(traj), "--resolution", "0.005"])
     fine = capsys.readouterr().out
     n = [int(text.split("dense check: ")[1].split(" states")[0]) for text in (coarse, fine)]
     assert n[1] > 5 * n[0]

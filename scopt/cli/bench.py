@@ -7,8 +7,8 @@ import argparse
 import sys
 
 from ..errors import UsageError
-from .common import (EXIT_INVALID, EXIT_OK, add_set_argument, check_output, distinct_outputs, input_files,
-                     positive_float, positive_int, set_options, write_picture)
+from .common import (EXIT_INVALID, EXIT_OK, add_set_argument, bounded_int, check_output, distinct_outputs,
+                     input_files, positive_float, set_options, write_picture)
 
 HELP = "benchmark solvers and optimizers on a set of scenes"
 
@@ -23,9 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="QP solvers of scp, comma-separated (default clarabel)")
     parser.add_argument("--optimizers", default="scp", metavar="A,B",
                         help="scp and/or chomp, comma-separated (default scp)")
-    parser.add_argument("--repeats", type=positive_int, default=1, metavar="K",
+    parser.add_argument("--repeats", type=bounded_int(1000), default=1, metavar="K",
                         help="runs of each problem (default 1)")
-    parser.add_argument("--workers", type=positive_int, default=1, metavar="W", help="processes (default 1)")
+    parser.add_argument("--workers", type=bounded_int(256), default=1, metavar="W",
+                        help="processes (default 1, at most 256)")
     parser.add_argument("--time-limit", type=positive_float, metavar="S", help="wall-time budget per plan, s")
     add_set_argument(parser)
     o = parser.add_argument_group("output")

@@ -123,27 +123,44 @@ positive_float = _float_type(lambda v: v > 0, "a positive number")
 nonnegative_float = _float_type(lambda v: v >= 0, "a number >= 0")
 
 
-def positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
+def bounded_int(high: int):
+    """argparse type: an integer in [1, high]."""
+
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not 1 <= v <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer from 1 to {high}, got {text!r}")
+        return v
+
+    return parse
+
+
+positive_int = bounded_int(1_000_000)
 
 
 def view_angles(text):
+    """ELEVATION,AZIMUTH: two finite angles in degrees, each within [-360, 360]."""
     try:
         elev, azim = (float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected ELEVATION,AZIMUTH in degrees, e.g. 25,-60; got {text!r}") from None
+    if not (abs(elev) <= 360 and abs(azim) <= 360):  # also refuses nan
+        raise argparse.ArgumentTypeError(f"expected two finite angles within [-360, 360] degrees, got {text!r}")
     return elev, azim
 
 
 def check_resolution(resolution: float) -> None:
-    if resolution < 1e-4:
-        raise UsageError(f"--resolution {resolution:g}: expected at least 1e-4 rad")
+    """UsageError naming --resolution unless the dense check can certify with it."""
+    from ..errors import ModelError
+    from ..validate import check_resolution as check
+
+    try:
+        check(resolution)
+    except ModelError as exc:
+        raise UsageError(f"--resolution {resolution:g}: {str(exc).split(': ', 1)[1]}") from None
 
 
 # =========================================================================== output files

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import argparse
 
-from .common import EXIT_INVALID, EXIT_OK, add_scene_arguments, fmt, load_problem, unit
+from .common import EXIT_INVALID, EXIT_OK, add_scene_arguments, bounded_int, fmt, load_problem, unit
 
 HELP = "print a scene: robot, joints, obstacles, and whether start and goal are valid"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scene_arguments(parser)
-    parser.add_argument("--pairs", type=int, default=3, metavar="K", help="closest pairs to list per state (default 3)")
+    parser.add_argument("--pairs", type=bounded_int(1000), default=3, metavar="K", help="closest pairs to list per state (default 3)")
 
 
 def state_lines(report) -> list:
@@ -59,7 +59,7 @@ def run(args) -> int:
             out.append(f"  {o.name:<{w}}  {o.shape.scene_type:<8}  {o.shape.describe():<32}  {fmt(o.pose[:3, 3], 3)}")
     if problem.options:
         out.append("planner options: " + ", ".join(f"{k}={v}" for k, v in problem.options.items()))
-    reports = endpoint_report(problem, pairs=max(1, args.pairs))
+    reports = endpoint_report(problem, pairs=args.pairs)
     for report in reports:
         out += state_lines(report)
     ok = all(r.valid for r in reports)

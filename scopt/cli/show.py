@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from .common import (EXIT_OK, add_scene_arguments, add_trajectory_arguments, check_output, check_resolution,
-                     input_files, load_problem, positive_int, scene_and_trajectory, view_angles, write_picture)
+                     bounded_int, input_files, load_problem, scene_and_trajectory, view_angles, write_picture)
 
 HELP = "draw a trajectory in its scene, with joint and clearance plots (PNG)"
 
@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "dense check resolution for the clearance plot")
     parser.add_argument("--out", metavar="OUT.png", help="picture to write (default: TRAJ.png next to the trajectory)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing picture")
-    parser.add_argument("--snapshots", type=positive_int, default=6, metavar="K",
+    parser.add_argument("--snapshots", type=bounded_int(1000), default=6, metavar="K",
                         help="waypoints the robot is drawn at (default 6)")
     parser.add_argument("--view", type=view_angles, metavar="ELEV,AZIM",
                         help="3D view angles in degrees (default 22,-58)")

@@ -16,10 +16,17 @@ import yaml
 
 from ..collision import CollisionWorld
 from ..errors import ModelError, RobotModelError, SceneError
+from ..files import parse_error_text, read_input_text
+from ..geometry import MAX_POSITION, unit_quaternion
+from ..robot import MAX_JOINT_VALUE
 from ..urdf import cached_robot, with_planning_group
 
 __all__ = [
+    "JOINT_LIMIT",
     "LIMIT_TOLERANCE",
+    "MAX_ITEMS",
+    "MAX_NESTING",
+    "MAX_VALUES",
     "Fields",
     "check_limits",
     "check_obstacle_names",
@@ -31,13 +38,30 @@ __all__ = [
 ]
 
 LIMIT_TOLERANCE = 1e-9  # rad or m: values this close outside a limit count as inside
+JOINT_LIMIT = (MAX_JOINT_VALUE, "rad or m")  #: Fields.number's limit for a joint value
+MAX_NESTING = 32  #: deepest nesting of lists and mappings in a scene or request file
+MAX_ITEMS = 100_000  #: longest list in a scene or request file (obstacles, mesh vertices, ...)
+MAX_VALUES = 2_000_000  #: most values (scalars, lists, mappings) in one file, YAML aliases expanded
 
 
 # =========================================================================== YAML reading
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads 1e-3 as a float (YAML 1.2) and rejects duplicate keys."""
+    """SafeLoader that reads 1e-3 as a float (YAML 1.2), rejects duplicate keys and stops at
+    MAX_NESTING levels of nesting (deeper files would exhaust Python's recursion)."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_NESTING:
+                raise yaml.composer.ComposerError(None, None, f"nested more than {MAX_NESTING} levels deep",
+                                                  self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 # YAML 1.1 (PyYAML) reads "1e-3" as a string; accept exponents without a dot, as YAML 1.2 does.
@@ -72,21 +96,37 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _constru
 
 def read_yaml(path: Path, what: str) -> dict:
     """The top-level mapping of a YAML file; SceneError for unreadable or malformed files."""
-    if not path.is_file():
-        raise SceneError(f"{what} file not found" if not path.exists() else f"{what} path is not a file", path=str(path))
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(f"cannot read the {what} file ({type(exc).__name__}: {exc})", path=str(path)) from None
+    text = read_input_text(path, what)
     try:
         data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         raise SceneError(f"malformed YAML: {_yaml_error_text(exc)}", path=str(path)) from None
+    except ValueError as exc:  # a constructor's: a date such as 2001-13-45, an integer of 5000 digits
+        raise SceneError(f"malformed YAML: {parse_error_text(exc)}", path=str(path)) from None
+    _check_size(data, path)
     if data is None:
         raise SceneError(f"the {what} file is empty; expected a mapping of fields", path=str(path))
     if not isinstance(data, dict):
         raise SceneError(f"expected a mapping of fields at the top level, got {kind_of(data)}", path=str(path))
     return data
+
+
+
+
+def _check_size(data, path: Path) -> None:
+    """SceneError when the loaded document, aliases expanded, nests deeper than MAX_NESTING or
+    holds more than MAX_VALUES values (a YAML alias bomb, a list that contains itself)."""
+    stack, count = [(data, 1)], 0
+    while stack:
+        value, depth = stack.pop()
+        count += 1
+        if count > MAX_VALUES:
+            raise SceneError(f"more than {MAX_VALUES} values (YAML aliases expanded); a scene needs far fewer",
+                             path=str(path))
+        if isinstance(value, (list, dict)):
+            if depth > MAX_NESTING:
+                raise SceneError(f"nested more than {MAX_NESTING} levels deep (YAML aliases expanded)", path=str(path))
+            stack.extend((v, depth + 1) for v in (value.values() if isinstance(value, dict) else value))
 
 
 def _yaml_error_text(exc: yaml.YAMLError) -> str:
@@ -111,7 +151,8 @@ def kind_of(value) -> str:
     if isinstance(value, bool):
         return f"boolean {value}".lower()
     if isinstance(value, (int, float)):
-        return f"number {value!r}"
+        text = repr(value)
+        return f"number {text}" if len(text) <= 40 else f"number {text[:12]}... ({len(text)} digits)"
     if isinstance(value, str):
         text = value if len(value) <= 40 else value[:37] + "..."
         return f"string {text!r}"
@@ -163,6 +204,8 @@ class Fields:
             raise self.error(field, f"expected a list, got {kind_of(value)}")
         if length is not None and len(value) != length:
             raise self.error(field, f"expected a list of {length} values, got {len(value)}")
+        if len(value) > MAX_ITEMS:
+            raise self.error(field, f"a list of {len(value)} items; at most {MAX_ITEMS} are read")
         return value
 
     def string(self, value, field: str) -> str:
@@ -175,35 +218,50 @@ class Fields:
             raise self.error(field, f"expected true or false, got {kind_of(value)}")
         return value
 
-    def number(self, value, field: str, positive: bool = False, nonnegative: bool = False) -> float:
+    def number(self, value, field: str, positive: bool = False, nonnegative: bool = False,
+               limit: tuple | None = None) -> float:
+        """A finite number (positive / non-negative when asked); limit: (largest |value|, unit)."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(field, f"expected a number, got {kind_of(value)}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:  # an integer beyond the float range
+            x = math.inf
         if not math.isfinite(x):
-            raise self.error(field, f"expected a finite number, got {value!r}")
+            raise self.error(field, f"expected a finite number, got {kind_of(value)}")
         if positive and not x > 0:
             raise self.error(field, f"expected a positive number, got {value!r}")
         if nonnegative and not x >= 0:
             raise self.error(field, f"expected a non-negative number, got {value!r}")
+        if limit is not None and abs(x) > limit[0]:
+            raise self.error(field, f"{x:g} is beyond the limit of {limit[0]:g} {limit[1]}".rstrip()
+                                    + " (see docs/errors.md)")
         return x
 
-    def vector(self, value, field: str, length: int, positive: bool = False) -> np.ndarray:
+    def vector(self, value, field: str, length: int, positive: bool = False, limit: tuple | None = None) -> np.ndarray:
         items = self.list(value, field, length)
-        return np.array([self.number(v, join_field(field, i), positive=positive) for i, v in enumerate(items)])
+        return np.array([self.number(v, join_field(field, i), positive=positive, limit=limit)
+                         for i, v in enumerate(items)])
 
-    def xyz(self, value, field: str, keys=("x", "y", "z")) -> np.ndarray:
+    def xyz(self, value, field: str, keys=("x", "y", "z"), limit: tuple | None = None) -> np.ndarray:
         """A vector given as a list or as a mapping {x, y, z(, w)} (ROS message style)."""
         if isinstance(value, dict):
             self.check_keys(value, field, keys, required=keys, what="component")
-            return np.array([self.number(value[k], join_field(field, k)) for k in keys])
-        return self.vector(value, field, len(keys))
+            return np.array([self.number(value[k], join_field(field, k), limit=limit) for k in keys])
+        return self.vector(value, field, len(keys), limit=limit)
+
+    def position(self, value, field: str) -> np.ndarray:
+        """A position (3,), m, as a list or {x, y, z}, within MAX_POSITION of the origin."""
+        return self.xyz(value, field, limit=(MAX_POSITION, "m"))
 
     def quaternion(self, value, field: str) -> np.ndarray:
+        """A unit quaternion (x, y, z, w) from any finite non-zero one (scaled first, so neither
+        1e200 nor 1e-200 components overflow or vanish)."""
         q = self.xyz(value, field, keys=("x", "y", "z", "w"))
-        norm = float(np.linalg.norm(q))
-        if norm < 1e-9:
-            raise self.error(field, f"quaternion (x, y, z, w) must be non-zero, got {q.tolist()}")
-        return q / norm
+        try:
+            return unit_quaternion(q)
+        except ModelError:
+            raise self.error(field, f"quaternion (x, y, z, w) must be non-zero, got {q.tolist()}") from None
 
     def file(self, value, field: str) -> Path:
         """A path relative to this file's folder (absolute paths are kept)."""
@@ -217,17 +275,22 @@ class Fields:
 # =========================================================================== shared checks
 
 
-def robot_for_group(f: Fields, urdf, srdf, group, field: str):
-    """The robot (cached, a fresh copy) with planning group `group` (None: the default group);
-    SceneError at `field` when it cannot be loaded or has no such group."""
+def robot_for_group(f: Fields, urdf, srdf, group, group_field: str, source_field: str | None):
+    """The robot (cached, a fresh copy) with planning group `group` (None: the default group).
+
+    A description that cannot be loaded is reported at `source_field` of this file (the field
+    that names the robot), or, when None (the caller gave the URDF/SRDF), as the description's
+    own error, which names its file; a missing group is reported at `group_field`."""
     try:
         robot = cached_robot(urdf, srdf)
     except RobotModelError as exc:
-        raise f.error(field, f"cannot load the robot: {exc}") from None
+        if source_field is None:
+            raise
+        raise f.error(source_field, f"cannot load the robot: {exc}") from None
     try:
         return with_planning_group(robot, group)
     except RobotModelError as exc:
-        raise f.error(field, str(exc)) from None
+        raise f.error(group_field, str(exc)) from None
 
 
 def check_limits(f: Fields, robot, q: np.ndarray, field_of) -> None:

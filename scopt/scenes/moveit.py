@@ -12,10 +12,10 @@ import numpy as np
 
 from ..collision import Obstacle
 from ..errors import SceneError
-from ..geometry import Box, ConvexMesh, Cylinder, Sphere, pose_matrix
+from ..geometry import MAX_EXTENT, Box, ConvexMesh, Cylinder, Sphere, pose_matrix
 from ..problem import Problem
 from ..urdf import shipped_robots
-from .fields import LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, make_world, read_yaml, robot_for_group
+from .fields import JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, make_world, read_yaml, robot_for_group
 
 __all__ = ["load_moveit_scene"]
 
@@ -81,20 +81,22 @@ class _MoveItScene:
             urdf = model
         if self.srdf is not None and not Path(self.srdf).is_file():
             raise SceneError("SRDF file not found", path=str(self.srdf))
+        custom = self.urdf is not None or self.srdf is not None  # errors of the caller's files name those files
         return robot_for_group(fr if group is not None else fs, urdf, self.srdf, group,
-                                "group_name" if group is not None else "robot_model_name")
+                               "group_name" if group is not None else "robot_model_name",
+                               None if custom else "robot_model_name")
 
     def _transform(self, f: Fields, value, field: str) -> np.ndarray:
         """geometry_msgs/Transform {translation, rotation} as (4, 4)."""
         f.mapping(value, field)
-        t = f.xyz(value["translation"], f"{field}.translation") if "translation" in value else np.zeros(3)
+        t = f.position(value["translation"], f"{field}.translation") if "translation" in value else np.zeros(3)
         r = f.quaternion(value["rotation"], f"{field}.rotation") if "rotation" in value else np.array([0, 0, 0, 1.0])
         return pose_matrix(t, r)
 
     def _pose(self, f: Fields, value, field: str) -> np.ndarray:
         """geometry_msgs/Pose {position, orientation} as (4, 4)."""
         f.mapping(value, field)
-        p = f.xyz(value["position"], f"{field}.position") if "position" in value else np.zeros(3)
+        p = f.position(value["position"], f"{field}.position") if "position" in value else np.zeros(3)
         q = f.quaternion(value["orientation"], f"{field}.orientation") if "orientation" in value else np.array([0, 0, 0, 1.0])
         return pose_matrix(p, q)
 
@@ -159,7 +161,7 @@ class _MoveItScene:
         values, held = {}, {}
         for i, (name, v) in enumerate(zip(names, positions)):
             fr.string(name, f"{field}.name[{i}]")
-            x = fr.number(v, f"{field}.position[{i}]")
+            x = fr.number(v, f"{field}.position[{i}]", limit=JOINT_LIMIT)
             kind = self._joint_kind(robot, name)
             if kind == "unknown":
                 raise fr.error(f"{field}.name[{i}]", f"unknown joint {name!r}; joints of {robot.name}: {', '.join(robot.all_joint_names)}")
@@ -198,7 +200,7 @@ class _MoveItScene:
             jf = f"{field}.joint_constraints[{i}]"
             fr.mapping(jc, jf)
             name = fr.string(fr.require(jc, "joint_name", jf), f"{jf}.joint_name")
-            x = fr.number(fr.require(jc, "position", jf), f"{jf}.position")
+            x = fr.number(fr.require(jc, "position", jf), f"{jf}.position", limit=JOINT_LIMIT)
             for key in ("tolerance_above", "tolerance_below", "weight"):
                 if key in jc:
                     fr.number(jc[key], f"{jf}.{key}")
@@ -302,12 +304,13 @@ class _MoveItScene:
         if kind == "cone":
             raise fs.error(f"{pf}.type", "cone primitives are not supported; expected box, sphere or cylinder")
         count, make = _PRIMITIVE_SHAPES[kind]
-        return make(fs.vector(fs.require(prim, "dimensions", pf), f"{pf}.dimensions", count, positive=True))
+        return make(fs.vector(fs.require(prim, "dimensions", pf), f"{pf}.dimensions", count, positive=True,
+                              limit=(MAX_EXTENT, "m")))
 
     def _mesh(self, mesh, mf):
         fs = self.fs
         verts = fs.list(fs.require(mesh, "vertices", mf), f"{mf}.vertices")
-        pts = np.array([fs.xyz(v, f"{mf}.vertices[{j}]") for j, v in enumerate(verts)]).reshape(-1, 3)
+        pts = np.array([fs.position(v, f"{mf}.vertices[{j}]") for j, v in enumerate(verts)]).reshape(-1, 3)
         tris = fs.list(mesh.get("triangles") or [], f"{mf}.triangles")
         for j, tri in enumerate(tris):
             tf = f"{mf}.triangles[{j}]"

@@ -16,7 +16,7 @@ from ..geometry import SHAPE_TYPES, pose_matrix
 from ..options import check_option, option_names
 from ..problem import Problem
 from ..urdf import shipped_robots
-from .fields import (LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, kind_of, make_world, read_yaml,
+from .fields import (JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, kind_of, make_world, read_yaml,
                      robot_for_group)
 
 __all__ = ["NATIVE_KEYS", "load_native_scene", "obstacle_types"]
@@ -113,7 +113,11 @@ class _NativeScene:
             urdf, srdf = self.urdf_override, None
         if self.srdf_override is not None:
             srdf = self.srdf_override
-        return robot_for_group(f, urdf, srdf, group, "robot.group" if group is not None else "robot")
+        if self.urdf_override is not None or self.srdf_override is not None:
+            source = None  # the caller's description: its errors name its own file
+        else:
+            source = "robot.urdf" if isinstance(value, dict) and "urdf" in value else "robot"
+        return robot_for_group(f, urdf, srdf, group, "robot.group" if group is not None else "robot", source)
 
     def fixed_joints(self, robot, value) -> dict:
         f = self.f
@@ -130,7 +134,7 @@ class _NativeScene:
                 raise f.error(field, f"joint {name} is a fixed joint in the URDF; it cannot be moved")
             if joint.mimic is not None:
                 raise f.error(field, f"joint {name} mimics {joint.mimic[0]}; set {joint.mimic[0]} instead")
-            x = f.number(v, field)
+            x = f.number(v, field, limit=JOINT_LIMIT)
             if x < joint.lower - LIMIT_TOLERANCE or x > joint.upper + LIMIT_TOLERANCE:
                 raise f.error(field, f"joint {name} = {x:g} is outside its limits [{joint.lower:g}, {joint.upper:g}]")
             out[name] = x
@@ -177,7 +181,7 @@ class _NativeScene:
         if isinstance(value, list):
             if len(value) != n:
                 raise f.error(field, f"expected {n} joint values ({', '.join(joints)}), got {len(value)}")
-            q = np.array([f.number(v, f"{field}[{i}]") for i, v in enumerate(value)])
+            q = np.array([f.number(v, f"{field}[{i}]", limit=JOINT_LIMIT) for i, v in enumerate(value)])
             check_limits(f, robot, q, lambda i: f"{field}[{i}]")
         elif isinstance(value, dict):
             f.mapping(value, field)
@@ -189,7 +193,7 @@ class _NativeScene:
             missing = [j for j in joints if j not in value]
             if missing:
                 raise f.error(field, f"missing joint values for {', '.join(missing)} (every planning-group joint is needed)")
-            q = np.array([f.number(value[j], f"{field}.{j}") for j in joints])
+            q = np.array([f.number(value[j], f"{field}.{j}", limit=JOINT_LIMIT) for j in joints])
             check_limits(f, robot, q, lambda i: f"{field}.{joints[i]}")
         elif isinstance(value, str):
             states = robot.group_states
@@ -235,7 +239,7 @@ class _NativeScene:
         for key in required:
             f.require(value, key, field)
         shape = SHAPE_TYPES[kind].from_fields(f, value, field)
-        position = f.vector(value["position"], f"{field}.position", 3) if "position" in value else np.zeros(3)
+        position = f.position(value["position"], f"{field}.position") if "position" in value else np.zeros(3)
         q = f.quaternion(value["orientation"], f"{field}.orientation") if "orientation" in value else np.array([0, 0, 0, 1.0])
         return Obstacle(name, shape, pose_matrix(position, q))
 
