@@ -14,10 +14,13 @@ from dataclasses import dataclass, field
 
 import fcl
 import numpy as np
+from scipy.optimize import nnls
 
-from .geometry import Box, Capsule, Cylinder, Shape, Sphere, fcl_convex, hull_triangles, pose_matrix
+from .geometry import Box, Capsule, Cylinder, Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+_SWEPT_BAND = 0.005  # m: points this close to the lowest along a guessed normal go to FCL
+_SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,6 +133,7 @@ class CollisionWorld:
         self.self_pairs = np.array(
             [(a, b) for ai, a in enumerate(self.body_indices) for b in self.body_indices[ai + 1:]
              if frozenset((bodies[a].link, bodies[b].link)) in link_pairs], dtype=int).reshape(-1, 2)
+        self._swept_models = {}
         self.exact_calls = 0  # running count of exact FCL distance calls
 
     # ----------------------------------------------------------------- poses
@@ -265,35 +269,110 @@ class CollisionWorld:
             bound = self._pair_bounds(contacts, used_query, S)
             motion = np.maximum(self._hull_motion(poses[:-1], mid_poses), self._hull_motion(mid_poses, poses[1:]))
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
+        # Contact normals of the same pair at the segment's ends and midpoint: where the
+        # swept hull's closest feature is likely to face (see `_swept_exact`).
+        guesses: dict = {}
+        for contacts, offsets in ((discrete[0] if discrete is not None else None, (0, -1)),
+                                  (midpoints[1] if midpoints is not None else None, (0,))):
+            if contacts is None:
+                continue
+            for i in np.nonzero(contacts.obstacle >= 0)[0]:
+                for off in offsets:
+                    guesses.setdefault((int(contacts.config[i]) + off, int(contacts.body[i]), int(contacts.obstacle[i])),
+                                       []).append(contacts.normal[i])
         rows = []
-        hulls, points = {}, {}
+        hulls = {}
         bodies = self.robot.collision_bodies
         for k in np.nonzero(gap < query_distance)[0]:
             s, b, o = s_idx[k], b_idx[k], o_idx[k]
-            T0, T1 = poses[s, b], poses[s + 1, b]
             key = (s, b)
-            if key not in points:
-                hp = bodies[b].hull_points
-                points[key] = np.vstack([hp @ T0[:3, :3].T + T0[:3, 3], hp @ T1[:3, :3].T + T1[:3, 3]])
-            # Separation of the hull's points from the obstacle's box along the box's own axes:
-            # a lower bound on the hull's distance that costs no hull (tight for boards and walls).
-            To = self._obs_pose[o]
-            local = (points[key] - To[:3, 3]) @ To[:3, :3]
-            lo, hi = self._obs_bounds[o]
-            separation = max(float(np.max(lo - local.max(axis=0))), float(np.max(local.min(axis=0) - hi)))
-            if separation - self._hull_excess[b] >= query_distance:
-                continue
             if key not in hulls:
-                hulls[key] = _SweptHull.build(bodies[b], T0, T1)
+                hulls[key] = _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b])
             hull = hulls[key]
-            obj = hull.fcl_object if hull is not None else self._set_pose(b, T0)  # None: the body did not move
-            d, pa, pb = self._exact(obj, self._obs_fcl[o])
+            fallback = 0.5 * (c0[k] + c1[k]) - self._obs_pose[o, :3, 3]
+            if hull is None:  # the body did not move
+                d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
+                if d < query_distance:
+                    rows.append((s, b, -1, o, d, pa, pb, self._normal(d, pa, pb, fallback), 1.0, pa))
+                continue
+            if hull.capsule is not None:
+                d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
+                n = self._normal(d, pa, pb, fallback) if d < query_distance else None
+            else:
+                # Separation of the hull's points from the obstacle's box along the box's own axes:
+                # a lower bound on the hull's distance that needs no FCL object (tight for boards
+                # and walls).
+                To = self._obs_pose[o]
+                local = (hull.points - To[:3, 3]) @ To[:3, :3]
+                lo, hi = self._obs_bounds[o]
+                separation = max(float(np.max(lo - local.max(axis=0))), float(np.max(local.min(axis=0) - hi)))
+                if separation - self._hull_excess[b] >= query_distance:
+                    continue
+                d, pa, pb, n = self._swept_exact(hull, o, local, guesses.get((int(s), int(b), int(o)), ()), fallback,
+                                                 query_distance)
             if d >= query_distance:
                 continue
-            n = self._normal(d, pa, pb, 0.5 * (c0[k] + c1[k]) - self._obs_pose[o, :3, 3])
-            alpha, w0, w1 = hull.split(pa, n) if hull is not None else (1.0, pa, pa)
+            alpha, w0, w1 = hull.split(pa, n)
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
+
+    def _swept_exact(self, hull, o, local, guesses, fallback, query_distance):
+        """FCL distance, witnesses and normal of a swept hull and obstacle o, from a subset of
+        the hull's points that is certified to give the same answer.
+
+        FCL gets only the points near the obstacle: those within `_SWEPT_BAND` of the lowest
+        point along each guessed normal (or, without a guess, of the point nearest the
+        obstacle's box, `local`: the points in its frame). The answer (d, n) on the subset's
+        hull is that of the whole hull when the whole set reaches no further along -n than the
+        subset (same support value h(-n)): for separated bodies the plane through the witness
+        then supports both hulls, and for penetrating ones EPA's depth along n is attained by
+        both while the whole hull cannot penetrate less than its subset's. Otherwise the band
+        is widened around the normal found and FCL is asked again; the last resort is the
+        whole set.
+        """
+        points = hull.points
+        if guesses:
+            select = np.zeros(len(points), dtype=bool)
+            for g in guesses:
+                h = points @ g
+                select |= h <= h.min() + _SWEPT_BAND
+        else:
+            lo, hi = self._obs_bounds[o]
+            outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
+            inside = np.minimum((local - lo).min(axis=1), (hi - local).min(axis=1))
+            signed = np.where(outside > 0, outside, -inside)
+            select = signed <= signed.min() + _SWEPT_BAND
+        for _ in range(3):
+            if select.sum() >= 0.75 * len(points):
+                break
+            obj = fcl.CollisionObject(fcl_convex_points(points[select]), fcl.Transform())
+            d, pa, pb = self._exact(obj, self._obs_fcl[o])
+            if np.linalg.norm(pa - pb) < 1e-9:  # touching: no normal to certify with
+                break
+            n = self._normal(d, pa, pb, fallback)
+            h = points @ n
+            if h.min() >= h[select].min() - _SWEPT_CERTIFICATE:
+                return d, pa, pb, n
+            select |= h <= h.min() + _SWEPT_BAND
+        d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
+        return d, pa, pb, self._normal(d, pa, pb, fallback)
+
+    def _swept_model(self, b):
+        """The vertices (V, 3) of the hull of body b's `hull_points` (shape frame), found once
+        per body; () for a sphere (its swept hull is a capsule)."""
+        model = self._swept_models.get(b)
+        if model is None:
+            body = self.robot.collision_bodies[b]
+            if isinstance(body.shape, Sphere):
+                model = ()
+            else:
+                try:
+                    used = hull_triangles(body.hull_points)[0]
+                except ValueError:  # flat: every point may be a vertex
+                    used = np.arange(len(body.hull_points))
+                model = np.ascontiguousarray(body.hull_points[used])
+            self._swept_models[b] = model
+        return model
 
     def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
         """Lower bounds (M, P) on every world pair's distance from a discrete query's result."""
@@ -424,21 +503,28 @@ class _SweptHull:
     """The convex hull of one body at two poses, as an FCL object, with the bookkeeping to
     split a witness point on it between the two poses.
 
-    A witness p on the hull's boundary lies in one of its triangles: p = sum_i l_i v_i, each
-    vertex v_i taken from the body at q_k or at q_{k+1}. Then alpha = sum of the l_i of the
-    q_k vertices, and p0, p1 are the l-weighted means of each pose's vertices: the gradient
-    alpha n^T J(q_k, p0) + (1 - alpha) n^T J(q_{k+1}, p1) is the exact derivative of the
-    swept distance while the closest feature stays the same (TrajOpt, Schulman et al. 2014,
-    sec. V, does the same with support points).
+    `points` are the body's hull vertices at both poses; FCL gets them (or a certified
+    subset, see `CollisionWorld._swept_exact`) as a bare point set, since GJK and EPA need
+    only the support function, so no triangulation is ever built.
+
+    Splitting (TrajOpt, Schulman et al. 2014, sec. V, with support points): the witness p on
+    the hull lies in the hull's face whose outward normal is -n (n: the contact normal, from
+    the obstacle to the robot), i.e. p = sum_i l_i v_i over the points v_i of the set on the
+    supporting plane, l >= 0, sum l = 1, found by a small non-negative least squares. Then
+    alpha = sum of the l_i of the pose-0 points, and p0, p1 are the l-weighted means of each
+    pose's points: the gradient alpha n^T J(q_k, p0) + (1 - alpha) n^T J(q_{k+1}, p1) is the
+    derivative of the swept distance while the closest feature stays the same.
     """
 
-    __slots__ = ("fcl_object", "vertices", "first", "triangles", "planes", "capsule")
+    __slots__ = ("points", "first", "poses", "capsule", "_object")
 
     @staticmethod
-    def build(body, T0, T1):
+    def build(body, model, T0, T1):
         if np.abs(T1 - T0).max() < 1e-12:
             return None
         h = _SweptHull()
+        h.poses = (T0, T1)
+        h._object = None
         if isinstance(body.shape, Sphere):  # exact: a capsule between the two centres
             a = T0[:3, :3] @ body.sphere_center + T0[:3, 3]
             b = T1[:3, :3] @ body.sphere_center + T1[:3, 3]
@@ -446,23 +532,22 @@ class _SweptHull:
             if length < 1e-12:
                 return None
             R = _rotation_z_to((b - a) / length)
-            h.fcl_object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
+            h._object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
             h.capsule = (a, b, body.shape.radius)
             return h
-        pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
-        pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
-        points = np.vstack([pts0, pts1])
-        try:
-            used, tri, planes = hull_triangles(points)
-        except ValueError:
-            return None
-        h.vertices = np.ascontiguousarray(points[used])
-        h.first = used < len(pts0)
-        h.triangles = tri
-        h.planes = planes  # (F, 4): outward normal and offset
+        vertices = model
+        p0 = vertices @ T0[:3, :3].T + T0[:3, 3]
+        p1 = vertices @ T1[:3, :3].T + T1[:3, 3]
+        h.points = np.concatenate([p0, p1])
+        h.first = np.arange(2 * len(vertices)) < len(vertices)
         h.capsule = None
-        h.fcl_object = fcl.CollisionObject(fcl_convex(h.vertices, tri), fcl.Transform())
         return h
+
+    def fcl_object(self):
+        """The FCL collision object of the hull (built on first use)."""
+        if self._object is None:
+            self._object = fcl.CollisionObject(fcl_convex_points(self.points), fcl.Transform())
+        return self._object
 
     def split(self, witness: np.ndarray, normal: np.ndarray):
         """(alpha, p0, p1) for a witness point on the hull; see the class docstring."""
@@ -472,38 +557,47 @@ class _SweptHull:
             centre = witness + r * normal  # the witness sits r below the closest centre
             t = float(np.clip((centre - a) @ axis / (axis @ axis), 0.0, 1.0))
             return 1.0 - t, a - r * normal, b - r * normal
-        # The triangle that holds the witness: on its plane, inside its edges. A flat face of
-        # the hull is split into many coplanar triangles, so look at all of them.
-        plane_gap = np.abs(self.planes[:, :3] @ witness + self.planes[:, 3])
-        near = np.nonzero(plane_gap <= plane_gap.min() + 1e-6)[0]
-        candidates = np.union1d(near, np.argsort(plane_gap)[:8])
-        tri = self.vertices[self.triangles[candidates]]  # (C, 3, 3)
-        lam = _barycentric_many(witness, tri[:, 0], tri[:, 1], tri[:, 2])  # (C, 3)
-        err = plane_gap[candidates] + np.maximum(0.0, -lam.min(axis=1))
-        i = int(np.argmin(err))
-        f = candidates[i]
-        lam = np.clip(lam[i], 0.0, None)
-        lam = lam / max(lam.sum(), 1e-15)
-        idx = self.triangles[f]
-        from_first = self.first[idx]
-        alpha = float(lam[from_first].sum())
-        verts = self.vertices[idx]
-        p0 = (lam[from_first] @ verts[from_first]) / alpha if alpha > 1e-12 else verts[from_first][0] if from_first.any() else witness
-        p1 = ((lam[~from_first] @ verts[~from_first]) / (1 - alpha) if alpha < 1 - 1e-12
-              else verts[~from_first][0] if (~from_first).any() else witness)
+        height = self.points @ normal  # the witness side of the hull minimizes n.p
+        lowest = height.min()
+        lam = idx = None
+        for tol in (1e-6, 1e-4, 1e-3):
+            idx = np.nonzero(height <= lowest + tol)[0]
+            lam, err = _convex_weights(self.points[idx], witness)
+            if err <= 1e-6:
+                break
+        else:  # an unreliable normal (touching bodies): the nearest points reproduce the witness
+            idx = np.sort(np.argsort(np.linalg.norm(self.points - witness, axis=1), kind="stable")[:8])
+            lam, err = _convex_weights(self.points[idx], witness)
+        first = self.first[idx]
+        alpha = float(lam[first].sum())
+        pts = self.points[idx]
+        T0, T1 = self.poses
+        p0 = (lam[first] @ pts[first]) / alpha if alpha > 1e-12 else None
+        p1 = (lam[~first] @ pts[~first]) / (1.0 - alpha) if alpha < 1.0 - 1e-12 else None
+        # A pose without weight: the same body point at that pose (it carries no gradient).
+        if p0 is None:
+            p0 = T0[:3, :3] @ (T1[:3, :3].T @ (p1 - T1[:3, 3])) + T0[:3, 3]
+        if p1 is None:
+            p1 = T1[:3, :3] @ (T0[:3, :3].T @ (p0 - T0[:3, 3])) + T1[:3, 3]
         return alpha, p0, p1
 
 
-def _barycentric_many(p, a, b, c) -> np.ndarray:
-    """Barycentric coordinates (C, 3) of p's projection onto each triangle (a, b, c: (C, 3))."""
-    v0, v1, v2 = b - a, c - a, p[None, :] - a
-    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-    denom = d00 * d11 - d01 * d01
-    ok = np.abs(denom) > 1e-18
-    denom = np.where(ok, denom, 1.0)
-    v = np.where(ok, (d11 * d20 - d01 * d21) / denom, 0.0)
-    w = np.where(ok, (d00 * d21 - d01 * d20) / denom, 0.0)
-    return np.stack([1.0 - v - w, v, w], axis=1)
-
-
+def _convex_weights(points: np.ndarray, target: np.ndarray):
+    """Weights l >= 0, sum l = 1 (K,) with sum l_i points_i closest to target; and the miss, m."""
+    K = len(points)
+    if K == 1:
+        return np.ones(1), float(np.linalg.norm(points[0] - target))
+    D = (points - target).T  # (3, K)
+    if K == 2:
+        e = D[:, 1] - D[:, 0]
+        t = float(np.clip(-(D[:, 0] @ e) / max(e @ e, 1e-300), 0.0, 1.0))
+        lam = np.array([1.0 - t, t])
+    else:
+        scale = max(float(np.abs(D).max()), 1e-12)
+        A = np.vstack([D / scale, np.ones((1, K))])
+        b = np.zeros(4)
+        b[3] = 1.0
+        lam = nnls(A, b)[0]
+        total = lam.sum()
+        lam = lam / total if total > 1e-12 else np.full(K, 1.0 / K)
+    return lam, float(np.linalg.norm(D @ lam))

@@ -232,6 +232,17 @@ def hull_triangles(points: np.ndarray) -> tuple:
     return used, remap[hull.simplices], hull.equations
 
 
+def fcl_convex_points(points: np.ndarray) -> fcl.Convex:
+    """FCL convex of a point cloud (P, 3) without faces: the convex hull of the points.
+
+    FCL's GJK and EPA only evaluate the support function, which python-fcl's FCL computes by
+    scanning the vertices; faces are needed by neither (tests/test_collision.py checks this
+    against the qhull-faced hull, penetrating cases included). Points inside the hull are
+    harmless.
+    """
+    return fcl.Convex(np.ascontiguousarray(points, dtype=float), 0, [])
+
+
 def fcl_convex(vertices: np.ndarray, triangles: np.ndarray) -> fcl.Convex:
     """FCL convex of a hull's vertices (V, 3) and triangles (F, 3).
 

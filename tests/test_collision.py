@@ -166,3 +166,117 @@ def test_exact_sphere_distances_agree_with_fcl(tmp_path, shape):
         eps = 1e-6
         grad = [(world.distances(q + e).distance[0] - world.distances(q - e).distance[0]) / (2 * eps) for e in np.eye(3) * eps]
         assert np.allclose(grad, c.normal[0], atol=1e-5)
+
+
+def _random_rotation(rng, scale):
+    w = rng.normal(size=3) * scale
+    theta = np.linalg.norm(w)
+    k = w / theta
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * K @ K
+
+
+def test_faceless_convex_matches_the_triangulated_hull(panda):
+    # Swept hulls go to FCL as bare point sets: GJK and EPA must give the same answer as on
+    # the qhull-triangulated hull of the same points, separated and penetrating alike.
+    import fcl
+
+    from scopt.geometry import fcl_convex, fcl_convex_points, hull_triangles
+
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    rng = np.random.default_rng(0)
+    bodies = panda.collision_bodies
+    penetrating = 0
+    for _ in range(120):
+        hp = bodies[rng.integers(len(bodies))].hull_points
+        points = np.vstack([hp @ _random_rotation(rng, 0.3).T + rng.normal(size=3) * 0.05 for _ in range(2)])
+        used, tri, _ = hull_triangles(points)
+        shape = fcl.Box(*rng.uniform(0.02, 0.6, 3)) if rng.random() < 0.5 else fcl.Cylinder(rng.uniform(0.01, 0.2), 0.5)
+        obstacle = fcl.CollisionObject(shape, fcl.Transform(_random_rotation(rng, 2.0), points.mean(0) + rng.normal(size=3) * 0.15))
+        answers = []
+        for convex in (fcl_convex(points[used], tri), fcl_convex_points(points)):
+            result = fcl.DistanceResult()
+            d = fcl.distance(fcl.CollisionObject(convex, fcl.Transform()), obstacle, request, result)
+            answers.append((d, np.array(result.nearest_points[0])))
+        assert answers[1][0] == pytest.approx(answers[0][0], abs=1e-9)
+        assert np.allclose(answers[1][1], answers[0][1], atol=1e-9)
+        penetrating += answers[0][0] < 0
+    assert penetrating > 20
+
+
+@pytest.fixture(scope="module")
+def panda_shelf(panda):
+    obstacles = [Obstacle.at("shelf", Box((0.6, 1.0, 0.03)), position=(0.5, 0.0, 0.45)),
+                 Obstacle.at("post", scopt.Cylinder(0.03, 1.0), position=(0.35, 0.25, 0.5))]
+    return CollisionWorld(panda, obstacles)
+
+
+def _swept_segments(rng, count):
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
+    for _ in range(count):
+        a = start + rng.uniform(0, 1) * (goal - start) + rng.normal(size=7) * 0.1
+        yield np.stack([a, a + rng.normal(size=7) * 0.08])
+
+
+def test_swept_subset_answers_match_the_whole_hull(panda_shelf):
+    # FCL sees only the hull points near the obstacle, certified by the support test; the
+    # distances must agree with FCL on the whole point set to GJK's own accuracy.
+    import fcl
+
+    from scopt.collision import _REQUEST, _SweptHull
+    from scopt.geometry import fcl_convex_points
+
+    world = panda_shelf
+    rng = np.random.default_rng(1)
+    checked = penetrating = 0
+    for Q in _swept_segments(rng, 40):
+        frames = world.robot.kinematics(Q).frames
+        d = world.distances_from_frames(frames, 0.05)
+        s = world.swept_distances_from_frames(frames, 0.05, discrete=(d, 0.05))
+        poses = world.body_poses(frames)
+        for i in range(len(s)):
+            b, o = s.body[i], s.obstacle[i]
+            hull = _SweptHull.build(world.robot.collision_bodies[b], world._swept_model(b), poses[0, b], poses[1, b])
+            whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(hull.points), fcl.Transform()),
+                                 world._obs_fcl[o], _REQUEST, fcl.DistanceResult())
+            assert s.distance[i] == pytest.approx(whole, abs=3e-4 if whole > 0 else 1e-6)
+            checked += 1
+            penetrating += whole < 0
+    assert checked > 30 and penetrating > 5
+
+
+def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
+    # The swept row's gradient, alpha n^T J(q_k, p0) on q_k and (1 - alpha) n^T J(q_{k+1}, p1)
+    # on q_{k+1}, against central differences of the swept distance itself, along random
+    # directions of both waypoints. Against the box the contact is polytope-polytope and the
+    # match is tight; against the cylinder GJK's accuracy on a curved surface (~1e-6 m) shows
+    # through the difference quotient now and then.
+    world = panda_shelf
+    robot = world.robot
+    rng = np.random.default_rng(2)
+    errors = {0: [], 1: []}
+    split = []
+    for Q in _swept_segments(rng, 12):
+        s = world.swept_distances(Q, 0.05)
+        kin = robot.kinematics(Q)
+        for i in range(len(s)):
+            key = (s.body[i], s.obstacle[i])
+            link = robot.collision_bodies[s.body[i]].link_index
+            J0 = kin.point_jacobians([0], [link], s.point[i:i + 1])[0]
+            J1 = kin.point_jacobians([1], [link], s.point_next[i:i + 1])[0]
+            grad = np.concatenate([s.alpha[i] * s.normal[i] @ J0, (1 - s.alpha[i]) * s.normal[i] @ J1])
+            direction = rng.normal(size=14)
+            direction /= np.linalg.norm(direction)
+
+            def swept(t):
+                c = world.swept_distances(Q + t * direction.reshape(2, 7), 0.1)
+                return c.distance[[(c.body[j], c.obstacle[j]) for j in range(len(c))].index(key)]
+
+            eps = 1e-5
+            fd = (swept(eps) - swept(-eps)) / (2 * eps)
+            errors[int(s.obstacle[i])].append(abs(fd - grad @ direction))
+            split.append(0.01 < s.alpha[i] < 0.99)
+    assert len(errors[0]) > 20 and len(errors[1]) > 20 and sum(split) > 5
+    assert max(errors[0]) < 1e-4
+    assert np.median(errors[1]) < 1e-4 and np.mean(np.array(errors[1]) < 2e-3) > 0.9
