@@ -19,6 +19,7 @@ from scipy.optimize import nnls
 from .geometry import Box, Capsule, Cylinder, Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+_FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
 _SWEPT_BAND = 0.005  # m: points this close to the lowest along a guessed normal go to FCL
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
@@ -143,15 +144,7 @@ class CollisionWorld:
         return frames[:, self._body_link] @ self._body_origin
 
     def _sphere_centres(self, poses):
-        return np.einsum("mbij,bj->mbi", poses[..., :3, :3], self._body_centre) + poses[..., :3, 3]
-
-    def _obstacle_gap(self, centres, radius, obstacle_index):
-        """Lower bound (K,) on the distance between spheres (K, 3)/(K,) and obstacle boxes (K,)."""
-        T = self._obs_pose[obstacle_index]
-        local = np.einsum("kji,kj->ki", T[:, :3, :3], centres - T[:, :3, 3])
-        lo, hi = self._obs_bounds[obstacle_index, 0], self._obs_bounds[obstacle_index, 1]
-        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
-        return outside - radius
+        return (poses[..., :3, :3] @ self._body_centre[:, :, None])[..., 0] + poses[..., :3, 3]
 
     # ----------------------------------------------------------------- exact queries
 
@@ -164,6 +157,7 @@ class CollisionWorld:
 
     @staticmethod
     def _normal(d, pa, pb, fallback):
+        """Unit normal from pb to pa (flipped when penetrating); `fallback` when they touch."""
         v = pa - pb
         norm = np.linalg.norm(v)
         if norm > 1e-9:
@@ -191,38 +185,78 @@ class CollisionWorld:
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
         M = poses.shape[0]
-        rows = []
+        # Per pair: waypoint, body, other body, obstacle, distance, witnesses, fallback normal.
+        cfg, bod, oth, obs, dist, pa_l, pb_l = [], [], [], [], [], [], []
+        normals = {}  # row -> exact normal (closed-form pairs)
+        fallback = []
+        posed = np.full(len(self._body_fcl), -1)  # waypoint each body's FCL object is posed at
+        result = fcl.DistanceResult()
+        exact = 0
         if world and len(self.world_pairs):
-            m_idx, p_idx = np.divmod(np.arange(M * len(self.world_pairs)), len(self.world_pairs))
-            b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
-            gap = self._obstacle_gap(centres[m_idx, b_idx], self._body_radius[b_idx], o_idx)
-            for k in np.nonzero(gap < query_distance)[0]:
-                m, b, o = m_idx[k], b_idx[k], o_idx[k]
+            gap = self._world_gap(centres)  # (M, B, O), inf for unchecked pairs
+            for m, b, o in zip(*(x.tolist() for x in np.nonzero(gap < query_distance))):
+                exact += 1
                 if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
                                                         self.obstacles[o].shape, self._obs_pose[o])
-                    self.exact_calls += 1
+                    if d < query_distance:
+                        normals[len(dist)] = n
                 else:
-                    d, pa, pb = self._exact(self._set_pose(b, poses[m, b]), self._obs_fcl[o])
-                    n = None
+                    if posed[b] != m:
+                        self._set_pose(b, poses[m, b])
+                        posed[b] = m
+                    result.min_distance = _FAR
+                    d = fcl.distance(self._body_fcl[b], self._obs_fcl[o], _REQUEST, result)
+                    pa, pb = result.nearest_points
                 if d < query_distance:
-                    if n is None:
-                        n = self._normal(d, pa, pb, centres[m, b] - self._obs_pose[o, :3, 3])
-                    rows.append((m, b, -1, o, d, pa, pb, n))
+                    cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
+                    pa_l.append(pa), pb_l.append(pb)
+                    fallback.append(centres[m, b] - self._obs_pose[o, :3, 3])
         if self_collision and len(self.self_pairs):
-            m_idx, p_idx = np.divmod(np.arange(M * len(self.self_pairs)), len(self.self_pairs))
-            a_idx, c_idx = self.self_pairs[p_idx, 0], self.self_pairs[p_idx, 1]
-            gap = (np.linalg.norm(centres[m_idx, a_idx] - centres[m_idx, c_idx], axis=1)
-                   - self._body_radius[a_idx] - self._body_radius[c_idx])
-            for k in np.nonzero(gap < query_distance)[0]:
-                m, a, c = m_idx[k], a_idx[k], c_idx[k]
-                obj_a = self._set_pose(a, poses[m, a])
-                obj_c = self._set_pose(c, poses[m, c])
-                d, pa, pc = self._exact(obj_a, obj_c)
+            a_idx, c_idx = self.self_pairs[:, 0], self.self_pairs[:, 1]
+            gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
+                   - self._body_radius[a_idx] - self._body_radius[c_idx])  # (M, pairs)
+            m_sel, p_sel = np.nonzero(gap < query_distance)
+            for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
+                exact += 1
+                if posed[a] != m:
+                    self._set_pose(a, poses[m, a])
+                    posed[a] = m
+                if posed[c] != m:
+                    self._set_pose(c, poses[m, c])
+                    posed[c] = m
+                result.min_distance = _FAR
+                d = fcl.distance(self._body_fcl[a], self._body_fcl[c], _REQUEST, result)
                 if d < query_distance:
-                    n = self._normal(d, pa, pc, centres[m, a] - centres[m, c])
-                    rows.append((m, a, c, -1, d, pa, pc, n))
-        return _rows_to_set(rows, swept=False)
+                    pa, pc = result.nearest_points
+                    cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
+                    pa_l.append(pa), pb_l.append(pc)
+                    fallback.append(centres[m, a] - centres[m, c])
+        self.exact_calls += exact
+        if not dist:
+            return ContactSet.empty(False)
+        d = np.array(dist)
+        pa, pb = np.array(pa_l), np.array(pb_l)
+        n = _normals(d, pa, pb, np.array(fallback))
+        for i, ni in normals.items():
+            n[i] = ni
+        return ContactSet(np.array(cfg), np.array(bod), np.array(oth), np.array(obs), d, pa, pb, n,
+                          np.ones(len(d)), pa.copy(), False)
+
+    def _world_gap(self, centres, radius=None) -> np.ndarray:
+        """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres
+        (M, B, 3), radii (M, B), default the bodies' own) to every obstacle's box; inf where
+        the pair is not checked."""
+        M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
+        R, t = self._obs_pose[:, :3, :3], self._obs_pose[:, :3, 3]
+        # local_i = sum_j (c - t)_j R_ji for every obstacle at once: one (M B, 3) x (3, 3 O) product.
+        local = (centres.reshape(-1, 3) @ R.transpose(1, 0, 2).reshape(3, 3 * O)).reshape(M, B, O, 3)
+        local -= np.einsum("oj,oji->oi", t, R)
+        lo, hi = self._obs_bounds[:, 0], self._obs_bounds[:, 1]
+        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=3)
+        gap = outside - (self._body_radius[None, :, None] if radius is None else radius[:, :, None])
+        gap[:, self._pair_id[:, :len(self.obstacles)] < 0] = np.inf
+        return gap
 
     def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
@@ -254,8 +288,8 @@ class CollisionWorld:
         s_idx, p_idx = np.divmod(np.arange(S * P), P)
         b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
         c0, c1 = centres[s_idx, b_idx], centres[s_idx + 1, b_idx]
-        radius = self._body_radius[b_idx] + 0.5 * np.linalg.norm(c1 - c0, axis=1)
-        gap = self._obstacle_gap(0.5 * (c0 + c1), radius, o_idx)
+        radius = self._body_radius + 0.5 * np.linalg.norm(centres[1:] - centres[:-1], axis=2)  # (S, B)
+        gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
         excess = self._hull_excess[b_idx]
         if discrete is not None:
             contacts, used_query = discrete
@@ -389,9 +423,8 @@ class CollisionWorld:
         A point at distance <= r from the bounding-sphere centre c moves by at most
         |c_b - c_a| + 2 sin(theta / 2) r, theta the rotation angle between the poses.
         """
-        ca = np.einsum("mbij,bj->mbi", poses_a[..., :3, :3], self._body_centre) + poses_a[..., :3, 3]
-        cb = np.einsum("mbij,bj->mbi", poses_b[..., :3, :3], self._body_centre) + poses_b[..., :3, 3]
-        cos_theta = 0.5 * (np.einsum("mbij,mbij->mb", poses_a[..., :3, :3], poses_b[..., :3, :3]) - 1.0)
+        ca, cb = self._sphere_centres(poses_a), self._sphere_centres(poses_b)
+        cos_theta = 0.5 * ((poses_a[..., :3, :3] * poses_b[..., :3, :3]).sum(axis=(2, 3)) - 1.0)
         chord = np.sqrt(np.clip(2.0 - 2.0 * cos_theta, 0.0, 4.0))  # = 2 sin(theta / 2)
         return np.linalg.norm(cb - ca, axis=-1) + chord * self._body_radius
 
@@ -411,6 +444,20 @@ class CollisionWorld:
         ok = np.ones(len(q), dtype=bool)
         ok[contacts.config[contacts.distance < margin]] = False
         return ok
+
+
+def _normals(d, pa, pb, fallback) -> np.ndarray:
+    """`CollisionWorld._normal` for many pairs: d (P,), pa, pb, fallback (P, 3)."""
+    v = pa - pb
+    norm = np.sqrt(np.einsum("pi,pi->p", v, v))
+    ok = norm > 1e-9
+    n = v / np.where(ok, norm, 1.0)[:, None]
+    n[ok & (d < 0)] *= -1.0
+    if not ok.all():
+        f = fallback[~ok]
+        fn = np.sqrt(np.einsum("pi,pi->p", f, f))
+        n[~ok] = np.where((fn > 1e-12)[:, None], f / np.where(fn > 1e-12, fn, 1.0)[:, None], [0.0, 0.0, 1.0])
+    return n
 
 
 def _sphere_to_primitive(centre, radius, shape, pose):
