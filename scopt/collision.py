@@ -16,7 +16,7 @@ import fcl
 import numpy as np
 from scipy.optimize import nnls
 
-from .geometry import Box, Capsule, Cylinder, Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
+from .geometry import Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
@@ -305,25 +305,59 @@ class CollisionWorld:
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
         # Contact normals of the same pair at the segment's ends and midpoint: where the
         # swept hull's closest feature is likely to face (see `_swept_exact`).
+        midpoints_set = midpoints[1] if midpoints is not None else None
         guesses: dict = {}
+        ends: dict = {}  # (segment, body, obstacle) -> [(pose 0 or 1 of the segment, discrete row)]
         for contacts, offsets in ((discrete[0] if discrete is not None else None, (0, -1)),
                                   (midpoints[1] if midpoints is not None else None, (0,))):
             if contacts is None:
                 continue
-            for i in np.nonzero(contacts.obstacle >= 0)[0]:
+            for i in np.nonzero(contacts.obstacle >= 0)[0].tolist():
                 for off in offsets:
-                    guesses.setdefault((int(contacts.config[i]) + off, int(contacts.body[i]), int(contacts.obstacle[i])),
-                                       []).append(contacts.normal[i])
+                    key = (int(contacts.config[i]) + off, int(contacts.body[i]), int(contacts.obstacle[i]))
+                    guesses.setdefault(key, []).append(contacts.normal[i])
+                    if contacts is not midpoints_set:
+                        ends.setdefault(key, []).append((-off, i))
+        cand = np.nonzero(gap < query_distance)[0]
+        cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]
+        bodies = self.robot.collision_bodies
+        moved = np.abs(poses[1:] - poses[:-1]).max(axis=(2, 3)) >= 1e-12  # (S, B)
+        # Hull points of every candidate segment of a polytope body (body by body, in one go),
+        # and their separation from the candidate obstacle's box along the box's own axes: a
+        # lower bound on the hull's distance that needs no FCL object (tight for boards, walls).
+        keep = np.ones(len(cand), dtype=bool)
+        points, local_of = {}, {}
+        for b in np.unique(cb).tolist():
+            sel = np.nonzero((cb == b) & moved[cs, b])[0]
+            if isinstance(bodies[b].shape, Sphere) or not len(sel):
+                continue
+            vertices = self._swept_model(b)
+            segs, inverse = np.unique(cs[sel], return_inverse=True)
+            T0, T1 = poses[segs, b], poses[segs + 1, b]
+            pts = np.concatenate([vertices @ T0[:, :3, :3].transpose(0, 2, 1) + T0[:, None, :3, 3],
+                                  vertices @ T1[:, :3, :3].transpose(0, 2, 1) + T1[:, None, :3, 3]], axis=1)
+            To = self._obs_pose[co[sel]]
+            local = (pts[inverse] - To[:, None, :3, 3]) @ To[:, :3, :3]  # (K, 2V, 3)
+            lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
+            separation = np.maximum((lo - local.max(axis=1)).max(axis=1), (local.min(axis=1) - hi).max(axis=1))
+            keep[sel] = separation - self._hull_excess[b] < query_distance
+            for g, seg in enumerate(segs.tolist()):
+                points[seg, b] = pts[g]
+            for i, j in enumerate(sel.tolist()):
+                local_of[j] = local[i]
+        # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their
+        # discrete answers are answers for their points at one pose.
+        exact_ends = [isinstance(body.shape, (ConvexMesh, Box)) for body in bodies]
         rows = []
         hulls = {}
-        bodies = self.robot.collision_bodies
-        for k in np.nonzero(gap < query_distance)[0]:
-            s, b, o = s_idx[k], b_idx[k], o_idx[k]
+        for j in np.nonzero(keep)[0].tolist():
+            s, b, o = int(cs[j]), int(cb[j]), int(co[j])
+            fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - self._obs_pose[o, :3, 3]
             key = (s, b)
             if key not in hulls:
-                hulls[key] = _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b])
+                hulls[key] = (None if not moved[s, b] else _SweptHull.of_points(points[key], poses[s, b], poses[s + 1, b])
+                              if key in points else _SweptHull.build(bodies[b], (), poses[s, b], poses[s + 1, b]))
             hull = hulls[key]
-            fallback = 0.5 * (c0[k] + c1[k]) - self._obs_pose[o, :3, 3]
             if hull is None:  # the body did not move
                 d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
                 if d < query_distance:
@@ -333,22 +367,43 @@ class CollisionWorld:
                 d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
                 n = self._normal(d, pa, pb, fallback) if d < query_distance else None
             else:
-                # Separation of the hull's points from the obstacle's box along the box's own axes:
-                # a lower bound on the hull's distance that needs no FCL object (tight for boards
-                # and walls).
-                To = self._obs_pose[o]
-                local = (hull.points - To[:3, 3]) @ To[:3, :3]
-                lo, hi = self._obs_bounds[o]
-                separation = max(float(np.max(lo - local.max(axis=0))), float(np.max(local.min(axis=0) - hi)))
-                if separation - self._hull_excess[b] >= query_distance:
+                end = self._swept_from_end(hull, discrete[0], ends[s, b, o]) if exact_ends[b] and (s, b, o) in ends else None
+                if end is not None:  # the hull reaches no closer than the body at one end
+                    if end[0] < query_distance:
+                        rows.append((s, b, -1, o, *end))
                     continue
-                d, pa, pb, n = self._swept_exact(hull, o, local, guesses.get((int(s), int(b), int(o)), ()), fallback,
+                d, pa, pb, n = self._swept_exact(hull, o, local_of[j], guesses.get((s, b, o), ()), fallback,
                                                  query_distance)
             if d >= query_distance:
                 continue
             alpha, w0, w1 = hull.split(pa, n)
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
+
+    @staticmethod
+    def _swept_from_end(hull, contacts, ends):
+        """The swept row of a hull from a discrete contact of the same pair at one of its ends,
+        when that contact is also the hull's answer; else None.
+
+        The body at that end is a subset of the hull's points, so the subset test of
+        `_swept_exact` applies with FCL's discrete answer (d, n): when no point of the other
+        end reaches further along -n, the hull's distance, witnesses and normal are the
+        body's, and the witness lies wholly at that end (alpha 1 at q_k, 0 at q_{k+1}).
+        Returns (d, point, other_point, normal, alpha, point_next).
+        """
+        if not ends:
+            return None
+        V = len(hull.points) // 2
+        for side, i in sorted(ends, key=lambda e: contacts.distance[e[1]]):
+            n = contacts.normal[i]
+            h = hull.points @ n
+            own, other = (h[:V], h[V:]) if side == 0 else (h[V:], h[:V])
+            if other.min() >= own.min() - _SWEPT_CERTIFICATE:
+                pa = contacts.point[i]
+                there = hull.at_other_pose(pa, side)
+                w0, w1 = (pa, there) if side == 0 else (there, pa)
+                return contacts.distance[i], w0, contacts.other_point[i], n, 1.0 - side, w1
+        return None
 
     def _swept_exact(self, hull, o, local, guesses, fallback, query_distance):
         """FCL distance, witnesses and normal of a swept hull and obstacle o, from a subset of
@@ -590,6 +645,15 @@ class _SweptHull:
         h.capsule = None
         return h
 
+    @staticmethod
+    def of_points(points, T0, T1):
+        """The hull of a body whose hull vertices at T0 and T1 are `points` (2V, 3), in that order."""
+        h = _SweptHull()
+        h.poses, h._object, h.capsule = (T0, T1), None, None
+        h.points = points
+        h.first = np.arange(len(points)) < len(points) // 2
+        return h
+
     def fcl_object(self):
         """The FCL collision object of the hull (built on first use)."""
         if self._object is None:
@@ -618,15 +682,19 @@ class _SweptHull:
         first = self.first[idx]
         alpha = float(lam[first].sum())
         pts = self.points[idx]
-        T0, T1 = self.poses
         p0 = (lam[first] @ pts[first]) / alpha if alpha > 1e-12 else None
         p1 = (lam[~first] @ pts[~first]) / (1.0 - alpha) if alpha < 1.0 - 1e-12 else None
         # A pose without weight: the same body point at that pose (it carries no gradient).
         if p0 is None:
-            p0 = T0[:3, :3] @ (T1[:3, :3].T @ (p1 - T1[:3, 3])) + T0[:3, 3]
+            p0 = self.at_other_pose(p1, 1)
         if p1 is None:
-            p1 = T1[:3, :3] @ (T0[:3, :3].T @ (p0 - T0[:3, 3])) + T1[:3, 3]
+            p1 = self.at_other_pose(p0, 0)
         return alpha, p0, p1
+
+    def at_other_pose(self, point, side: int):
+        """Where the body point at `point` (world, on pose `side`: 0 or 1) is at the other pose."""
+        Ta, Tb = self.poses if side == 0 else self.poses[::-1]
+        return Tb[:3, :3] @ (Ta[:3, :3].T @ (point - Ta[:3, 3])) + Tb[:3, 3]
 
 
 def _convex_weights(points: np.ndarray, target: np.ndarray):

@@ -220,8 +220,9 @@ def _swept_segments(rng, count):
 
 
 def test_swept_subset_answers_match_the_whole_hull(panda_shelf):
-    # FCL sees only the hull points near the obstacle, certified by the support test; the
-    # distances must agree with FCL on the whole point set to GJK's own accuracy.
+    # FCL sees only the hull points near the obstacle, or none when the discrete answer at an
+    # end is certified (the support test); the distances must agree with FCL on the whole
+    # point set to GJK's own accuracy.
     import fcl
 
     from scopt.collision import _REQUEST, _SweptHull
