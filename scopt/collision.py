@@ -367,6 +367,9 @@ class CollisionWorld:
                 d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
                 n = self._normal(d, pa, pb, fallback) if d < query_distance else None
             else:
+                near = guesses.get((s, b, o), ())
+                if near and self._swept_lower_bound(hull, o, near) >= query_distance:
+                    continue
                 end = self._swept_from_end(hull, discrete[0], ends[s, b, o]) if exact_ends[b] and (s, b, o) in ends else None
                 if end is not None:  # the hull reaches no closer than the body at one end
                     if end[0] < query_distance:
@@ -379,6 +382,30 @@ class CollisionWorld:
             alpha, w0, w1 = hull.split(pa, n)
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
+
+    def _swept_lower_bound(self, hull, o, directions) -> float:
+        """Largest separation of the hull's points from obstacle o along the unit directions
+        (the pair's contact normals at the segment's ends and midpoint): for any unit n,
+        min_p n.p - max_x n.x over the obstacle is a lower bound on the distance (a separating
+        axis), and the obstacle's support value max_x n.x is exact (`_support`)."""
+        return max(float((hull.points @ n).min()) - self._support(o, n) for n in directions)
+
+    def _support(self, o, n) -> float:
+        """Support value max_x n.x of obstacle o over its shape, for a world direction n (3,)."""
+        T = self._obs_pose[o]
+        u = T[:3, :3].T @ n  # the direction in the obstacle's frame
+        shape = self.obstacles[o].shape
+        base = float(T[:3, 3] @ n)
+        if isinstance(shape, Box):
+            return base + 0.5 * float(np.abs(u) @ np.asarray(shape.size))
+        if isinstance(shape, Sphere):
+            return base + shape.radius * float(np.linalg.norm(u))
+        if isinstance(shape, Cylinder):
+            radial = float(np.hypot(u[0], u[1]))
+            return base + shape.radius * radial + 0.5 * shape.length * abs(float(u[2]))
+        if isinstance(shape, Capsule):
+            return base + shape.radius * float(np.linalg.norm(u)) + 0.5 * shape.length * abs(float(u[2]))
+        return base + float((shape.vertices @ u).max())
 
     @staticmethod
     def _swept_from_end(hull, contacts, ends):

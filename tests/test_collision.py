@@ -281,3 +281,32 @@ def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
     assert len(errors[0]) > 20 and len(errors[1]) > 20 and sum(split) > 5
     assert max(errors[0]) < 1e-4
     assert np.median(errors[1]) < 1e-4 and np.mean(np.array(errors[1]) < 2e-3) > 0.9
+
+
+@pytest.mark.parametrize("shape", [Box((0.3, 0.2, 0.5)), Sphere(0.15), scopt.Cylinder(0.1, 0.4), Capsule(0.08, 0.3),
+                                   scopt.ConvexMesh.from_points(np.random.default_rng(3).normal(size=(30, 3)) * 0.1)])
+def test_obstacle_support_values_are_exact(tmp_path, shape):
+    # The swept prefilter's separating-axis bound needs max_x n.x over each obstacle exactly.
+    robot = gantry(tmp_path, '<sphere radius="0.05"/>')
+    pose = scopt.pose_matrix((0.1, -0.2, 0.3), (0.2, -0.1, 0.3, 0.9))
+    world = CollisionWorld(robot, [Obstacle("o", shape, pose)])
+    rng = np.random.default_rng(6)
+    import fcl
+
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    obstacle = fcl.CollisionObject(shape.to_fcl(), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+    for n in rng.normal(size=(20, 3)):
+        n /= np.linalg.norm(n)
+        value = world._support(0, n)
+        # A far plane with normal -n touches the obstacle at its support value along n.
+        far = pose[:3, 3] + 5.0 * n
+        slab = fcl.CollisionObject(fcl.Box(20.0, 20.0, 0.01), fcl.Transform(_rotation_to(n), far))
+        d = fcl.distance(obstacle, slab, request, fcl.DistanceResult())
+        assert value == pytest.approx(far @ n - 0.005 - d, abs=2e-4)
+
+
+def _rotation_to(z):
+    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
