@@ -356,7 +356,7 @@ class CollisionWorld:
             key = (s, b)
             if key not in hulls:
                 hulls[key] = (None if not moved[s, b] else _SweptHull.of_points(points[key], poses[s, b], poses[s + 1, b])
-                              if key in points else _SweptHull.build(bodies[b], (), poses[s, b], poses[s + 1, b]))
+                              if key in points else _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b]))
             hull = hulls[key]
             if hull is None:  # the body did not move
                 d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
@@ -649,6 +649,8 @@ class _SweptHull:
 
     @staticmethod
     def build(body, model, T0, T1):
+        """The hull of `body` between poses T0 and T1 (model: `CollisionWorld._swept_model`);
+        None when the body does not move."""
         if np.abs(T1 - T0).max() < 1e-12:
             return None
         h = _SweptHull()
@@ -664,13 +666,8 @@ class _SweptHull:
             h._object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
             h.capsule = (a, b, body.shape.radius)
             return h
-        vertices = model
-        p0 = vertices @ T0[:3, :3].T + T0[:3, 3]
-        p1 = vertices @ T1[:3, :3].T + T1[:3, 3]
-        h.points = np.concatenate([p0, p1])
-        h.first = np.arange(2 * len(vertices)) < len(vertices)
-        h.capsule = None
-        return h
+        return _SweptHull.of_points(np.concatenate([model @ T0[:3, :3].T + T0[:3, 3], model @ T1[:3, :3].T + T1[:3, 3]]),
+                                    T0, T1)
 
     @staticmethod
     def of_points(points, T0, T1):
