@@ -1,7 +1,7 @@
 """Benchmark: cost of one collision evaluation (CollisionPenalty residuals + linearize).
 
     python benchmarks/collision_eval.py [--data ../shared/data/mbm-dev] [--per-scenario 2] [--repeats 5]
-    python benchmarks/collision_eval.py --repo /path/to/old/checkout --repo . [--rounds 3]
+    python benchmarks/collision_eval.py --against /path/to/old/checkout
 
 One evaluation is what the SQP loop pays per linearization: the discrete query at every
 waypoint, the midpoint query, the swept query between waypoints, and the gradient rows.
@@ -12,16 +12,16 @@ problems of every MotionBenchMaker scenario, at two trajectories each:
         benchmarks/data/collision_eval_trajectories.npz (so every version sees the same one;
         `--make-trajectories` regenerates it with the checkout's planner).
 It prints per-case milliseconds, exact FCL calls and hulls built per evaluation (qhull
-runs, FCL convex objects), and the rows reported. With several `--repo`, each checkout runs in its own process, alternating
-for `rounds` rounds (the machine is noisy: compare within one invocation), and the table
-gives per-case ratios against the first checkout plus the largest residual difference.
+runs, FCL convex objects), and the rows reported. With `--against OLD` (a checkout, e.g.
+`git archive <commit> | tar -x -C /tmp/old`), both versions are loaded in this process
+(the old one as a renamed copy) and evaluated alternately on every case, so that machine
+noise hits both alike; the table gives per-case ratios and the largest residual difference.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 import warnings
@@ -62,24 +62,20 @@ def make_trajectories(args) -> int:
     return 0
 
 
-STATS = {"qhull": 0, "convex": 0, "vertices": 0, "t_discrete": 0.0, "t_swept": 0.0}
+def counters(world, col, stats):
+    """Wrap the collision module `col` to count qhull runs and FCL convex objects built (and
+    their vertices) into `stats`, and time `world`'s discrete and swept queries."""
 
-
-def counters(world):
-    """Wrap the collision layer to count qhull runs, FCL convex objects built (and their
-    vertices) and to time the discrete and swept queries."""
-    import scopt.collision as col
-
-    stats = STATS
+    col._eval_stats = stats  # the wrappers count into the latest world's stats
 
     def wrap(name, fn):
         def inner(*a, **k):
             out = fn(*a, **k)
             if name == "hull_triangles":
-                stats["qhull"] += 1
+                col._eval_stats["qhull"] += 1
             else:
-                stats["convex"] += 1
-                stats["vertices"] += len(a[0])
+                col._eval_stats["convex"] += 1
+                col._eval_stats["vertices"] += len(a[0])
             return out
         return inner
 
@@ -99,52 +95,77 @@ def counters(world):
             return out
 
         setattr(world, meth, timed)
-    return stats
+
+
+def import_scopt(repo: Path, alias: str = "scopt"):
+    """The scopt package of checkout `repo`; under another name (a copy in a temporary folder)
+    so that two versions can run in one process."""
+    import importlib
+    import shutil
+    import tempfile
+
+    if alias == "scopt":
+        sys.path.insert(0, str(repo.resolve()))
+    else:
+        folder = Path(tempfile.mkdtemp(prefix="collision_eval_"))
+        shutil.copytree(repo.resolve() / "scopt", folder / alias)
+        sys.path.insert(0, str(folder))
+    return importlib.import_module(alias)
 
 
 def run(args) -> list:
-    sys.path.insert(0, str(args.repo[0].resolve()))
-    import scopt  # noqa: F401
-    from scopt.options import PlannerOptions
-    from scopt.planner import straight_line
-    from scopt.scene import load_scene
-    from scopt.terms import CollisionPenalty
+    """Rows per case, one list per package: this checkout (or the single --repo) and, with
+    --against, the other checkout, evaluated alternately in this process."""
+    packages = [import_scopt(args.repo[0])]
+    if args.against is not None:
+        packages.insert(0, import_scopt(args.against, "scopt_against"))
+    import importlib
 
     warnings.simplefilter("ignore")
     stored = np.load(TRAJECTORIES)
-    opts = PlannerOptions()
-    rows = []
+    out = [[] for _ in packages]
     for name, scene, request in problems(args.data, args.per_scenario):
-        problem = load_scene(scene, request=request)
-        world = problem.world
-        term = CollisionPenalty(world, problem.start, problem.goal, opts.waypoints, opts.safety_margin,
-                                opts.collision_buffer, opts.swept_collision, opts.self_collision)
-        stats = counters(world)
-        cases = [("line", straight_line(problem.start, problem.goal, opts.waypoints))]
+        setups = []
+        for pkg in packages:
+            mod = {m: importlib.import_module(f"{pkg.__name__}.{m}") for m in ("options", "planner", "scene", "terms", "collision")}
+            opts = mod["options"].PlannerOptions()
+            problem = mod["scene"].load_scene(scene, request=request)
+            world = problem.world
+            term = mod["terms"].CollisionPenalty(world, problem.start, problem.goal, opts.waypoints, opts.safety_margin,
+                                                 opts.collision_buffer, opts.swept_collision, opts.self_collision)
+            stats = {"qhull": 0, "convex": 0, "vertices": 0, "t_discrete": 0.0, "t_swept": 0.0}
+            counters(world, mod["collision"], stats)
+            setups.append((world, term, stats))
+        t = np.linspace(0.0, 1.0, setups[0][1].num_waypoints)[:, None]  # scopt.planner.straight_line
+        cases = [("line", (1 - t) * setups[0][1].start + t * setups[0][1].goal)]
         if name in stored:
             cases.append(("mid", stored[name]))
         for label, traj in cases:
-            times = []
-            for rep in range(args.repeats):
-                term._cache_key = None
-                world.exact_calls = 0
-                for key in stats:
-                    stats[key] = 0
-                t0 = time.perf_counter()
-                h = term.residuals(traj)
-                lin = term.linearize(traj)
-                times.append(time.perf_counter() - t0)
-                if rep == 0:
-                    first = (world.exact_calls, dict(stats), h)
-            calls, counts, h = first
-            rows.append({
-                "case": f"{name}:{label}", "ms": 1000 * float(np.median(times)), "calls": int(calls),
-                "convex": counts["convex"], "qhull": counts["qhull"], "vertices": counts["vertices"],
-                "rows": int(len(h)), "violation": float(np.maximum(h, 0).sum()),
-                "residuals": sorted(float(v) for v in h),
-                "ms_discrete": 1000 * counts["t_discrete"], "ms_swept": 1000 * counts["t_swept"],
-            })
-    return rows
+            times = [[] for _ in packages]
+            first = [None for _ in packages]
+            for rep in range(-1, args.repeats):  # rep -1: a warm-up (one-time per-body setup), not recorded
+                for i, (world, term, stats) in enumerate(setups):
+                    term._cache_key = None
+                    world.exact_calls = 0
+                    for key in stats:
+                        stats[key] = 0
+                    t0 = time.perf_counter()
+                    h = term.residuals(traj)
+                    term.linearize(traj)
+                    if rep >= 0:
+                        times[i].append(time.perf_counter() - t0)
+                    if rep == 0:
+                        first[i] = (world.exact_calls, dict(stats), h)
+            for i in range(len(packages)):
+                calls, counts, h = first[i]
+                out[i].append({
+                    "case": f"{name}:{label}", "ms": 1000 * float(np.median(times[i])), "calls": int(calls),
+                    "convex": counts["convex"], "qhull": counts["qhull"], "vertices": counts["vertices"],
+                    "rows": int(len(h)), "violation": float(np.maximum(h, 0).sum()),
+                    "residuals": sorted(float(v) for v in h),
+                    "ms_discrete": 1000 * counts["t_discrete"], "ms_swept": 1000 * counts["t_swept"],
+                })
+    return out
 
 
 def print_table(rows: list, label: str = "") -> None:
@@ -157,73 +178,65 @@ def print_table(rows: list, label: str = "") -> None:
           f"   (total {ms.sum():.1f} ms)")
 
 
+def compare_table(labels: list, merged: list) -> None:
+    """Per case: ms, exact calls, qhull runs and convex objects of each version; the ratio of
+    the first's time to the last's, and the largest difference of their sorted residuals."""
+    head = f"{'case':44s}" + "".join(f" {'ms':>7s} {'calls':>5s} {'qhull':>5s} {'conv':>5s}" for _ in labels)
+    print(head + "   ratio  max |dh| (m)")
+    ratios = {"line": [], "mid": []}
+    for r0 in merged[0]:
+        line = f"{r0['case']:44s}"
+        for rows in merged:
+            r = {x["case"]: x for x in rows}[r0["case"]]
+            line += f" {r['ms']:7.2f} {r['calls']:5d} {r['qhull']:5d} {r['convex']:5d}"
+        last = {x["case"]: x for x in merged[-1]}[r0["case"]]
+        ratio = r0["ms"] / max(last["ms"], 1e-9)
+        ratios[r0["case"].rsplit(":", 1)[1]].append(ratio)
+        a, b = np.array(r0["residuals"]), np.array(last["residuals"])
+        diff = f"{np.abs(a - b).max():.1e}" if len(a) == len(b) and len(a) else f"rows {len(a)} vs {len(b)}"
+        print(line + f"  {ratio:6.2f}  {diff}")
+    for label, rows in zip(labels, merged):
+        ms = np.array([r["ms"] for r in rows])
+        per = {k: np.median([r["ms"] for r in rows if r["case"].endswith(k)]) for k in ("line", "mid")}
+        n = len(rows)
+        print(f"{label:14s} per evaluation: median {np.median(ms):6.2f} ms (line {per['line']:6.2f}, mid {per['mid']:6.2f}), "
+              f"mean {ms.mean():6.2f} ms; mean exact calls {sum(r['calls'] for r in rows) / n:5.0f}, "
+              f"qhull {sum(r['qhull'] for r in rows) / n:5.1f}, convex {sum(r['convex'] for r in rows) / n:5.1f} "
+              f"({sum(r['vertices'] for r in rows) / n:.0f} vertices); time in discrete / swept queries "
+              f"{sum(r['ms_discrete'] for r in rows) / n:5.1f} / {sum(r['ms_swept'] for r in rows) / n:5.1f} ms")
+    allr = ratios["line"] + ratios["mid"]
+    print(f"speed-up ({labels[0]} time / {labels[-1]} time): median per case {np.median(allr):.2f}x "
+          f"(line {np.median(ratios['line']):.2f}x, mid {np.median(ratios['mid']):.2f}x), "
+          f"mean time {sum(r['ms'] for r in merged[0]) / sum(r['ms'] for r in merged[-1]):.2f}x")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
     parser.add_argument("--per-scenario", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--repo", type=Path, action="append", default=None, help="checkout to import scopt from (repeatable)")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds when several --repo are given")
+    parser.add_argument("--repo", type=Path, default=REPO, help="checkout to import scopt from (default: this one)")
+    parser.add_argument("--against", type=Path, default=None,
+                        help="another checkout (e.g. a `git archive` export of the old version) to time in the same process")
     parser.add_argument("--json", type=Path, default=None, help="write the rows here")
     parser.add_argument("--make-trajectories", action="store_true")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
         return 2
-    args.repo = args.repo or [REPO]
+    args.repo = [args.repo]
     if args.make_trajectories:
         sys.path.insert(0, str(args.repo[0].resolve()))
         return make_trajectories(args)
-    if len(args.repo) == 1:
-        rows = run(args)
-        if args.json:
-            args.json.write_text(json.dumps(rows))
-        else:
-            print_table(rows, str(args.repo[0]))
-        return 0
-    # Several checkouts: one process each, alternating, best-of-rounds medians per case.
-    import tempfile
-
-    results = {i: [] for i in range(len(args.repo))}
-    with tempfile.TemporaryDirectory() as tmp:
-        for rnd in range(args.rounds):
-            for i, repo in enumerate(args.repo):
-                out = Path(tmp) / f"{rnd}_{i}.json"
-                cmd = [sys.executable, str(HERE), "--data", str(args.data), "--per-scenario", str(args.per_scenario),
-                       "--repeats", str(args.repeats), "--repo", str(repo), "--json", str(out)]
-                subprocess.run(cmd, check=True)
-                results[i].append(json.loads(out.read_text()))
-    merged = []
-    for i in range(len(args.repo)):
-        rows = results[i][0]
-        for r in rows:
-            r["ms"] = float(np.median([rr[r["case"]]["ms"] for rr in ({x["case"]: x for x in res} for res in results[i])]))
-        merged.append(rows)
-    base = {r["case"]: r for r in merged[0]}
-    print(f"median over {args.rounds} alternating rounds of the per-case medians ({args.repeats} repeats)")
-    head = f"{'case':44s}" + "".join(f" {'ms':>7s} {'calls':>6s} {'qhull':>5s} {'conv':>5s}" for _ in args.repo)
-    print(head + "   ratio  max |dh| (m)")
-    ratios = []
-    for r0 in merged[0]:
-        line = f"{r0['case']:44s}"
-        for rows in merged:
-            r = {x["case"]: x for x in rows}[r0["case"]]
-            line += f" {r['ms']:7.2f} {r['calls']:6d} {r['qhull']:5d} {r['convex']:5d}"
-        last = {x["case"]: x for x in merged[-1]}[r0["case"]]
-        ratio = r0["ms"] / max(last["ms"], 1e-9)
-        ratios.append(ratio)
-        a, b = np.array(r0["residuals"]), np.array(last["residuals"])
-        diff = f"{np.abs(a - b).max():.1e}" if len(a) == len(b) and len(a) else f"rows {len(a)} vs {len(b)}"
-        line += f"  {ratio:6.2f}  {diff}"
-        print(line)
-    for i, (repo, rows) in enumerate(zip(args.repo, merged)):
-        ms = np.array([r["ms"] for r in rows])
-        print(f"[{i}] {str(repo):40s} median {np.median(ms):7.2f} ms  total {ms.sum():8.1f} ms  "
-              f"calls {sum(r['calls'] for r in rows):6d}  qhull {sum(r['qhull'] for r in rows):5d}  "
-              f"convex {sum(r['convex'] for r in rows):5d} ({sum(r['vertices'] for r in rows)} vertices)  "
-              f"discrete {sum(r['ms_discrete'] for r in rows):7.1f} ms  swept {sum(r['ms_swept'] for r in rows):7.1f} ms")
-    print(f"speed-up of the last over the first: median per case {np.median(ratios):.2f}x, "
-          f"total {sum(r['ms'] for r in merged[0]) / sum(r['ms'] for r in merged[-1]):.2f}x")
+    results = run(args)
+    if args.json:
+        args.json.write_text(json.dumps(results))
+    print(f"per-case medians of {args.repeats} evaluations (cache cleared each time)"
+          + (", the two versions alternating in one process" if args.against else ""))
+    if args.against is None:
+        print_table(results[0], str(args.repo[0]))
+    else:
+        compare_table([str(args.against.name or args.against), str(args.repo[0].name or args.repo[0])], results)
     return 0
 
 
