@@ -305,19 +305,16 @@ class CollisionWorld:
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
         # Contact normals of the same pair at the segment's ends and midpoint: where the
         # swept hull's closest feature is likely to face (see `_swept_exact`).
-        midpoints_set = midpoints[1] if midpoints is not None else None
-        guesses: dict = {}
-        ends: dict = {}  # (segment, body, obstacle) -> [(pose 0 or 1 of the segment, discrete row)]
+        # (segment, body, obstacle) -> [(normal, end of the segment (0, 1; None: midpoint), row)]
+        near: dict = {}
         for contacts, offsets in ((discrete[0] if discrete is not None else None, (0, -1)),
-                                  (midpoints[1] if midpoints is not None else None, (0,))):
+                                  (midpoints[1] if midpoints is not None else None, (None,))):
             if contacts is None:
                 continue
             for i in np.nonzero(contacts.obstacle >= 0)[0].tolist():
                 for off in offsets:
-                    key = (int(contacts.config[i]) + off, int(contacts.body[i]), int(contacts.obstacle[i]))
-                    guesses.setdefault(key, []).append(contacts.normal[i])
-                    if contacts is not midpoints_set:
-                        ends.setdefault(key, []).append((-off, i))
+                    key = (int(contacts.config[i]) + (off or 0), int(contacts.body[i]), int(contacts.obstacle[i]))
+                    near.setdefault(key, []).append((contacts.normal[i], None if off is None else -off, i))
         cand = np.nonzero(gap < query_distance)[0]
         cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]
         bodies = self.robot.collision_bodies
@@ -326,7 +323,7 @@ class CollisionWorld:
         # and their separation from the candidate obstacle's box along the box's own axes: a
         # lower bound on the hull's distance that needs no FCL object (tight for boards, walls).
         keep = np.ones(len(cand), dtype=bool)
-        points, local_of = {}, {}
+        points = {}
         for b in np.unique(cb).tolist():
             sel = np.nonzero((cb == b) & moved[cs, b])[0]
             if isinstance(bodies[b].shape, Sphere) or not len(sel):
@@ -337,14 +334,14 @@ class CollisionWorld:
             pts = np.concatenate([vertices @ T0[:, :3, :3].transpose(0, 2, 1) + T0[:, None, :3, 3],
                                   vertices @ T1[:, :3, :3].transpose(0, 2, 1) + T1[:, None, :3, 3]], axis=1)
             To = self._obs_pose[co[sel]]
-            local = (pts[inverse] - To[:, None, :3, 3]) @ To[:, :3, :3]  # (K, 2V, 3)
+            # The points in each obstacle's frame, coordinates first: (K, 3, 2V).
+            local = np.matmul(To[:, :3, :3].transpose(0, 2, 1), pts[inverse].transpose(0, 2, 1))
+            local -= np.einsum("kji,kj->ki", To[:, :3, :3], To[:, :3, 3])[:, :, None]
             lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
-            separation = np.maximum((lo - local.max(axis=1)).max(axis=1), (local.min(axis=1) - hi).max(axis=1))
+            separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
             keep[sel] = separation - self._hull_excess[b] < query_distance
             for g, seg in enumerate(segs.tolist()):
                 points[seg, b] = pts[g]
-            for i, j in enumerate(sel.tolist()):
-                local_of[j] = local[i]
         # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their
         # discrete answers are answers for their points at one pose.
         exact_ends = [isinstance(body.shape, (ConvexMesh, Box)) for body in bodies]
@@ -367,48 +364,53 @@ class CollisionWorld:
                 d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
                 n = self._normal(d, pa, pb, fallback) if d < query_distance else None
             else:
-                near = guesses.get((s, b, o), ())
-                if near and self._swept_lower_bound(hull, o, near) >= query_distance:
-                    continue
-                end = self._swept_from_end(hull, discrete[0], ends[s, b, o]) if exact_ends[b] and (s, b, o) in ends else None
-                if end is not None:  # the hull reaches no closer than the body at one end
-                    if end[0] < query_distance:
-                        rows.append((s, b, -1, o, *end))
-                    continue
-                d, pa, pb, n = self._swept_exact(hull, o, local_of[j], guesses.get((s, b, o), ()), fallback,
-                                                 query_distance)
+                entries = near.get((s, b, o), ())
+                if entries:
+                    normals = np.array([e[0] for e in entries])  # (G, 3)
+                    heights = hull.points @ normals.T  # (2V, G)
+                    lowest = heights.min(axis=0)
+                    # A separating axis along a contact normal: no FCL needed beyond the query.
+                    if float((lowest - self._support_many(o, normals)).max()) >= query_distance:
+                        continue
+                    end = self._swept_from_end(hull, discrete[0], entries, heights) if exact_ends[b] else None
+                    if end is not None:  # the hull reaches no closer than the body at one end
+                        if end[0] < query_distance:
+                            rows.append((s, b, -1, o, *end))
+                        continue
+                    select = (heights <= lowest + _SWEPT_BAND).any(axis=1)
+                else:
+                    select = self._near_box(hull.points, o)
+                d, pa, pb, n = self._swept_exact(hull, o, select, fallback)
             if d >= query_distance:
                 continue
             alpha, w0, w1 = hull.split(pa, n)
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
 
-    def _swept_lower_bound(self, hull, o, directions) -> float:
-        """Largest separation of the hull's points from obstacle o along the unit directions
-        (the pair's contact normals at the segment's ends and midpoint): for any unit n,
-        min_p n.p - max_x n.x over the obstacle is a lower bound on the distance (a separating
-        axis), and the obstacle's support value max_x n.x is exact (`_support`)."""
-        return max(float((hull.points @ n).min()) - self._support(o, n) for n in directions)
-
     def _support(self, o, n) -> float:
         """Support value max_x n.x of obstacle o over its shape, for a world direction n (3,)."""
+        return float(self._support_many(o, np.asarray(n, float)[None])[0])
+
+    def _support_many(self, o, directions) -> np.ndarray:
+        """Support values (G,) of obstacle o along world directions (G, 3), exact for every
+        shape. With them, min_p n.p - max_x n.x is a lower bound on any convex body's distance
+        to the obstacle (a separating axis)."""
         T = self._obs_pose[o]
-        u = T[:3, :3].T @ n  # the direction in the obstacle's frame
+        u = directions @ T[:3, :3]  # the directions in the obstacle's frame
         shape = self.obstacles[o].shape
-        base = float(T[:3, 3] @ n)
+        base = directions @ T[:3, 3]
         if isinstance(shape, Box):
-            return base + 0.5 * float(np.abs(u) @ np.asarray(shape.size))
+            return base + 0.5 * np.abs(u) @ np.asarray(shape.size)
         if isinstance(shape, Sphere):
-            return base + shape.radius * float(np.linalg.norm(u))
+            return base + shape.radius * np.linalg.norm(u, axis=1)
         if isinstance(shape, Cylinder):
-            radial = float(np.hypot(u[0], u[1]))
-            return base + shape.radius * radial + 0.5 * shape.length * abs(float(u[2]))
+            return base + shape.radius * np.hypot(u[:, 0], u[:, 1]) + 0.5 * shape.length * np.abs(u[:, 2])
         if isinstance(shape, Capsule):
-            return base + shape.radius * float(np.linalg.norm(u)) + 0.5 * shape.length * abs(float(u[2]))
-        return base + float((shape.vertices @ u).max())
+            return base + shape.radius * np.linalg.norm(u, axis=1) + 0.5 * shape.length * np.abs(u[:, 2])
+        return base + (u @ shape.vertices.T).max(axis=1)
 
     @staticmethod
-    def _swept_from_end(hull, contacts, ends):
+    def _swept_from_end(hull, contacts, entries, heights):
         """The swept row of a hull from a discrete contact of the same pair at one of its ends,
         when that contact is also the hull's answer; else None.
 
@@ -416,30 +418,38 @@ class CollisionWorld:
         `_swept_exact` applies with FCL's discrete answer (d, n): when no point of the other
         end reaches further along -n, the hull's distance, witnesses and normal are the
         body's, and the witness lies wholly at that end (alpha 1 at q_k, 0 at q_{k+1}).
-        Returns (d, point, other_point, normal, alpha, point_next).
+        `entries` are the pair's (normal, end, row) and `heights` (2V, G) the hull's points
+        along each normal. Returns (d, point, other_point, normal, alpha, point_next).
         """
-        if not ends:
-            return None
         V = len(hull.points) // 2
-        for side, i in sorted(ends, key=lambda e: contacts.distance[e[1]]):
-            n = contacts.normal[i]
-            h = hull.points @ n
-            own, other = (h[:V], h[V:]) if side == 0 else (h[V:], h[:V])
+        ends = sorted((contacts.distance[i], g, side, i) for g, (_, side, i) in enumerate(entries) if side is not None)
+        for _, g, side, i in ends:
+            own, other = (heights[:V, g], heights[V:, g]) if side == 0 else (heights[V:, g], heights[:V, g])
             if other.min() >= own.min() - _SWEPT_CERTIFICATE:
                 pa = contacts.point[i]
                 there = hull.at_other_pose(pa, side)
                 w0, w1 = (pa, there) if side == 0 else (there, pa)
-                return contacts.distance[i], w0, contacts.other_point[i], n, 1.0 - side, w1
+                return contacts.distance[i], w0, contacts.other_point[i], contacts.normal[i], 1.0 - side, w1
         return None
 
-    def _swept_exact(self, hull, o, local, guesses, fallback, query_distance):
-        """FCL distance, witnesses and normal of a swept hull and obstacle o, from a subset of
-        the hull's points that is certified to give the same answer.
+    def _near_box(self, points, o):
+        """Mask of the points (P, 3) within `_SWEPT_BAND` of the one nearest obstacle o's box."""
+        T = self._obs_pose[o]
+        local = (points - T[:3, 3]) @ T[:3, :3]
+        lo, hi = self._obs_bounds[o]
+        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
+        inside = np.minimum((local - lo).min(axis=1), (hi - local).min(axis=1))
+        signed = np.where(outside > 0, outside, -inside)
+        return signed <= signed.min() + _SWEPT_BAND
 
-        FCL gets only the points near the obstacle: those within `_SWEPT_BAND` of the lowest
-        point along each guessed normal (or, without a guess, of the point nearest the
-        obstacle's box, `local`: the points in its frame). The answer (d, n) on the subset's
-        hull is that of the whole hull when the whole set reaches no further along -n than the
+    def _swept_exact(self, hull, o, select, fallback):
+        """FCL distance, witnesses and normal of a swept hull and obstacle o, from the subset
+        `select` (mask) of the hull's points, certified to give the same answer.
+
+        The subset holds the points near the obstacle: within `_SWEPT_BAND` of the lowest
+        along one of the pair's contact normals at the segment's ends and midpoint (or, with
+        none, of the point nearest the obstacle's box). The answer (d, n) on the subset's hull
+        is that of the whole hull when the whole set reaches no further along -n than the
         subset (same support value h(-n)): for separated bodies the plane through the witness
         then supports both hulls, and for penetrating ones EPA's depth along n is attained by
         both while the whole hull cannot penetrate less than its subset's. Otherwise the band
@@ -447,17 +457,6 @@ class CollisionWorld:
         whole set.
         """
         points = hull.points
-        if guesses:
-            select = np.zeros(len(points), dtype=bool)
-            for g in guesses:
-                h = points @ g
-                select |= h <= h.min() + _SWEPT_BAND
-        else:
-            lo, hi = self._obs_bounds[o]
-            outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
-            inside = np.minimum((local - lo).min(axis=1), (hi - local).min(axis=1))
-            signed = np.where(outside > 0, outside, -inside)
-            select = signed <= signed.min() + _SWEPT_BAND
         for _ in range(3):
             if select.sum() >= 0.75 * len(points):
                 break
