@@ -161,7 +161,7 @@ def run(args) -> list:
                 out[i].append({
                     "case": f"{name}:{label}", "ms": 1000 * float(np.median(times[i])), "calls": int(calls),
                     "convex": counts["convex"], "qhull": counts["qhull"], "vertices": counts["vertices"],
-                    "rows": int(len(h)), "violation": float(np.maximum(h, 0).sum()),
+                    "rows": len(h), "violation": float(np.maximum(h, 0).sum()),
                     "residuals": sorted(float(v) for v in h),
                     "ms_discrete": 1000 * counts["t_discrete"], "ms_swept": 1000 * counts["t_swept"],
                 })

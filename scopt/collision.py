@@ -184,7 +184,6 @@ class CollisionWorld:
         """As `distances`, from precomputed link frames (M, L, 4, 4)."""
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
-        M = poses.shape[0]
         # Per pair: waypoint, body, other body, obstacle, distance, witnesses, fallback normal.
         cfg, bod, oth, obs, dist, pa_l, pb_l = [], [], [], [], [], [], []
         normals = {}  # row -> exact normal (closed-form pairs)
@@ -287,7 +286,6 @@ class CollisionWorld:
         S, P = M - 1, len(self.world_pairs)
         s_idx, p_idx = np.divmod(np.arange(S * P), P)
         b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
-        c0, c1 = centres[s_idx, b_idx], centres[s_idx + 1, b_idx]
         radius = self._body_radius + 0.5 * np.linalg.norm(centres[1:] - centres[:-1], axis=2)  # (S, B)
         gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
         excess = self._hull_excess[b_idx]

@@ -270,7 +270,7 @@ def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
             direction = rng.normal(size=14)
             direction /= np.linalg.norm(direction)
 
-            def swept(t):
+            def swept(t, Q=Q, direction=direction, key=key):
                 c = world.swept_distances(Q + t * direction.reshape(2, 7), 0.1)
                 return c.distance[[(c.body[j], c.obstacle[j]) for j in range(len(c))].index(key)]
 
