@@ -14,11 +14,15 @@ from dataclasses import dataclass, field
 
 import fcl
 import numpy as np
+from scipy.optimize import nnls
 
 from .errors import ModelError, UnknownNameError
-from .geometry import Shape, Sphere, fcl_convex, hull_triangles, pose_matrix
+from .geometry import Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+_FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
+_SWEPT_BAND = 0.005  # m: points this close to the lowest along a guessed normal go to FCL
+_SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +137,7 @@ class CollisionWorld:
         self.self_pairs = np.array(
             [(a, b) for ai, a in enumerate(self.body_indices) for b in self.body_indices[ai + 1:]
              if frozenset((bodies[a].link, bodies[b].link)) in link_pairs], dtype=int).reshape(-1, 2)
+        self._swept_models = {}
         self.exact_calls = 0  # running count of exact FCL distance calls
 
     # ----------------------------------------------------------------- poses
@@ -142,15 +147,7 @@ class CollisionWorld:
         return frames[:, self._body_link] @ self._body_origin
 
     def _sphere_centres(self, poses):
-        return np.einsum("mbij,bj->mbi", poses[..., :3, :3], self._body_centre) + poses[..., :3, 3]
-
-    def _obstacle_gap(self, centres, radius, obstacle_index):
-        """Lower bound (K,) on the distance between spheres (K, 3)/(K,) and obstacle boxes (K,)."""
-        T = self._obs_pose[obstacle_index]
-        local = np.einsum("kji,kj->ki", T[:, :3, :3], centres - T[:, :3, 3])
-        lo, hi = self._obs_bounds[obstacle_index, 0], self._obs_bounds[obstacle_index, 1]
-        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
-        return outside - radius
+        return (poses[..., :3, :3] @ self._body_centre[:, :, None])[..., 0] + poses[..., :3, 3]
 
     # ----------------------------------------------------------------- exact queries
 
@@ -163,6 +160,7 @@ class CollisionWorld:
 
     @staticmethod
     def _normal(d, pa, pb, fallback):
+        """Unit normal from pb to pa (flipped when penetrating); `fallback` when they touch."""
         v = pa - pb
         norm = np.linalg.norm(v)
         if norm > 1e-9:
@@ -189,39 +187,78 @@ class CollisionWorld:
         """As `distances`, from precomputed link frames (M, L, 4, 4)."""
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
-        M = poses.shape[0]
-        rows = []
+        # Per pair: waypoint, body, other body, obstacle, distance, witnesses, fallback normal.
+        cfg, bod, oth, obs, dist, pa_l, pb_l = [], [], [], [], [], [], []
+        normals = {}  # row -> exact normal (closed-form pairs)
+        fallback = []
+        posed = np.full(len(self._body_fcl), -1)  # waypoint each body's FCL object is posed at
+        result = fcl.DistanceResult()
+        exact = 0
         if world and len(self.world_pairs):
-            m_idx, p_idx = np.divmod(np.arange(M * len(self.world_pairs)), len(self.world_pairs))
-            b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
-            gap = self._obstacle_gap(centres[m_idx, b_idx], self._body_radius[b_idx], o_idx)
-            for k in np.nonzero(gap < query_distance)[0]:
-                m, b, o = m_idx[k], b_idx[k], o_idx[k]
+            gap = self._world_gap(centres)  # (M, B, O), inf for unchecked pairs
+            for m, b, o in zip(*(x.tolist() for x in np.nonzero(gap < query_distance))):
+                exact += 1
                 if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
                                                         self.obstacles[o].shape, self._obs_pose[o])
-                    self.exact_calls += 1
+                    if d < query_distance:
+                        normals[len(dist)] = n
                 else:
-                    d, pa, pb = self._exact(self._set_pose(b, poses[m, b]), self._obs_fcl[o])
-                    n = None
+                    if posed[b] != m:
+                        self._set_pose(b, poses[m, b])
+                        posed[b] = m
+                    result.min_distance = _FAR
+                    d = fcl.distance(self._body_fcl[b], self._obs_fcl[o], _REQUEST, result)
+                    pa, pb = result.nearest_points
                 if d < query_distance:
-                    if n is None:
-                        n = self._normal(d, pa, pb, centres[m, b] - self._obs_pose[o, :3, 3])
-                    rows.append((m, b, -1, o, d, pa, pb, n))
+                    cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
+                    pa_l.append(pa), pb_l.append(pb)
+                    fallback.append(centres[m, b] - self._obs_pose[o, :3, 3])
         if self_collision and len(self.self_pairs):
-            m_idx, p_idx = np.divmod(np.arange(M * len(self.self_pairs)), len(self.self_pairs))
-            a_idx, c_idx = self.self_pairs[p_idx, 0], self.self_pairs[p_idx, 1]
-            gap = (np.linalg.norm(centres[m_idx, a_idx] - centres[m_idx, c_idx], axis=1)
-                   - self._body_radius[a_idx] - self._body_radius[c_idx])
-            for k in np.nonzero(gap < query_distance)[0]:
-                m, a, c = m_idx[k], a_idx[k], c_idx[k]
-                obj_a = self._set_pose(a, poses[m, a])
-                obj_c = self._set_pose(c, poses[m, c])
-                d, pa, pc = self._exact(obj_a, obj_c)
+            a_idx, c_idx = self.self_pairs[:, 0], self.self_pairs[:, 1]
+            gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
+                   - self._body_radius[a_idx] - self._body_radius[c_idx])  # (M, pairs)
+            m_sel, p_sel = np.nonzero(gap < query_distance)
+            for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
+                exact += 1
+                if posed[a] != m:
+                    self._set_pose(a, poses[m, a])
+                    posed[a] = m
+                if posed[c] != m:
+                    self._set_pose(c, poses[m, c])
+                    posed[c] = m
+                result.min_distance = _FAR
+                d = fcl.distance(self._body_fcl[a], self._body_fcl[c], _REQUEST, result)
                 if d < query_distance:
-                    n = self._normal(d, pa, pc, centres[m, a] - centres[m, c])
-                    rows.append((m, a, c, -1, d, pa, pc, n))
-        return _rows_to_set(rows, swept=False)
+                    pa, pc = result.nearest_points
+                    cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
+                    pa_l.append(pa), pb_l.append(pc)
+                    fallback.append(centres[m, a] - centres[m, c])
+        self.exact_calls += exact
+        if not dist:
+            return ContactSet.empty(False)
+        d = np.array(dist)
+        pa, pb = np.array(pa_l), np.array(pb_l)
+        n = _normals(d, pa, pb, np.array(fallback))
+        for i, ni in normals.items():
+            n[i] = ni
+        return ContactSet(np.array(cfg), np.array(bod), np.array(oth), np.array(obs), d, pa, pb, n,
+                          np.ones(len(d)), pa.copy(), False)
+
+    def _world_gap(self, centres, radius=None) -> np.ndarray:
+        """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres
+        (M, B, 3), radii (M, B), default the bodies' own) to every obstacle's box; inf where
+        the pair is not checked."""
+        M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
+        R, t = self._obs_pose[:, :3, :3], self._obs_pose[:, :3, 3]
+        # local_i = sum_j (c - t)_j R_ji for every obstacle at once: one (M B, 3) x (3, 3 O) product.
+        local = (centres.reshape(-1, 3) @ R.transpose(1, 0, 2).reshape(3, 3 * O)).reshape(M, B, O, 3)
+        local -= np.einsum("oj,oji->oi", t, R)
+        lo, hi = self._obs_bounds[:, 0], self._obs_bounds[:, 1]
+        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=3)
+        gap = outside - (self._body_radius[None, :, None] if radius is None else radius[:, :, None])
+        gap[:, self._pair_id[:, :len(self.obstacles)] < 0] = np.inf
+        return gap
 
     def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
@@ -252,9 +289,8 @@ class CollisionWorld:
         S, P = M - 1, len(self.world_pairs)
         s_idx, p_idx = np.divmod(np.arange(S * P), P)
         b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
-        c0, c1 = centres[s_idx, b_idx], centres[s_idx + 1, b_idx]
-        radius = self._body_radius[b_idx] + 0.5 * np.linalg.norm(c1 - c0, axis=1)
-        gap = self._obstacle_gap(0.5 * (c0 + c1), radius, o_idx)
+        radius = self._body_radius + 0.5 * np.linalg.norm(centres[1:] - centres[:-1], axis=2)  # (S, B)
+        gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
         excess = self._hull_excess[b_idx]
         if discrete is not None:
             contacts, used_query = discrete
@@ -268,35 +304,181 @@ class CollisionWorld:
             bound = self._pair_bounds(contacts, used_query, S)
             motion = np.maximum(self._hull_motion(poses[:-1], mid_poses), self._hull_motion(mid_poses, poses[1:]))
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
-        rows = []
-        hulls, points = {}, {}
-        bodies = self.robot.collision_bodies
-        for k in np.nonzero(gap < query_distance)[0]:
-            s, b, o = s_idx[k], b_idx[k], o_idx[k]
-            T0, T1 = poses[s, b], poses[s + 1, b]
-            key = (s, b)
-            if key not in points:
-                hp = bodies[b].hull_points
-                points[key] = np.vstack([hp @ T0[:3, :3].T + T0[:3, 3], hp @ T1[:3, :3].T + T1[:3, 3]])
-            # Separation of the hull's points from the obstacle's box along the box's own axes:
-            # a lower bound on the hull's distance that costs no hull (tight for boards and walls).
-            To = self._obs_pose[o]
-            local = (points[key] - To[:3, 3]) @ To[:3, :3]
-            lo, hi = self._obs_bounds[o]
-            separation = max(float(np.max(lo - local.max(axis=0))), float(np.max(local.min(axis=0) - hi)))
-            if separation - self._hull_excess[b] >= query_distance:
+        # Contact normals of the same pair at the segment's ends and midpoint: where the
+        # swept hull's closest feature is likely to face (see `_swept_exact`).
+        # (segment, body, obstacle) -> [(normal, end of the segment (0, 1; None: midpoint), row)]
+        near: dict = {}
+        for contacts, offsets in ((discrete[0] if discrete is not None else None, (0, -1)),
+                                  (midpoints[1] if midpoints is not None else None, (None,))):
+            if contacts is None:
                 continue
+            for i in np.nonzero(contacts.obstacle >= 0)[0].tolist():
+                for off in offsets:
+                    key = (int(contacts.config[i]) + (off or 0), int(contacts.body[i]), int(contacts.obstacle[i]))
+                    near.setdefault(key, []).append((contacts.normal[i], None if off is None else -off, i))
+        cand = np.nonzero(gap < query_distance)[0]
+        cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]
+        bodies = self.robot.collision_bodies
+        moved = np.abs(poses[1:] - poses[:-1]).max(axis=(2, 3)) >= 1e-12  # (S, B)
+        # Hull points of every candidate segment of a polytope body (body by body, in one go),
+        # and their separation from the candidate obstacle's box along the box's own axes: a
+        # lower bound on the hull's distance that needs no FCL object (tight for boards, walls).
+        keep = np.ones(len(cand), dtype=bool)
+        points = {}
+        for b in np.unique(cb).tolist():
+            sel = np.nonzero((cb == b) & moved[cs, b])[0]
+            if isinstance(bodies[b].shape, Sphere) or not len(sel):
+                continue
+            vertices = self._swept_model(b)
+            segs, inverse = np.unique(cs[sel], return_inverse=True)
+            T0, T1 = poses[segs, b], poses[segs + 1, b]
+            pts = np.concatenate([vertices @ T0[:, :3, :3].transpose(0, 2, 1) + T0[:, None, :3, 3],
+                                  vertices @ T1[:, :3, :3].transpose(0, 2, 1) + T1[:, None, :3, 3]], axis=1)
+            To = self._obs_pose[co[sel]]
+            # The points in each obstacle's frame, coordinates first: (K, 3, 2V).
+            local = np.matmul(To[:, :3, :3].transpose(0, 2, 1), pts[inverse].transpose(0, 2, 1))
+            local -= np.einsum("kji,kj->ki", To[:, :3, :3], To[:, :3, 3])[:, :, None]
+            lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
+            separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
+            keep[sel] = separation - self._hull_excess[b] < query_distance
+            for g, seg in enumerate(segs.tolist()):
+                points[seg, b] = pts[g]
+        # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their
+        # discrete answers are answers for their points at one pose.
+        exact_ends = [body.shape.hull_is_shape for body in bodies]
+        rows = []
+        hulls = {}
+        for j in np.nonzero(keep)[0].tolist():
+            s, b, o = int(cs[j]), int(cb[j]), int(co[j])
+            fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - self._obs_pose[o, :3, 3]
+            key = (s, b)
             if key not in hulls:
-                hulls[key] = _SweptHull.build(bodies[b], T0, T1)
+                hulls[key] = (None if not moved[s, b] else _SweptHull.of_points(points[key], poses[s, b], poses[s + 1, b])
+                              if key in points else _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b]))
             hull = hulls[key]
-            obj = hull.fcl_object if hull is not None else self._set_pose(b, T0)  # None: the body did not move
-            d, pa, pb = self._exact(obj, self._obs_fcl[o])
+            if hull is None:  # the body did not move
+                d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
+                if d < query_distance:
+                    rows.append((s, b, -1, o, d, pa, pb, self._normal(d, pa, pb, fallback), 1.0, pa))
+                continue
+            if hull.capsule is not None:
+                d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
+                n = self._normal(d, pa, pb, fallback) if d < query_distance else None
+            else:
+                entries = near.get((s, b, o), ())
+                if entries:
+                    normals = np.array([e[0] for e in entries])  # (G, 3)
+                    heights = hull.points @ normals.T  # (2V, G)
+                    lowest = heights.min(axis=0)
+                    # A separating axis along a contact normal: no FCL needed beyond the query.
+                    if float((lowest - self._support_many(o, normals)).max()) >= query_distance:
+                        continue
+                    end = self._swept_from_end(hull, discrete[0], entries, heights) if exact_ends[b] else None
+                    if end is not None:  # the hull reaches no closer than the body at one end
+                        if end[0] < query_distance:
+                            rows.append((s, b, -1, o, *end))
+                        continue
+                    select = (heights <= lowest + _SWEPT_BAND).any(axis=1)
+                else:
+                    select = self._near_box(hull.points, o)
+                d, pa, pb, n = self._swept_exact(hull, o, select, fallback)
             if d >= query_distance:
                 continue
-            n = self._normal(d, pa, pb, 0.5 * (c0[k] + c1[k]) - self._obs_pose[o, :3, 3])
-            alpha, w0, w1 = hull.split(pa, n) if hull is not None else (1.0, pa, pa)
+            alpha, w0, w1 = hull.split(pa, n)
             rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
         return _rows_to_set(rows, swept=True)
+
+    def _support(self, o, n) -> float:
+        """Support value max_x n.x of obstacle o over its shape, for a world direction n (3,)."""
+        return float(self._support_many(o, np.asarray(n, float)[None])[0])
+
+    def _support_many(self, o, directions) -> np.ndarray:
+        """Support values (G,) of obstacle o along world directions (G, 3), exact for every
+        shape. With them, min_p n.p - max_x n.x is a lower bound on any convex body's distance
+        to the obstacle (a separating axis)."""
+        T = self._obs_pose[o]
+        u = directions @ T[:3, :3]  # the directions in the obstacle's frame
+        return directions @ T[:3, 3] + self.obstacles[o].shape.support(u)
+
+    @staticmethod
+    def _swept_from_end(hull, contacts, entries, heights):
+        """The swept row of a hull from a discrete contact of the same pair at one of its ends,
+        when that contact is also the hull's answer; else None.
+
+        The body at that end is a subset of the hull's points, so the subset test of
+        `_swept_exact` applies with FCL's discrete answer (d, n): when no point of the other
+        end reaches further along -n, the hull's distance, witnesses and normal are the
+        body's, and the witness lies wholly at that end (alpha 1 at q_k, 0 at q_{k+1}).
+        `entries` are the pair's (normal, end, row) and `heights` (2V, G) the hull's points
+        along each normal. Returns (d, point, other_point, normal, alpha, point_next).
+        """
+        V = len(hull.points) // 2
+        ends = sorted((contacts.distance[i], g, side, i) for g, (_, side, i) in enumerate(entries) if side is not None)
+        for _, g, side, i in ends:
+            own, other = (heights[:V, g], heights[V:, g]) if side == 0 else (heights[V:, g], heights[:V, g])
+            if other.min() >= own.min() - _SWEPT_CERTIFICATE:
+                pa = contacts.point[i]
+                there = hull.at_other_pose(pa, side)
+                w0, w1 = (pa, there) if side == 0 else (there, pa)
+                return contacts.distance[i], w0, contacts.other_point[i], contacts.normal[i], 1.0 - side, w1
+        return None
+
+    def _near_box(self, points, o):
+        """Mask of the points (P, 3) within `_SWEPT_BAND` of the one nearest obstacle o's box."""
+        T = self._obs_pose[o]
+        local = (points - T[:3, 3]) @ T[:3, :3]
+        lo, hi = self._obs_bounds[o]
+        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
+        inside = np.minimum((local - lo).min(axis=1), (hi - local).min(axis=1))
+        signed = np.where(outside > 0, outside, -inside)
+        return signed <= signed.min() + _SWEPT_BAND
+
+    def _swept_exact(self, hull, o, select, fallback):
+        """FCL distance, witnesses and normal of a swept hull and obstacle o, from the subset
+        `select` (mask) of the hull's points, certified to give the same answer.
+
+        The subset holds the points near the obstacle: within `_SWEPT_BAND` of the lowest
+        along one of the pair's contact normals at the segment's ends and midpoint (or, with
+        none, of the point nearest the obstacle's box). The answer (d, n) on the subset's hull
+        is that of the whole hull when the whole set reaches no further along -n than the
+        subset (same support value h(-n)): for separated bodies the plane through the witness
+        then supports both hulls, and for penetrating ones EPA's depth along n is attained by
+        both while the whole hull cannot penetrate less than its subset's. Otherwise the band
+        is widened around the normal found and FCL is asked again; the last resort is the
+        whole set.
+        """
+        points = hull.points
+        for _ in range(3):
+            if select.sum() >= 0.75 * len(points):
+                break
+            obj = fcl.CollisionObject(fcl_convex_points(points[select]), fcl.Transform())
+            d, pa, pb = self._exact(obj, self._obs_fcl[o])
+            if np.linalg.norm(pa - pb) < 1e-9:  # touching: no normal to certify with
+                break
+            n = self._normal(d, pa, pb, fallback)
+            h = points @ n
+            if h.min() >= h[select].min() - _SWEPT_CERTIFICATE:
+                return d, pa, pb, n
+            select |= h <= h.min() + _SWEPT_BAND
+        d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
+        return d, pa, pb, self._normal(d, pa, pb, fallback)
+
+    def _swept_model(self, b):
+        """The vertices (V, 3) of the hull of body b's `hull_points` (shape frame), found once
+        per body; () for a sphere (its swept hull is a capsule)."""
+        model = self._swept_models.get(b)
+        if model is None:
+            body = self.robot.collision_bodies[b]
+            if isinstance(body.shape, Sphere):
+                model = ()
+            else:
+                try:
+                    used = hull_triangles(body.hull_points)[0]
+                except ValueError:  # flat: every point may be a vertex
+                    used = np.arange(len(body.hull_points))
+                model = np.ascontiguousarray(body.hull_points[used])
+            self._swept_models[b] = model
+        return model
 
     def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
         """Lower bounds (M, P) on every world pair's distance from a discrete query's result."""
@@ -313,9 +495,8 @@ class CollisionWorld:
         A point at distance <= r from the bounding-sphere centre c moves by at most
         |c_b - c_a| + 2 sin(theta / 2) r, theta the rotation angle between the poses.
         """
-        ca = np.einsum("mbij,bj->mbi", poses_a[..., :3, :3], self._body_centre) + poses_a[..., :3, 3]
-        cb = np.einsum("mbij,bj->mbi", poses_b[..., :3, :3], self._body_centre) + poses_b[..., :3, 3]
-        cos_theta = 0.5 * (np.einsum("mbij,mbij->mb", poses_a[..., :3, :3], poses_b[..., :3, :3]) - 1.0)
+        ca, cb = self._sphere_centres(poses_a), self._sphere_centres(poses_b)
+        cos_theta = 0.5 * ((poses_a[..., :3, :3] * poses_b[..., :3, :3]).sum(axis=(2, 3)) - 1.0)
         chord = np.sqrt(np.clip(2.0 - 2.0 * cos_theta, 0.0, 4.0))  # = 2 sin(theta / 2)
         return np.linalg.norm(cb - ca, axis=-1) + chord * self._body_radius
 
@@ -335,6 +516,20 @@ class CollisionWorld:
         ok = np.ones(len(q), dtype=bool)
         ok[contacts.config[contacts.distance < margin]] = False
         return ok
+
+
+def _normals(d, pa, pb, fallback) -> np.ndarray:
+    """`CollisionWorld._normal` for many pairs: d (P,), pa, pb, fallback (P, 3)."""
+    v = pa - pb
+    norm = np.sqrt(np.einsum("pi,pi->p", v, v))
+    ok = norm > 1e-9
+    n = v / np.where(ok, norm, 1.0)[:, None]
+    n[ok & (d < 0)] *= -1.0
+    if not ok.all():
+        f = fallback[~ok]
+        fn = np.sqrt(np.einsum("pi,pi->p", f, f))
+        n[~ok] = np.where((fn > 1e-12)[:, None], f / np.where(fn > 1e-12, fn, 1.0)[:, None], [0.0, 0.0, 1.0])
+    return n
 
 
 def _sphere_to_primitive(centre, radius, shape, pose):
@@ -377,21 +572,30 @@ class _SweptHull:
     """The convex hull of one body at two poses, as an FCL object, with the bookkeeping to
     split a witness point on it between the two poses.
 
-    A witness p on the hull's boundary lies in one of its triangles: p = sum_i l_i v_i, each
-    vertex v_i taken from the body at q_k or at q_{k+1}. Then alpha = sum of the l_i of the
-    q_k vertices, and p0, p1 are the l-weighted means of each pose's vertices: the gradient
-    alpha n^T J(q_k, p0) + (1 - alpha) n^T J(q_{k+1}, p1) is the exact derivative of the
-    swept distance while the closest feature stays the same (TrajOpt, Schulman et al. 2014,
-    sec. V, does the same with support points).
+    `points` are the body's hull vertices at both poses; FCL gets them (or a certified
+    subset, see `CollisionWorld._swept_exact`) as a bare point set, since GJK and EPA need
+    only the support function, so no triangulation is ever built.
+
+    Splitting (TrajOpt, Schulman et al. 2014, sec. V, with support points): the witness p on
+    the hull lies in the hull's face whose outward normal is -n (n: the contact normal, from
+    the obstacle to the robot), i.e. p = sum_i l_i v_i over the points v_i of the set on the
+    supporting plane, l >= 0, sum l = 1, found by a small non-negative least squares. Then
+    alpha = sum of the l_i of the pose-0 points, and p0, p1 are the l-weighted means of each
+    pose's points: the gradient alpha n^T J(q_k, p0) + (1 - alpha) n^T J(q_{k+1}, p1) is the
+    derivative of the swept distance while the closest feature stays the same.
     """
 
-    __slots__ = ("fcl_object", "vertices", "first", "triangles", "planes", "capsule")
+    __slots__ = ("points", "first", "poses", "capsule", "_object")
 
     @staticmethod
-    def build(body, T0, T1):
+    def build(body, model, T0, T1):
+        """The hull of `body` between poses T0 and T1 (model: `CollisionWorld._swept_model`);
+        None when the body does not move."""
         if np.abs(T1 - T0).max() < 1e-12:
             return None
         h = _SweptHull()
+        h.poses = (T0, T1)
+        h._object = None
         if isinstance(body.shape, Sphere):  # exact: a capsule between the two centres
             a = T0[:3, :3] @ body.sphere_center + T0[:3, 3]
             b = T1[:3, :3] @ body.sphere_center + T1[:3, 3]
@@ -399,23 +603,26 @@ class _SweptHull:
             if length < 1e-12:
                 return None
             R = _rotation_z_to((b - a) / length)
-            h.fcl_object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
+            h._object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
             h.capsule = (a, b, body.shape.radius)
             return h
-        pts0 = body.hull_points @ T0[:3, :3].T + T0[:3, 3]
-        pts1 = body.hull_points @ T1[:3, :3].T + T1[:3, 3]
-        points = np.vstack([pts0, pts1])
-        try:
-            used, tri, planes = hull_triangles(points)
-        except ValueError:
-            return None
-        h.vertices = np.ascontiguousarray(points[used])
-        h.first = used < len(pts0)
-        h.triangles = tri
-        h.planes = planes  # (F, 4): outward normal and offset
-        h.capsule = None
-        h.fcl_object = fcl.CollisionObject(fcl_convex(h.vertices, tri), fcl.Transform())
+        return _SweptHull.of_points(np.concatenate([model @ T0[:3, :3].T + T0[:3, 3], model @ T1[:3, :3].T + T1[:3, 3]]),
+                                    T0, T1)
+
+    @staticmethod
+    def of_points(points, T0, T1):
+        """The hull of a body whose hull vertices at T0 and T1 are `points` (2V, 3), in that order."""
+        h = _SweptHull()
+        h.poses, h._object, h.capsule = (T0, T1), None, None
+        h.points = points
+        h.first = np.arange(len(points)) < len(points) // 2
         return h
+
+    def fcl_object(self):
+        """The FCL collision object of the hull (built on first use)."""
+        if self._object is None:
+            self._object = fcl.CollisionObject(fcl_convex_points(self.points), fcl.Transform())
+        return self._object
 
     def split(self, witness: np.ndarray, normal: np.ndarray):
         """(alpha, p0, p1) for a witness point on the hull; see the class docstring."""
@@ -425,38 +632,51 @@ class _SweptHull:
             centre = witness + r * normal  # the witness sits r below the closest centre
             t = float(np.clip((centre - a) @ axis / (axis @ axis), 0.0, 1.0))
             return 1.0 - t, a - r * normal, b - r * normal
-        # The triangle that holds the witness: on its plane, inside its edges. A flat face of
-        # the hull is split into many coplanar triangles, so look at all of them.
-        plane_gap = np.abs(self.planes[:, :3] @ witness + self.planes[:, 3])
-        near = np.nonzero(plane_gap <= plane_gap.min() + 1e-6)[0]
-        candidates = np.union1d(near, np.argsort(plane_gap)[:8])
-        tri = self.vertices[self.triangles[candidates]]  # (C, 3, 3)
-        lam = _barycentric_many(witness, tri[:, 0], tri[:, 1], tri[:, 2])  # (C, 3)
-        err = plane_gap[candidates] + np.maximum(0.0, -lam.min(axis=1))
-        i = int(np.argmin(err))
-        f = candidates[i]
-        lam = np.clip(lam[i], 0.0, None)
-        lam = lam / max(lam.sum(), 1e-15)
-        idx = self.triangles[f]
-        from_first = self.first[idx]
-        alpha = float(lam[from_first].sum())
-        verts = self.vertices[idx]
-        p0 = (lam[from_first] @ verts[from_first]) / alpha if alpha > 1e-12 else verts[from_first][0] if from_first.any() else witness
-        p1 = ((lam[~from_first] @ verts[~from_first]) / (1 - alpha) if alpha < 1 - 1e-12
-              else verts[~from_first][0] if (~from_first).any() else witness)
+        height = self.points @ normal  # the witness side of the hull minimizes n.p
+        lowest = height.min()
+        lam = idx = None
+        for tol in (1e-6, 1e-4, 1e-3):
+            idx = np.nonzero(height <= lowest + tol)[0]
+            lam, err = _convex_weights(self.points[idx], witness)
+            if err <= 1e-6:
+                break
+        else:  # an unreliable normal (touching bodies): the nearest points reproduce the witness
+            idx = np.sort(np.argsort(np.linalg.norm(self.points - witness, axis=1), kind="stable")[:8])
+            lam, err = _convex_weights(self.points[idx], witness)
+        first = self.first[idx]
+        alpha = float(lam[first].sum())
+        pts = self.points[idx]
+        p0 = (lam[first] @ pts[first]) / alpha if alpha > 1e-12 else None
+        p1 = (lam[~first] @ pts[~first]) / (1.0 - alpha) if alpha < 1.0 - 1e-12 else None
+        # A pose without weight: the same body point at that pose (it carries no gradient).
+        if p0 is None:
+            p0 = self.at_other_pose(p1, 1)
+        if p1 is None:
+            p1 = self.at_other_pose(p0, 0)
         return alpha, p0, p1
 
-
-def _barycentric_many(p, a, b, c) -> np.ndarray:
-    """Barycentric coordinates (C, 3) of p's projection onto each triangle (a, b, c: (C, 3))."""
-    v0, v1, v2 = b - a, c - a, p[None, :] - a
-    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-    denom = d00 * d11 - d01 * d01
-    ok = np.abs(denom) > 1e-18
-    denom = np.where(ok, denom, 1.0)
-    v = np.where(ok, (d11 * d20 - d01 * d21) / denom, 0.0)
-    w = np.where(ok, (d00 * d21 - d01 * d20) / denom, 0.0)
-    return np.stack([1.0 - v - w, v, w], axis=1)
+    def at_other_pose(self, point, side: int):
+        """Where the body point at `point` (world, on pose `side`: 0 or 1) is at the other pose."""
+        Ta, Tb = self.poses if side == 0 else self.poses[::-1]
+        return Tb[:3, :3] @ (Ta[:3, :3].T @ (point - Ta[:3, 3])) + Tb[:3, 3]
 
 
+def _convex_weights(points: np.ndarray, target: np.ndarray):
+    """Weights l >= 0, sum l = 1 (K,) with sum l_i points_i closest to target; and the miss, m."""
+    K = len(points)
+    if K == 1:
+        return np.ones(1), float(np.linalg.norm(points[0] - target))
+    D = (points - target).T  # (3, K)
+    if K == 2:
+        e = D[:, 1] - D[:, 0]
+        t = float(np.clip(-(D[:, 0] @ e) / max(e @ e, 1e-300), 0.0, 1.0))
+        lam = np.array([1.0 - t, t])
+    else:
+        scale = max(float(np.abs(D).max()), 1e-12)
+        A = np.vstack([D / scale, np.ones((1, K))])
+        b = np.zeros(4)
+        b[3] = 1.0
+        lam = nnls(A, b)[0]
+        total = lam.sum()
+        lam = lam / total if total > 1e-12 else np.full(K, 1.0 / K)
+    return lam, float(np.linalg.norm(D @ lam))

@@ -131,6 +131,8 @@ class Shape(ABC):
     scene_keys: ClassVar[tuple] = ((), ())
     #: draw its polygon edges (a few large flat faces) rather than a smooth translucent body
     show_edges: ClassVar[bool] = False
+    #: the shape is exactly the convex hull of its `hull_points` (a polytope)
+    hull_is_shape: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -186,6 +188,12 @@ class Shape(ABC):
         the shape, or None when there is no closed form (then FCL's GJK computes it)."""
         return None
 
+    def support(self, directions: np.ndarray) -> np.ndarray:
+        """Support values (G,) max_x u.x over the shape for directions u (G, 3) in its frame, m
+        per unit of u. This default is over `hull_points`, which contain the shape: never
+        below the exact value, so separating-axis bounds built on it stay lower bounds."""
+        return (np.asarray(directions, float) @ self.hull_points().T).max(axis=1)
+
 
 def _float_list(text, count: int) -> tuple:
     values = tuple(float(v) for v in str(text).split())
@@ -223,6 +231,11 @@ class Box(Shape):
     def local_bounds(self) -> np.ndarray:
         h = np.array(self.size) / 2
         return np.stack([-h, h])
+
+    hull_is_shape = True
+
+    def support(self, directions):
+        return 0.5 * np.abs(np.asarray(directions, float)) @ np.asarray(self.size)
 
     def hull_points(self) -> np.ndarray:
         return _box_corners(np.array(self.size) / 2)
@@ -283,6 +296,9 @@ class Sphere(Shape):
     def local_bounds(self) -> np.ndarray:
         r = self.radius
         return np.array([[-r, -r, -r], [r, r, r]])
+
+    def support(self, directions):
+        return self.radius * np.linalg.norm(np.asarray(directions, float), axis=1)
 
     def hull_points(self) -> np.ndarray:
         # A circumscribed icosahedron-like polytope (conservative by < 8 % of the radius).
@@ -350,6 +366,10 @@ class Cylinder(_AxialShape):
         r, h = self.radius, self.length / 2
         return np.array([[-r, -r, -h], [r, r, h]])
 
+    def support(self, directions):
+        u = np.asarray(directions, float)
+        return self.radius * np.hypot(u[:, 0], u[:, 1]) + 0.5 * self.length * np.abs(u[:, 2])
+
     def hull_points(self) -> np.ndarray:
         ring = _circle_polygon(self.radius)
         h = self.length / 2
@@ -402,6 +422,10 @@ class Capsule(_AxialShape):
     def local_bounds(self) -> np.ndarray:
         r, h = self.radius, self.length / 2 + self.radius
         return np.array([[-r, -r, -h], [r, r, h]])
+
+    def support(self, directions):
+        u = np.asarray(directions, float)
+        return self.radius * np.linalg.norm(u, axis=1) + 0.5 * self.length * np.abs(u[:, 2])
 
     def hull_points(self) -> np.ndarray:
         cap = Sphere(self.radius).hull_points()
@@ -480,6 +504,8 @@ class ConvexMesh(Shape):
     def local_bounds(self) -> np.ndarray:
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
 
+    hull_is_shape = True
+
     def hull_points(self) -> np.ndarray:
         return self.vertices
 
@@ -505,6 +531,17 @@ def hull_triangles(points: np.ndarray) -> tuple:
     remap = np.empty(len(points), dtype=np.int64)
     remap[used] = np.arange(len(used))
     return used, remap[hull.simplices], hull.equations
+
+
+def fcl_convex_points(points: np.ndarray) -> fcl.Convex:
+    """FCL convex of a point cloud (P, 3) without faces: the convex hull of the points.
+
+    FCL's GJK and EPA only evaluate the support function, which python-fcl's FCL computes by
+    scanning the vertices; faces are needed by neither (tests/test_collision.py checks this
+    against the qhull-faced hull, penetrating cases included). Points inside the hull are
+    harmless.
+    """
+    return fcl.Convex(np.ascontiguousarray(points, dtype=float), 0, [])
 
 
 def fcl_convex(vertices: np.ndarray, triangles: np.ndarray) -> fcl.Convex:
