@@ -145,10 +145,21 @@ class SCP(Optimizer):
         both = np.concatenate([hinge, absolute])
         return _Iterate(trajectory, x, self.cost(x), float(both.sum()), float(both.max(initial=0.0)))
 
-    def convexify(self, it: _Iterate, mu: float, rho: float) -> ConvexSubproblem:
-        """Linearize every row term at the iterate and assemble its QP (once per convexification)."""
+    def convexify(self, it: _Iterate, mu: float, rho: float, delta: float = np.inf) -> ConvexSubproblem:
+        """Linearize every row term at the iterate and assemble its QP (once per convexification).
+
+        Hinge rows that cannot become positive anywhere in the trust region |x - x0|_inf <=
+        delta (h0 + ||a||_1 delta < 0) are left out: their hinge is zero in the whole box, so
+        the QP and its model are unchanged, only smaller. The box only shrinks until the next
+        convexification, so the rows left out stay out of reach."""
         t0 = time.perf_counter()
         hinge = _stack([p.linearize(it.trajectory) for p in self.terms.penalties], self.nx)
+        if len(hinge.b) and np.isfinite(delta):
+            h0 = hinge.A @ it.x + hinge.b
+            reach = abs(hinge.A).sum(axis=1).A1 * delta
+            keep = np.nonzero(h0 + reach >= 0.0)[0]
+            if len(keep) < len(hinge.b):
+                hinge = type(hinge)(hinge.A[keep], hinge.b[keep])
         equality = _stack([e.linearize(it.trajectory) for e in self.terms.equalities], self.nx)
         t1 = time.perf_counter()
         self.timings["collision_s"] += t1 - t0
@@ -201,7 +212,7 @@ class SCP(Optimizer):
         while status is None:  # penalty loop
             converged_mu = False
             while not converged_mu and status is None:  # convexify
-                sub = self.convexify(it, mu, rho)
+                sub = self.convexify(it, mu, rho, delta)
                 step = self._trust_region(sub, it, mu, delta, deadline, counts, record)
                 status, message, it, delta, converged_mu, sol = step
                 last = sol or last
