@@ -203,6 +203,9 @@ class CollisionWorld:
                                                         self.obstacles[o].shape, self._obs_pose[o])
                     if d < query_distance:
                         normals[len(dist)] = n
+                elif (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None:
+                    d, pa, pb, n = inside  # wholly inside the obstacle: no EPA on a deep penetration
+                    normals[len(dist)] = n
                 else:
                     if posed[b] != m:
                         self._set_pose(b, poses[m, b])
@@ -244,6 +247,22 @@ class CollisionWorld:
             n[i] = ni
         return ContactSet(np.array(cfg), np.array(bod), np.array(oth), np.array(obs), d, pa, pb, n,
                           np.ones(len(d)), pa.copy(), False)
+
+    def _engulfed(self, centre, radius, o):
+        """(distance, robot point, obstacle point, normal) for a body whose bounding sphere
+        (centre (3,) world, radius m) lies wholly inside obstacle o, else None.
+
+        The distance, -(depth - radius), is an upper bound on the body's signed distance (every
+        point of the body is at least that deep), so the pair is reported as the collision it
+        is; the robot point is the sphere's centre (fixed in the link, for the gradient) and
+        the normal the obstacle's outward one at its nearest surface point."""
+        T = self._obs_pose[o]
+        found = self.obstacles[o].shape.engulfed(T[:3, :3].T @ (centre - T[:3, 3]), radius)
+        if found is None:
+            return None
+        depth, normal_local = found
+        n = T[:3, :3] @ normal_local
+        return -(depth - radius), np.array(centre, float), centre + depth * n, n
 
     def _world_gap(self, centres, radius=None) -> np.ndarray:
         """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres

@@ -188,6 +188,17 @@ class Shape(ABC):
         the shape, or None when there is no closed form (then FCL's GJK computes it)."""
         return None
 
+    def engulfed(self, centre: np.ndarray, radius: float):
+        """(depth, outward unit normal) when a sphere (centre (3,) in this shape's frame, m)
+        lies wholly inside the shape: depth is its centre's distance to the surface (>= radius),
+        the normal the surface's at the nearest point. None when it does not (or cannot be
+        told cheaply). FCL's EPA crawls on such deep penetrations (a Panda link inside a
+        100 m sphere: 11 s a call), so the collision layer answers them from this."""
+        closed = self.sphere_distance(np.asarray(centre, float), 0.0)
+        if closed is None or not closed.inside or -closed.distance < radius:
+            return None
+        return -closed.distance, closed.normal
+
     def support(self, directions: np.ndarray) -> np.ndarray:
         """Support values (G,) max_x u.x over the shape for directions u (G, 3) in its frame, m
         per unit of u. This default is over `hull_points`, which contain the shape: never
@@ -505,6 +516,17 @@ class ConvexMesh(Shape):
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
 
     hull_is_shape = True
+
+    def engulfed(self, centre, radius):
+        v = self.vertices
+        a, b, c = v[self.faces[:, 0]], v[self.faces[:, 1]], v[self.faces[:, 2]]
+        normal = np.cross(b - a, c - a)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        height = np.einsum("ij,ij->i", normal, np.asarray(centre, float)[None, :] - a)  # > 0 outside a face
+        k = int(np.argmax(height))
+        if -height[k] < radius:
+            return None
+        return float(-height[k]), normal[k]
 
     def hull_points(self) -> np.ndarray:
         return self.vertices
