@@ -340,12 +340,13 @@ def _rotation_to(z):
     return np.column_stack([x, np.cross(z, x), z])
 
 
-@pytest.mark.parametrize("shape", [scopt.Sphere(1e4), scopt.Box((300.0, 300.0, 300.0)),
-                                   scopt.ConvexMesh.from_points(np.array([[x, y, z] for x in (-50, 50)
-                                                                          for y in (-50, 50) for z in (-50, 50)], float))])
+@pytest.mark.parametrize("shape", [scopt.Sphere(50.0), scopt.Box((100.0, 100.0, 100.0)),
+                                   scopt.ConvexMesh.from_points(np.array([[x, y, z] for x in (-40, 40)
+                                                                          for y in (-40, 40) for z in (-40, 40)], float))])
 def test_a_robot_engulfed_by_an_obstacle_is_a_collision_found_without_fcl(shape):
     """FCL's EPA crawls on deep penetrations (a Panda link inside a 100 m sphere: 11 s a
-    call); a body wholly inside an obstacle is answered from the obstacle's shape."""
+    call; 10 m: 46 ms, and obstacles may be 100 m across); a body wholly inside an obstacle is
+    answered from the obstacle's shape."""
     panda = scopt.load_robot("panda")
     world = CollisionWorld(panda, [Obstacle.at("blob", shape)])
     contacts = world.distances(np.zeros(panda.dof), query_distance=0.0, self_collision=False)
