@@ -48,10 +48,16 @@ class OptionError(ScoptError, ValueError):
         self.option, self.value, self.allowed, self.unknown = option, value, allowed, unknown
         if message is None:
             if unknown:
-                message = f"unknown planner option {option!r}; expected {allowed}"
+                message = f"unknown planner option {_short(option)}; expected {allowed}"
             else:
-                message = f"option {option} = {value!r}: expected {allowed}"
+                message = f"option {option} = {_short(value)}: expected {allowed}"
         super().__init__(message)
+
+
+def _short(value) -> str:
+    """repr(value), cut to 40 characters: a 5000-digit value stays a one-line message."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:30]}... ({len(text)} characters)"
 
 
 class ModelError(ScoptError, ValueError):

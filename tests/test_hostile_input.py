@@ -232,3 +232,31 @@ def test_counts_on_the_command_line_have_limits(tmp_path, capsys, argv):
     scene = scene_with(tmp_path, "")
     assert main([argv[0], str(scene), *argv[1:]]) == 2
     assert argv[1] in error_line(capsys)
+
+
+def test_option_errors_stay_short(tmp_path, capsys):
+    scene = scene_with(tmp_path, "")
+    for assignment in ("max_iterations=1" + "0" * 5000, "x" * 5000 + "=1"):
+        assert main(["plan", str(scene), "--set", assignment]) == 2
+        line = error_line(capsys)
+        assert "0" * 100 not in line and "x" * 100 not in line and "characters" in line
+
+
+def test_integers_beyond_the_float_range_in_options(tmp_path, capsys):
+    huge = "1" + "0" * 400
+    scene = tmp_path / "s.yaml"
+    scene.write_text(POINT + f"planner: {{waypoints: {huge}}}\n")
+    assert main(["plan", str(scene)]) == 2
+    assert "planner.waypoints" in error_line(capsys)
+    plain = scene_with(tmp_path, "", name="plain.yaml")
+    for argv in (["--set", f"waypoints={huge}"], ["--waypoints", huge], ["--seed", huge]):
+        assert main(["plan", str(plain), *argv]) == 2
+        assert argv[0] in error_line(capsys)
+
+
+def test_set_solver_and_the_solver_flag_go_together(tmp_path, capsys):
+    scene = scene_with(tmp_path, "")
+    assert main(["plan", str(scene), "--set", "solver=osqp", "-q"]) == 0
+    assert main(["plan", str(scene), "--set", "solver=osqp", "--solver", "clarabel", "-q"]) == 0
+    assert main(["plan", str(scene), "--set", "solver=nonsense", "-q"]) == 2
+    assert "solver" in error_line(capsys)

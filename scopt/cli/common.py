@@ -98,7 +98,14 @@ def set_options(args) -> dict:
     """The options of every `--set KEY=VALUE`, converted and checked by `scopt.options`."""
     from ..options import parse_option_assignments
 
-    return parse_option_assignments(args.set)
+    options = {}
+    for text in args.set:
+        try:
+            options.update(parse_option_assignments([text]))
+        except OverflowError:  # an integer beyond the float range (scopt.options cannot compare it)
+            raise UsageError(f"--set {text.split('=', 1)[0]}=<a {len(text.split('=', 1)[-1])}-digit number>: "
+                             "beyond the range of every option") from None
+    return options
 
 
 # =========================================================================== argument types
@@ -139,6 +146,17 @@ def bounded_int(high: int):
 
 
 positive_int = bounded_int(1_000_000)
+
+
+def integer(text):
+    """argparse type: an integer of at most 18 digits (the option layer checks its range)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
+    if abs(v) >= 10**18:
+        raise argparse.ArgumentTypeError(f"expected an integer of at most 18 digits, got {len(str(abs(v)))} digits")
+    return v
 
 
 def view_angles(text):

@@ -6,8 +6,8 @@ import argparse
 
 from ..errors import UsageError
 from .common import (EXIT_INVALID, EXIT_OK, add_scene_arguments, add_set_argument, check_output, clearance_text,
-                     distinct_outputs, input_files, load_problem, nonnegative_float, one_line, positive_float,
-                     set_options, write_output, write_picture)
+                     distinct_outputs, input_files, integer, load_problem, nonnegative_float, one_line,
+                     positive_float, set_options, write_output, write_picture)
 
 HELP = "plan a trajectory; exit 0 when it is valid, 1 when planning failed"
 
@@ -21,10 +21,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--optimizer", choices=names, default=names[0],
                    help=f"{' or '.join(names)} (default {names[0]}, TrajOpt-style SCP)")
     p.add_argument("--solver", help="QP solver of scp: clarabel (default), osqp, proxqp, piqp, highs, scs")
-    p.add_argument("--waypoints", type=int, metavar="N", help="waypoints including start and goal")
+    p.add_argument("--waypoints", type=integer, metavar="N", help="waypoints including start and goal")
     p.add_argument("--safety-margin", type=nonnegative_float, metavar="M", help="clearance to aim for, m")
     p.add_argument("--time-limit", type=positive_float, metavar="S", help="wall-time budget, s")
-    p.add_argument("--seed", type=int, help="seed of the restart sequence")
+    p.add_argument("--seed", type=integer, help="seed of the restart sequence")
     add_set_argument(p)
     o = parser.add_argument_group("output")
     o.add_argument("--out", metavar="TRAJ.json", help="write the Result JSON here (also when planning fails)")
@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def plan_options(args) -> dict:
     """The planner options of the arguments: --set, then the named options (later wins)."""
     options = set_options(args)
-    for key in ("waypoints", "safety_margin", "time_limit", "seed"):
+    for key in ("solver", "waypoints", "safety_margin", "time_limit", "seed"):
         value = getattr(args, key)
         if value is not None:
             options[key] = value
@@ -77,7 +77,7 @@ def run(args) -> int:
         raise UsageError(f"--waypoints {args.waypoints}: expected at least 3 (start, one free waypoint, goal)")
     problem = load_problem(args)
     options = plan_options(args)
-    result = plan(problem, solver=args.solver, optimizer=args.optimizer, **options)
+    result = plan(problem, optimizer=args.optimizer, **options)
     if out is not None:
         write_output(out, result.to_json() + "\n", args.force, "--out", inputs)
     if png is not None:

@@ -13,7 +13,7 @@ import numpy as np
 from ..collision import Obstacle
 from ..errors import OptionError
 from ..geometry import SHAPE_TYPES, pose_matrix
-from ..options import check_option, option_names
+from ..options import check_option, option_names, option_spec
 from ..problem import Problem
 from ..urdf import shipped_robots
 from .fields import (JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, kind_of, make_world, read_yaml,
@@ -252,6 +252,8 @@ class _NativeScene:
         for key, v in value.items():
             try:
                 out[key] = check_option(key, v)
+            except OverflowError:  # an integer beyond the float range, which scopt.options cannot compare
+                raise f.error(f"planner.{key}", f"expected {option_spec(key).describe()}, got {kind_of(v)}") from None
             except OptionError as exc:
                 if exc.unknown:
                     raise f.error(f"planner.{key}", f"unknown planner option; valid options: {', '.join(option_names())}") from None
