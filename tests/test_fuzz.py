@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from scopt.cli import main
 from scopt.options import option_names
 
-EXAMPLES = int(os.environ.get("SCOPT_FUZZ_EXAMPLES", "60"))
+EXAMPLES = int(os.environ.get("SCOPT_FUZZ_EXAMPLES", "100"))
 FUZZ = settings(derandomize=True, max_examples=EXAMPLES, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                        HealthCheck.data_too_large])
