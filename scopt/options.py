@@ -264,7 +264,12 @@ def _as_number(value):
     if isinstance(value, bool):
         return None
     if isinstance(value, int):
-        return value if abs(value) < 2**63 else float(value)
+        if abs(value) < 2**63:
+            return value
+        try:
+            return float(value)
+        except OverflowError:  # beyond the float range: refused as not finite
+            return math.inf
     try:
         import numpy as np
 
@@ -317,8 +322,10 @@ def parse_option_assignments(pairs) -> dict:
     out = {}
     for text in pairs:
         if "=" not in text:
-            raise OptionError(str(text), None, "name=value, e.g. --set max_iterations=100", unknown=True,
-                              message=f"--set {text!r}: expected name=value, e.g. --set max_iterations=100")
+            from .errors import _short
+
+            raise OptionError(str(text)[:40], None, "name=value, e.g. --set max_iterations=100", unknown=True,
+                              message=f"--set {_short(text)}: expected name=value, e.g. --set max_iterations=100")
         key, value = (s.strip() for s in text.split("=", 1))
         out[key] = parse_option_text(key, value)
     return out

@@ -74,6 +74,9 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
         outcome = runner.run(init, deadline, max_work=budget - used)
         used += outcome.work_done
         t_val = time.perf_counter()
+        if not np.all(np.isfinite(outcome.positions)):  # a broken attempt, not the user's input
+            outcome.positions = np.array(init, dtype=float)
+            outcome.status, outcome.message = "qp_failure", "the optimizer returned non-finite positions"
         report = validate(problem, outcome.positions, opts.validation_resolution, _validation_query(opts))
         for key, value in outcome.timings.items():
             totals[key] = totals.get(key, 0.0) + value
