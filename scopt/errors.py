@@ -80,6 +80,11 @@ class OutputError(ScoptError):
         super().__init__(f"{self.path}: {reason}")
 
 
+class TimingError(ScoptError):
+    """A trajectory cannot be timed as asked (no acceleration limits for the robot, a bad
+    scaling, a trajectory file without time); the message is one line naming what was expected."""
+
+
 class UsageError(ScoptError):
     """Bad command-line arguments (exit status 2, one line on stderr)."""
 

@@ -158,4 +158,4 @@ def _result(problem, positions, status, success, message, opts, optimizer, t0, o
         log = outcome.log
     if report is not None and not report.valid and success is False and status == "converged":
         message = f"{message}; but the dense check failed: {report.summary()}"
-    return Result(positions, problem.joint_names, status, bool(success), message, metrics, log, report)
+    return Result(positions, problem.joint_names, status, bool(success), message, metrics, log, report, problem)

@@ -27,6 +27,9 @@ class Problem:
     options: dict = field(default_factory=dict)
     name: str = ""
     source: str = ""
+    #: (n,) joint acceleration limits, rad/s^2 (m/s^2 prismatic), from the scene's
+    #: `acceleration_limits:`; None: the robot's joint_limits.yaml (`scopt.timing`)
+    acceleration_limits: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.robot.dof
@@ -39,6 +42,11 @@ class Problem:
             if not np.all(np.isfinite(value)):
                 raise PlanningError(f"{label} must be finite, got {value.tolist()}")
             setattr(self, label, value)
+        if self.acceleration_limits is not None:
+            a = np.asarray(self.acceleration_limits, dtype=float).reshape(-1)
+            if a.shape != (n,) or not np.all(a > 0) or not np.all(np.isfinite(a)):
+                raise PlanningError(f"acceleration_limits must be {n} positive numbers, got {a.tolist()}")
+            self.acceleration_limits = a
         if self.world.robot is not self.robot:
             raise PlanningError("the collision world was built for another robot object")
 

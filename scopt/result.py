@@ -33,6 +33,33 @@ class Result:
     metrics: dict = field(default_factory=dict)
     log: list = field(default_factory=list)
     validation: object = None
+    #: the Problem this result was planned for (set by `scopt.plan`; not pickled, not in the JSON)
+    problem: object = field(default=None, repr=False, compare=False)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["problem"] = None  # a Problem holds FCL objects, which do not pickle
+        return state
+
+    def retime(self, velocity_scaling: float = 1.0, acceleration_scaling: float = 1.0, jerk_limits=None,
+               dt: float = 0.01, *, path: str = "auto", problem=None):
+        """This trajectory with time: a `scopt.timing.TimedTrajectory` sampled every `dt` s.
+
+        Follows the certified piecewise-linear path within the robot's velocity and
+        acceleration limits times the scalings (0 < scaling <= 1); `jerk_limits` (rad/s^3 per
+        joint, or "robot" for the robot's joint_limits.yaml) gives a jerk-limited trajectory.
+        `problem`: needed only when this result did not come from `scopt.plan` in this process.
+        See `scopt.timing.retime`.
+        """
+        from .errors import TimingError
+        from .timing import retime
+
+        problem = problem if problem is not None else self.problem
+        if problem is None:
+            raise TimingError("retime needs the problem this trajectory was planned for: "
+                              "result.retime(problem=scopt.load_scene(...))")
+        return retime(problem, self.positions, velocity_scaling=velocity_scaling,
+                      acceleration_scaling=acceleration_scaling, jerk_limits=jerk_limits, dt=dt, path=path)
 
     def to_dict(self) -> dict:
         """The JSON layout: joint_names, positions, success, status, message, metrics."""

@@ -24,7 +24,7 @@ __all__ = ["NATIVE_KEYS", "load_native_scene", "obstacle_types"]
 #: Top-level keys of the native format, in documentation order.
 NATIVE_KEYS = (
     "name", "description", "robot", "fixed_joints", "collision_links", "self_collision",
-    "allowed_collisions", "start", "goal", "obstacles", "planner",
+    "allowed_collisions", "start", "goal", "obstacles", "acceleration_limits", "planner",
 )
 _REQUIRED_KEYS = ("robot", "start", "goal")
 
@@ -75,8 +75,10 @@ class _NativeScene:
         start = self.configuration(robot, data["start"], "start")
         goal = self.configuration(robot, data["goal"], "goal")
         options = self.planner(data["planner"]) if "planner" in data else {}
+        accel = self.acceleration_limits(robot, data["acceleration_limits"]) if "acceleration_limits" in data else None
         world = make_world(f, robot, obstacles, links, self_collision, allowed, "collision_links")
-        return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path))
+        return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path),
+                       acceleration_limits=accel)
 
     # ----------------------------------------------------------------- robot
 
@@ -208,6 +210,26 @@ class _NativeScene:
             raise f.error(field, f"expected a list of {n} joint values, a mapping joint -> value or a group state name, "
                                  f"got {kind_of(value)}")
         return q
+
+    def acceleration_limits(self, robot, value) -> np.ndarray:
+        """(n,) positive joint accelerations, rad/s^2: a list in group order or a mapping joint -> value."""
+        f = self.f
+        joints = robot.joint_names
+        field = "acceleration_limits"
+        if isinstance(value, list):
+            if len(value) != len(joints):
+                raise f.error(field, f"expected {len(joints)} accelerations, rad/s^2 ({', '.join(joints)}), got {len(value)}")
+            return np.array([f.number(v, f"{field}[{i}]", positive=True) for i, v in enumerate(value)])
+        if isinstance(value, dict):
+            for key in value:
+                if key not in joints:
+                    raise f.error(f"{field}.{key}", f"not a joint of the planning group; joints: {', '.join(joints)}")
+            missing = [j for j in joints if j not in value]
+            if missing:
+                raise f.error(field, f"missing accelerations for {', '.join(missing)} (every planning-group joint is needed)")
+            return np.array([f.number(value[j], f"{field}.{j}", positive=True) for j in joints])
+        raise f.error(field, f"expected a list of {len(joints)} accelerations (rad/s^2) or a mapping joint -> rad/s^2, "
+                             f"got {kind_of(value)}")
 
     # ----------------------------------------------------------------- obstacles
 
