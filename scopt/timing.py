@@ -188,6 +188,13 @@ class TimingReport:
     first_violation: dict | None
     rate: float
     tolerance: float
+    state_seconds: np.ndarray = field(default=None, repr=False)
+
+    def seconds(self, waypoint_time: float) -> float:
+        """The time, s, of a position along the checked states (the `time` of the dense
+        check's entries, in units of the states it was given)."""
+        k = np.arange(len(self.state_seconds))
+        return float(np.interp(waypoint_time, k, self.state_seconds))
 
     @property
     def within_dynamics(self) -> bool:
@@ -203,7 +210,18 @@ class TimingReport:
             v = self.first_violation
             return (f"invalid: {v['kind']} of {v['joint']} {abs(v['value']):.4g} exceeds its limit {v['limit']:.4g} "
                     f"by {(abs(v['value']) / v['limit'] - 1) * 100:.1f} % at t = {v['time']:.3f} s")
-        return self.dense.summary()
+        d = self.dense
+        why = []
+        if not d.endpoints_match:
+            why.append("endpoints differ from start/goal")
+        if not d.within_limits:
+            v = d.limit_violations[0]
+            why.append(f"joint {v['joint']} outside its limits at t = {self.seconds(v['time']):.3f} s ({v['value']:.4f})")
+        if d.first_collision is not None:
+            c = d.first_collision
+            why.append(f"collision {c['pair']} first at t = {self.seconds(c['time']):.3f} s; deepest penetration "
+                       f"{-d.min_distance * 1000:.1f} mm ({d.min_distance_pair})")
+        return "invalid: " + "; ".join(why)
 
 
 @dataclass
@@ -577,12 +595,13 @@ def check_timed(problem, times, positions, velocities=None, accelerations=None, 
     qd, qdd = _finite_differences(t, q)
     # the ends of the executed trajectory: at rest (one-sided differences would halve a ramp)
     violation = first_dynamic_violation(t, qd, qdd, limits, problem.joint_names, tolerance)
-    dense = validate(problem, q[_thin(q, resolution / 2)], resolution=resolution)
+    kept = _thin(q, resolution / 2)
+    dense = validate(problem, q[kept], resolution=resolution)
     return TimingReport(
         valid=bool(dense.valid and violation is None), dense=dense,
         velocity_ratio=np.abs(qd).max(axis=0) / limits.velocity,
         acceleration_ratio=np.abs(qdd).max(axis=0) / limits.acceleration,
-        first_violation=violation, rate=rate, tolerance=tolerance)
+        first_violation=violation, rate=rate, tolerance=tolerance, state_seconds=t[kept])
 
 
 # =========================================================================== retime

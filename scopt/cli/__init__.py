@@ -3,8 +3,10 @@
     scopt inspect scenes/panda_shelf.yaml
     scopt inspect --moveit-scene scene0001.yaml --moveit-request request0001.yaml [--urdf U --srdf S]
     scopt plan scenes/panda_shelf.yaml --out traj.json [--plot traj.png]
+    scopt plan scenes/panda_shelf.yaml --retime --velocity-scaling 0.5 --out timed.yaml
+    scopt retime scenes/panda_shelf.yaml traj.json --out timed.csv
     scopt check scenes/panda_shelf.yaml traj.json
-    scopt show scenes/panda_shelf.yaml traj.json --out traj.png
+    scopt show scenes/panda_shelf.yaml traj.json --out traj.png      # or --out plan.html (3D, interactive)
     scopt bench scenes/ --solvers osqp,clarabel --csv runs.csv
     scopt batch scenes/ mbm-dev/ --out runs/ --workers 2 [--executor ray --ray-address auto]
 
@@ -12,7 +14,7 @@ Exit status: 0 success (`inspect`: start and goal are valid; `plan`: a valid tra
 `check`: the trajectory is valid; `bench`: every run succeeded), 1 the command ran but the
 answer is negative, 2 bad input (the error is one line on stderr).
 
-One module per subcommand (`inspect`, `plan`, `check`, `show`, `bench`, `batch`), each with `HELP`,
+One module per subcommand (`inspect`, `plan`, `retime`, `check`, `show`, `bench`, `batch`), each with `HELP`,
 `add_arguments(parser)` and `run(args) -> int`; `common` holds what they share. Adding a
 subcommand: write its module and register it in `SUBCOMMANDS`. The CLI only parses arguments
 and prints; the work is done by the library.
@@ -23,14 +25,14 @@ from __future__ import annotations
 import sys
 
 from ..errors import ScoptError, UsageError
-from . import batch, bench, check, inspect, plan, show
+from . import batch, bench, check, inspect, plan, retime, show
 from .common import EXIT_BAD_INPUT, EXIT_INVALID, EXIT_OK, Parser, one_line
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INVALID", "EXIT_OK", "SUBCOMMANDS", "build_parser", "main"]
 
 #: subcommand -> (help, add_arguments(parser), handler(args) -> exit status).
 SUBCOMMANDS = {module.__name__.rsplit(".", 1)[1]: (module.HELP, module.add_arguments, module.run)
-               for module in (inspect, plan, check, show, bench, batch)}
+               for module in (inspect, plan, retime, check, show, bench, batch)}
 
 
 def build_parser() -> Parser:

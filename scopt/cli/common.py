@@ -221,3 +221,67 @@ def clearance_text(distance, pair) -> str:
     if distance is not None and distance <= 0:
         return f"deepest penetration {mm(-distance)}" + (f" ({pair})" if pair else "")
     return f"min clearance {mm(distance)}" + (f" ({pair})" if pair else "")
+
+
+# =========================================================================== timing
+
+
+def scaling(text):
+    """argparse type: a scaling factor in (0, 1]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
+    if not (0 < v <= 1):
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return v
+
+
+def add_timing_arguments(group) -> None:
+    """--velocity-scaling, --acceleration-scaling, --jerk, --dt, --path of `scopt.timing.retime`."""
+    group.add_argument("--velocity-scaling", type=scaling, default=1.0, metavar="S",
+                       help="fraction of the velocity limits to use, (0, 1] (default 1)")
+    group.add_argument("--acceleration-scaling", type=scaling, default=1.0, metavar="S",
+                       help="fraction of the acceleration limits to use, (0, 1] (default 1)")
+    group.add_argument("--jerk", action="store_true",
+                       help="limit jerk too (the robot's joint_limits.yaml; stops at the waypoints, ruckig)")
+    group.add_argument("--dt", type=positive_float, default=0.01, metavar="S", help="sample period, s (default 0.01)")
+    group.add_argument("--path", choices=("auto", "spline", "stops"), default="auto",
+                       help="auto (default: spline, stops if its check fails), spline (toppra) or stops")
+
+
+def retime_arguments(args) -> dict:
+    """The keyword arguments of `scopt.timing.retime` from `add_timing_arguments`."""
+    if not (1e-4 <= args.dt <= 1.0):
+        raise UsageError(f"--dt {args.dt:g}: expected a sample period in [0.0001, 1] s")
+    return {"velocity_scaling": args.velocity_scaling, "acceleration_scaling": args.acceleration_scaling,
+            "jerk_limits": "robot" if args.jerk else None, "dt": args.dt, "path": args.path}
+
+
+def check_trajectory_format(path, option: str) -> None:
+    """UsageError unless `path` (None: not given) ends in .json, .yaml/.yml or .csv."""
+    from ..errors import TimingError
+    from ..timing import format_of
+
+    if path is None:
+        return
+    try:
+        format_of(path)
+    except TimingError:
+        raise UsageError(f"{option} {path}: expected a .json (scopt), .yaml (MoveIt RobotTrajectory) "
+                         "or .csv file name") from None
+
+
+def timing_lines(timed) -> list:
+    """Lines about a TimedTrajectory: verdict, duration, path, peak velocity per joint."""
+    m = timed.metrics
+    verdict = "valid" if timed.success else "INVALID"
+    lines = [f"timed ({m['path']}{', jerk-limited' if m.get('jerk_limited') else ''}), {verdict}: "
+             f"duration {timed.duration:.3f} s, {m['samples']} samples every {m['dt_s']:g} s; "
+             f"{timed.report.summary().split(': ', 1)[1]}"]
+    peaks = ", ".join(f"{n} {v:.2f} ({r * 100:.0f} %)" for n, v, r in
+                      zip(timed.joint_names, m["peak_velocity"], m["peak_velocity_ratio"]))
+    lines.append(f"  peak velocity, rad/s (of the limit): {peaks}")
+    if timed.message:
+        lines.append(f"  {one_line(timed.message)}")
+    return lines

@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 
 from ..errors import UsageError
-from .common import (EXIT_INVALID, EXIT_OK, add_scene_arguments, add_set_argument, check_output, clearance_text,
-                     distinct_outputs, input_files, load_problem, nonnegative_float, one_line, positive_float,
-                     set_options, write_output, write_picture)
+from .common import (EXIT_INVALID, EXIT_OK, add_scene_arguments, add_set_argument, add_timing_arguments, check_output,
+                     check_trajectory_format, clearance_text, distinct_outputs, input_files, load_problem,
+                     nonnegative_float, one_line, positive_float, retime_arguments, set_options, timing_lines,
+                     write_output, write_picture)
 
 HELP = "plan a trajectory; exit 0 when it is valid, 1 when planning failed"
 
@@ -26,8 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=positive_float, metavar="S", help="wall-time budget, s")
     p.add_argument("--seed", type=int, help="seed of the restart sequence")
     add_set_argument(p)
+    t = parser.add_argument_group("timing (with --retime)")
+    t.add_argument("--retime", action="store_true",
+                   help="time the plan within the velocity and acceleration limits; --out gets the timed trajectory")
+    add_timing_arguments(t)
     o = parser.add_argument_group("output")
-    o.add_argument("--out", metavar="TRAJ.json", help="write the Result JSON here (also when planning fails)")
+    o.add_argument("--out", metavar="TRAJ.json", help="write the Result JSON here (also when planning fails); with "
+                                                      "--retime .json, .yaml (MoveIt RobotTrajectory) or .csv")
     o.add_argument("--plot", metavar="OUT.png", help="save the picture of `scopt show` here")
     o.add_argument("--force", action="store_true", help="overwrite existing --out / --plot files")
     talk = o.add_mutually_exclusive_group()
@@ -66,6 +72,12 @@ def run(args) -> int:
     from ..planner import plan
 
     inputs = input_files(args)
+    if args.retime:
+        check_trajectory_format(args.out, "--out")
+        timing = retime_arguments(args)
+    elif args.out is not None and not str(args.out).lower().endswith(".json"):
+        if str(args.out).lower().endswith((".yaml", ".yml", ".csv")):
+            raise UsageError(f"--out {args.out}: YAML and CSV hold timed trajectories; add --retime")
     out = check_output(args.out, args.force, "--out", inputs)
     png = check_output(args.plot, args.force, "--plot", inputs)
     distinct_outputs([out, png], "--out and --plot name the same file")
@@ -78,8 +90,16 @@ def run(args) -> int:
     problem = load_problem(args)
     options = plan_options(args)
     result = plan(problem, solver=args.solver, optimizer=args.optimizer, **options)
+    timed = None
+    if args.retime and result.success:
+        timed = result.retime(**timing)
     if out is not None:
-        write_output(out, result.to_json() + "\n", args.force, "--out", inputs)
+        if timed is not None:
+            write_output(out, timed.text(_format(out)), args.force, "--out", inputs)
+        elif _format(out) == "json":
+            write_output(out, result.to_json() + "\n", args.force, "--out", inputs)
+        else:
+            out = None  # an untimed failure has no place in a controller's format
     if png is not None:
         from ..viz import plot_trajectory
 
@@ -94,8 +114,20 @@ def run(args) -> int:
             print(f"  {one_line(result.message)}")
             if result.validation is not None and not result.validation.valid:
                 print(f"  dense check: {result.validation.summary()}")
+        if timed is not None:
+            print("\n".join(timing_lines(timed)))
+        elif args.retime:
+            print("  not timed: planning failed" + (" (the untimed best attempt is written)" if out is not None
+                                                    else f"; nothing written to {args.out}"))
         if out is not None:
-            print(f"wrote {out}" + ("" if result.success else " (the best attempt; \"success\": false)"))
+            print(f"wrote {out}" + ("" if result.success and (timed is None or timed.success)
+                                    else " (the best attempt; \"success\": false)"))
         if png is not None:
             print(f"wrote {png}")
-    return EXIT_OK if result.success else EXIT_INVALID
+    return EXIT_OK if result.success and (timed is None or timed.success) else EXIT_INVALID
+
+
+def _format(path) -> str:
+    from ..timing import format_of
+
+    return format_of(path)
