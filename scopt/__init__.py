@@ -1,12 +1,12 @@
 """scopt: smooth, collision-free joint trajectories by sequential convex optimization.
 
-The public surface: load a robot or a scene, plan, validate.
+The public surface: load a robot or a scene, plan, validate, retime.
 """
 
 from .batch import plan_many
 from .collision import CollisionWorld, ContactSet, Obstacle
 from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotModelError, SceneError, ScoptError,
-                     SolverNotFound)
+                     SolverNotFound, TimingError)
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
 from .options import PlannerOptions
 from .planner import plan
@@ -14,6 +14,7 @@ from .problem import Problem
 from .result import Result
 from .robot import Robot
 from .scenes import load_scene
+from .timing import TimedTrajectory, retime
 from .urdf import load_robot, shipped_robots
 from .validate import ValidationReport, validate
 
@@ -22,6 +23,6 @@ __version__ = "0.1.0"
 __all__ = [
     "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OptionError",
     "OutputError", "PlannerOptions", "PlanningError", "Problem", "Result", "Robot", "RobotModelError", "SceneError",
-    "ScoptError", "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
-    "plan", "plan_many", "pose_matrix", "shipped_robots", "validate",
+    "ScoptError", "SolverNotFound", "Sphere", "TimedTrajectory", "TimingError", "ValidationReport", "load_convex_mesh",
+    "load_robot", "load_scene", "plan", "plan_many", "pose_matrix", "retime", "shipped_robots", "validate",
 ]

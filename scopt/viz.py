@@ -167,9 +167,14 @@ def _colors(cm, count, lo=0.3, hi=1.0):
 
 def plot_trajectory(problem, positions, path=None, *, title: str | None = None, report=None,
                     snapshots: int = 6, resolution: float = 0.01, safety_margin: float | None = None,
-                    view: tuple | None = None, overwrite: bool = False):
+                    view: tuple | None = None, overwrite: bool = False, times=None, velocities=None,
+                    accelerations=None):
     """Draw a trajectory (M, n) of `problem`; save a PNG to `path` when given (`save_figure`:
     an existing file only with `overwrite`). Returns the Figure.
+
+    times (M,) s (a timed trajectory, with velocities and accelerations (M, n) when known,
+    else finite differences): the plots are against time, with the velocity and
+    acceleration limits (`scopt.timing.dynamic_limits`) drawn as dashed lines.
 
     report: a `ValidationReport` of the trajectory (computed with `resolution` when None);
     snapshots: how many waypoints to draw the robot at; safety_margin: the dashed line of the
@@ -190,9 +195,10 @@ def plot_trajectory(problem, positions, path=None, *, title: str | None = None, 
     if safety_margin is None:
         safety_margin = float(problem.options.get("safety_margin", PlannerOptions().safety_margin))
     planar = is_planar(robot)
-    fig = _new_figure((15, 8.5))
-    gs = GridSpec(3, 2, figure=fig, width_ratios=[1.35, 1.0], hspace=0.38, wspace=0.16,
-                  left=0.055, right=0.97, top=0.9, bottom=0.07)
+    timed = times is not None
+    fig = _new_figure((15, 10.5) if timed else (15, 8.5))
+    gs = GridSpec(4 if timed else 3, 2, figure=fig, width_ratios=[1.35, 1.0], hspace=0.45 if timed else 0.38,
+                  wspace=0.16, left=0.055, right=0.97, top=0.9, bottom=0.06)
     dense, dense_t = interpolate(q, max(resolution, 1e-4))
     ee = end_effector_link(robot)
     ee_path = robot.link_position(dense, ee)
@@ -209,6 +215,10 @@ def plot_trajectory(problem, positions, path=None, *, title: str | None = None, 
     names = [_short(n) for n in robot.joint_names]
     jcolors = _colors(colormaps["tab10"], max(len(names), 1), 0.0, 0.9) if len(names) <= 10 else \
         _colors(colormaps["viridis"], len(names), 0.0, 0.95)
+    if timed:
+        _timed_panels(fig, gs, problem, q, np.asarray(times, float), velocities, accelerations, report,
+                      safety_margin, names, jcolors)
+        return _finish(fig, problem, report, title, path, overwrite)
     k = np.arange(len(q))
     ax1 = fig.add_subplot(gs[0, 1])
     for j, name in enumerate(names):
@@ -245,7 +255,10 @@ def plot_trajectory(problem, positions, path=None, *, title: str | None = None, 
     ax3.legend(fontsize=7, loc="best", framealpha=0.6)
     ax3.grid(alpha=0.3)
     ax3.set_xlim(0, max(len(q) - 1, 1))
+    return _finish(fig, problem, report, title, path, overwrite)
 
+
+def _finish(fig, problem, report, title, path, overwrite):
     verdict = report.summary()
     fig.suptitle(title or problem.name or "trajectory", fontsize=14, fontweight="bold", y=0.985)
     fig.text(0.5, 0.935, _clip(verdict, 170), ha="center", fontsize=9,
@@ -253,6 +266,52 @@ def plot_trajectory(problem, positions, path=None, *, title: str | None = None, 
     if path is not None:
         save_figure(fig, path, overwrite=overwrite)
     return fig
+
+
+def _timed_panels(fig, gs, problem, q, t, velocities, accelerations, report, safety_margin, names, jcolors):
+    """Positions, velocities, accelerations and clearance (mm) against time (s), limits dashed."""
+    from .errors import TimingError
+    from .timing import dynamic_limits
+
+    try:
+        limits = dynamic_limits(problem)
+    except TimingError:
+        limits = None
+    qd = np.gradient(q, t, axis=0) if velocities is None else np.asarray(velocities, float)
+    qdd = np.gradient(qd, t, axis=0) if accelerations is None else np.asarray(accelerations, float)
+    panels = (("joint positions", "rad", q, None), ("joint velocities", "rad/s", qd, "velocity"),
+              ("joint accelerations", "rad/s²", qdd, "acceleration"))
+    ax0 = None
+    for row, (name, unit, values, limit) in enumerate(panels):
+        ax = fig.add_subplot(gs[row, 1], sharex=ax0)
+        ax0 = ax0 or ax
+        for j in range(len(names)):
+            ax.plot(t, values[:, j], color=jcolors[j], lw=1.2, label=names[j])
+            if limit is not None and limits is not None:
+                lim = getattr(limits, limit)[j]
+                ax.axhline(lim, color=jcolors[j], lw=0.8, ls="--", alpha=0.7)
+                ax.axhline(-lim, color=jcolors[j], lw=0.8, ls="--", alpha=0.7)
+        ax.set_title(name + (" (dashed: the limits)" if limit is not None and limits is not None else ""))
+        ax.set_ylabel(unit)
+        ax.grid(alpha=0.3)
+        if row == 0:
+            ax.legend(fontsize=7, ncol=min(len(names), 4), loc="best", framealpha=0.6)
+    ax3 = fig.add_subplot(gs[3, 1], sharex=ax0)
+    seconds = np.interp(report.state_time, np.arange(len(t)), t)
+    clearance_mm = 1000 * np.asarray(report.clearance, float)
+    ax3.plot(seconds, clearance_mm, color="tab:blue", lw=1.3, label="clearance")
+    ax3.axhline(0, color="tab:red", lw=1.0, label="contact")
+    if safety_margin and safety_margin > 0:
+        ax3.axhline(1000 * safety_margin, color="tab:orange", lw=1.0, ls="--", label="safety margin")
+    bad = clearance_mm <= 0
+    if bad.any():
+        ax3.fill_between(seconds, clearance_mm, 0, where=bad, color="tab:red", alpha=0.3)
+    ax3.set_title("clearance along the path (dense check; shown up to 100 mm)")
+    ax3.set_xlabel("time (s)")
+    ax3.set_ylabel("mm")
+    ax3.legend(fontsize=7, loc="best", framealpha=0.6)
+    ax3.grid(alpha=0.3)
+    ax3.set_xlim(t[0], max(t[-1], t[0] + 1e-6))
 
 
 def save_figure(fig, path, *, overwrite: bool = False) -> None:
