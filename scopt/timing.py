@@ -56,6 +56,19 @@ LIMIT_TOLERANCE = 0.01
 CHECK_RATE = 1000.0
 
 
+TIMING_HINT = "pip install 'scopt[timing]'"
+
+
+def _require(module: str):
+    """Import toppra or ruckig; TimingError naming the extra when it is missing."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise TimingError(f"retiming needs {module}: {TIMING_HINT}") from None
+
+
 # =========================================================================== limits
 
 
@@ -381,6 +394,7 @@ def _segment_scalar_limits(delta: np.ndarray, limits: Limits) -> tuple:
 def _ruckig_profile(vmax: float, amax: float, jmax: float, dt: float):
     """A ruckig jerk-limited rest-to-rest trajectory of the path parameter from 0 to 1, lasting
     a whole number of samples: (duration s, function t -> (s, sd, sdd))."""
+    _require("ruckig")
     from ruckig import InputParameter, Result, Ruckig, Trajectory
 
     otg = Ruckig(1)
@@ -482,7 +496,7 @@ def time_spline(positions, limits: Limits, dt: float, step: float = 0.05, grid_f
                 parametrizer: str = "ParametrizeSpline", bc_type: str = "natural") -> tuple:
     """toppra over a cubic spline through the linear path resampled every `step` rad:
     (times, q, qd, qdd, path deviation rad)."""
-    import toppra
+    toppra = _require("toppra")
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
@@ -547,9 +561,15 @@ def quintic_hermite(t, q, qd, qdd, at) -> np.ndarray:
 
 
 def _finite_differences(t: np.ndarray, q: np.ndarray) -> tuple:
-    """Velocity and acceleration (K, n) of samples q (K, n) at times t by central differences."""
+    """Velocity and acceleration (K, n) of samples q (K, n) at times t: velocities by central
+    differences, accelerations by second differences of neighbouring samples (not the
+    difference of differences two samples apart, which would smooth a spike away)."""
     qd = np.gradient(q, t, axis=0)
-    qdd = np.gradient(qd, t, axis=0)
+    qdd = np.zeros_like(q)
+    if len(t) >= 3:
+        h0, h1 = np.diff(t)[:-1, None], np.diff(t)[1:, None]
+        qdd[1:-1] = 2 * ((q[2:] - q[1:-1]) / h1 - (q[1:-1] - q[:-2]) / h0) / (h0 + h1)
+        qdd[0], qdd[-1] = qdd[1], qdd[-2]
     return qd, qdd
 
 
