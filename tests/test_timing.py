@@ -33,8 +33,9 @@ def plans():
 
 
 @pytest.fixture(scope="module")
-def shelf(plans):
-    return plans["panda_shelf"]
+def shelf():
+    problem = scopt.load_scene(SCENES / "panda_shelf.yaml")
+    return problem, scopt.plan(problem)
 
 
 def independent_check(timed, limits, rate=1000.0):
