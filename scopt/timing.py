@@ -492,21 +492,37 @@ def path_deviation(path, ss: np.ndarray, pts: np.ndarray, samples_per_knot: int 
     return float(np.abs(path(s) - linear).max())
 
 
+def spline_path(positions, step: float, max_deviation: float, bc_type: str = "natural") -> tuple:
+    """A cubic spline (toppra's SplineInterpolator) through the linear path resampled every
+    `step` rad, the step halved (down to step / 8) until the spline stays within
+    `max_deviation` rad of the linear path: (path, knot parameters, knots, deviation rad)."""
+    toppra = _require("toppra")
+    for _ in range(4):
+        ss, pts = spline_knots(positions, step)
+        path = toppra.SplineInterpolator(ss, pts, bc_type=bc_type)
+        deviation = path_deviation(path, ss, pts)
+        if deviation <= max_deviation:
+            break
+        step /= 2
+    return path, ss, pts, deviation
+
+
 def time_spline(positions, limits: Limits, dt: float, step: float = 0.05, grid_factor: int = 4,
-                parametrizer: str = "ParametrizeSpline", bc_type: str = "natural") -> tuple:
-    """toppra over a cubic spline through the linear path resampled every `step` rad:
+                parametrizer: str = "ParametrizeSpline", bc_type: str = "natural",
+                max_deviation: float = 1e-3) -> tuple:
+    """toppra over a cubic spline through the linear path resampled every `step` rad (finer
+    where needed to stay within `max_deviation` rad of it, `spline_path`):
     (times, q, qd, qdd, path deviation rad)."""
     toppra = _require("toppra")
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
     toppra.setup_logging("WARNING")
-    ss, pts = spline_knots(positions, step)
+    ss, _ = spline_knots(positions, step)
     if len(ss) < 2:
         q = np.asarray(positions, float)
         return np.zeros(1), q[:1].copy(), np.zeros((1, q.shape[1])), np.zeros((1, q.shape[1])), 0.0
-    path = toppra.SplineInterpolator(ss, pts, bc_type=bc_type)
-    deviation = path_deviation(path, ss, pts)
+    path, ss, pts, deviation = spline_path(positions, step, max_deviation, bc_type)
     constraints = [constraint.JointVelocityConstraint(np.column_stack([-limits.velocity, limits.velocity])),
                    constraint.JointAccelerationConstraint(np.column_stack([-limits.acceleration, limits.acceleration]))]
     grid = np.linspace(0, ss[-1], max(100, grid_factor * len(ss)))

@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view", type=view_angles, metavar="ELEV,AZIM",
                         help="3D view angles in degrees (default 22,-58)")
     parser.add_argument("--title", help="figure title (default: the problem's name)")
+    parser.add_argument("--frames", type=positive_int, default=240, metavar="F",
+                        help="HTML: animation frames, evenly in time (default 240)")
 
 
 def run(args) -> int:
@@ -49,7 +51,8 @@ def run(args) -> int:
     if html:
         from ..view3d import trajectory_html
 
-        text = trajectory_html(problem, data.positions, data.times, title=args.title, resolution=args.resolution)
+        text = trajectory_html(problem, data.positions, data.times, title=args.title, resolution=args.resolution,
+                               max_frames=args.frames)
         write_output(out, text, args.force, "--out", inputs)
     else:
         from ..viz import plot_trajectory
