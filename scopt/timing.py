@@ -8,14 +8,20 @@ The path that is executed is the path the dense check certified: the piecewise-l
 interpolation of the waypoints (`scopt.validate.interpolate`). Two ways of timing it:
 
 - ``"spline"``: the linear path is resampled densely (no joint moves more than
-  `spline_step` between knots), a cubic spline goes through the samples, and toppra
+  `spline_step`, 0.05 rad, between knots; halved where the spline would leave the linear
+  path by more than 1 mrad), a natural cubic spline goes through the samples, and toppra
   (time-optimal path parameterization, reachability analysis) times it under the velocity
   and acceleration limits. The knots lie on the linear path, so the spline leaves it only
-  near the corners, by about 0.1 mrad on the shipped scenes (`metrics["path_deviation_rad"]`);
-  the robot does not stop at waypoints.
-- ``"stops"``: every linear segment is timed on its own, from rest to rest (a trapezoidal
-  speed profile, or ruckig's jerk-limited profile when jerk limits are given): exactly the
-  certified path, slower.
+  near the corners, by at most 1 mrad (`metrics["path_deviation_rad"]`; 0.1 to 0.9 mrad on
+  the shipped scenes and mbm-dev); the robot does not stop at waypoints. A spline through
+  the waypoints alone would be 15-30 % faster on these smooth plans but leaves the path by
+  up to 3 mrad (panda_bin), unbounded in general.
+- ``"stops"``: every linear segment is timed on its own, from rest to rest, lasting a whole
+  number of samples: the minimum-jerk quintic (whose samples' quintic interpolation is
+  exact; a time-optimal trapezoid's acceleration steps made that interpolation overshoot
+  the acceleration limit by up to 58 % at dt = 0.01 s), or ruckig's time-optimal
+  jerk-limited profile when jerk limits are given: exactly the certified path, slower
+  (panda_shelf: 5.9 s, 5.2 s with ruckig and the datasheet jerks, against 1.2 s for the spline).
 
 ``"auto"`` (the default) times the spline and checks it; when the check fails it times the
 stops instead and says so (`metrics["remedy"]`). Jerk limits always use ``"stops"``: ruckig
