@@ -691,7 +691,7 @@ def retime(problem, positions, velocity_scaling: float = 1.0, acceleration_scali
     failures = []
     timed = None
     for m in (["spline", "stops"] if mode == "auto" else [mode]):
-        timed, attempts = _time_and_check(problem, q, limits, dt, m, spline_step, margin, tightenings)
+        timed, _ = _time_and_check(problem, q, limits, dt, m, spline_step, margin, tightenings)
         if timed.success:
             break
         failures.append((m, timed.report.summary()))

@@ -72,13 +72,12 @@ def run(args) -> int:
     from ..planner import plan
 
     inputs = input_files(args)
+    out = check_output(args.out, args.force, "--out", inputs)
     if args.retime:
         check_trajectory_format(args.out, "--out")
         timing = retime_arguments(args)
-    elif args.out is not None and not str(args.out).lower().endswith(".json"):
-        if str(args.out).lower().endswith((".yaml", ".yml", ".csv")):
-            raise UsageError(f"--out {args.out}: YAML and CSV hold timed trajectories; add --retime")
-    out = check_output(args.out, args.force, "--out", inputs)
+    elif args.out is not None and str(args.out).lower().endswith((".yaml", ".yml", ".csv")):
+        raise UsageError(f"--out {args.out}: YAML and CSV hold timed trajectories; add --retime")
     png = check_output(args.plot, args.force, "--plot", inputs)
     distinct_outputs([out, png], "--out and --plot name the same file")
     if png is not None:
@@ -96,7 +95,7 @@ def run(args) -> int:
     if out is not None:
         if timed is not None:
             write_output(out, timed.text(_format(out)), args.force, "--out", inputs)
-        elif _format(out) == "json":
+        elif not args.retime or _format(out) == "json":
             write_output(out, result.to_json() + "\n", args.force, "--out", inputs)
         else:
             out = None  # an untimed failure has no place in a controller's format

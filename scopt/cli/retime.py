@@ -29,9 +29,9 @@ def run(args) -> int:
     from .common import _usage
 
     path = scene_and_trajectory(args)
-    check_trajectory_format(args.out, "--out")
     inputs = input_files(args)
     out = check_output(args.out, args.force, "--out", inputs)
+    check_trajectory_format(args.out, "--out")
     kwargs = retime_arguments(args)
     problem = load_problem(args)
     positions = load_trajectory(path, problem.joint_names)
