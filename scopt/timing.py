@@ -23,6 +23,13 @@ interpolation of the waypoints (`scopt.validate.interpolate`). Two ways of timin
   jerk-limited profile when jerk limits are given: exactly the certified path, slower
   (panda_shelf: 5.9 s, 5.2 s with ruckig and the datasheet jerks, against 1.2 s for the spline).
 
+The spline's timing is toppra's: time-optimal under velocity and acceleration limits, so the
+acceleration steps at the start and end (from rest straight to the limit) and changes
+quickly where a corner of the path passes at speed; it has no jerk limit. Use jerk limits
+(``"stops"``, ruckig) when the controller needs a bounded jerk. (Zeroing the first and last
+samples' accelerations, so that the interpolation ramps them, cost 12 % in duration on
+panda_shelf, because the ramp's overshoot tightens the whole timing.)
+
 ``"auto"`` (the default) times the spline and checks it; when the check fails it times the
 stops instead and says so (`metrics["remedy"]`). Jerk limits always use ``"stops"``: ruckig
 (the open-source version) plans state to state, not along a given path, so it is used on the
