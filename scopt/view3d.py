@@ -5,7 +5,8 @@
 
 The page shows the obstacles and the robot's collision bodies (the shapes scopt checks),
 the end-effector path, and the closest approach of the dense check (a red segment between
-the two witness points, labelled with the distance and the pair). The robot moves along the
+the two witness points, labelled with the distance and the pair, and a translucent red robot
+where it comes closest). The robot moves along the
 trajectory: play/pause, a time slider (seconds for a timed trajectory, waypoints otherwise);
 orbit, zoom and pan with the mouse (plotly's 3D scene). Everything the page needs is inside
 it: plotly.js (its offline bundle, from the `plotly` package: pip install 'scopt[view]'),
@@ -166,9 +167,17 @@ def trajectory_html(problem, positions, times=None, *, title: str | None = None,
         a, b = closest["a"], closest["b"]
         label = f"closest {closest['distance'] * 1000:.1f} mm: {closest['pair']}"
         traces.append({"type": "scatter3d", "mode": "lines+markers", "x": [a[0], b[0]], "y": [a[1], b[1]],
-                       "z": [a[2], b[2]], "line": {"color": "#d62728", "width": 8},
-                       "marker": {"size": 5, "color": "#d62728"}, "name": label, "hoverinfo": "name",
-                       "showlegend": True})
+                       "z": [a[2], b[2]], "line": {"color": "#d62728", "width": 10},
+                       "marker": {"size": 7, "color": "#d62728", "symbol": "diamond"}, "name": label,
+                       "hoverinfo": "name", "showlegend": True})
+        if len(local_v):  # the robot where it comes closest, as a translucent ghost
+            frame = robot.forward_kinematics(np.asarray(closest["state"]))
+            bo = np.concatenate(body_of)
+            T = np.array([frame[b.link_index] @ b.origin for b in bodies])[bo]
+            ghost = np.einsum("vij,vj->vi", T[:, :3, :3], local_v) + T[:, :3, 3]
+            g = _mesh_trace(ghost, tri_all, "#d62728", 0.18, "the robot at the closest approach")
+            g["showlegend"] = True
+            traces.append(g)
         note = label
     else:
         note = f"nothing within {_NEAR * 1000:.0f} mm along the path"
