@@ -21,7 +21,12 @@ from .geometry import Shape, Sphere, fcl_convex_points, hull_triangles, pose_mat
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
-_SWEPT_BAND = 0.005  # m: points this close to the lowest along a guessed normal go to FCL
+#: m: points this close to the lowest along a guessed normal go to FCL. Infinite: every hull
+#: point. A 5 mm band gave FCL answers that differ by up to 2e-5 m (GJK stops differently on
+#: fewer points) and, through the optimizer's sensitivity, lost scenes/panda_cage.yaml (valid
+#: with every point); on 14 mbm-dev problems and the 7 shipped Panda scenes the whole set was
+#: as fast per evaluation (59 against 61 ms under load) and needed 407 QPs against 517.
+_SWEPT_BAND = np.inf
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
 

@@ -249,9 +249,10 @@ def test_integers_beyond_the_float_range_in_options(tmp_path, capsys):
     assert main(["plan", str(scene)]) == 2
     assert "planner.waypoints" in error_line(capsys)
     plain = scene_with(tmp_path, "", name="plain.yaml")
-    for argv in (["--set", f"waypoints={huge}"], ["--waypoints", huge], ["--seed", huge]):
+    for argv, name in ((["--set", f"waypoints={huge}"], "waypoints"), (["--waypoints", huge], "waypoints"),
+                       (["--seed", huge], "seed")):
         assert main(["plan", str(plain), *argv]) == 2
-        assert argv[0] in error_line(capsys)
+        assert name in error_line(capsys)
 
 
 def test_set_solver_and_the_solver_flag_go_together(tmp_path, capsys):
