@@ -76,6 +76,16 @@ class Kinematics:
         J = np.einsum("pkc,kn->pcn", cols, r._tree_to_group)
         return J
 
+    def angular_jacobians(self, config_index, link_index) -> np.ndarray:
+        """Angular Jacobians (P, 3, n) of links (P,) at configs (P,): the link's world angular
+        velocity (rad/s) per group joint velocity (a prismatic joint contributes 0)."""
+        r = self.robot
+        ci = np.asarray(config_index, dtype=int)
+        li = np.asarray(link_index, dtype=int)
+        cols = np.where(r._tree_prismatic[None, :, None], 0.0, self.axes[ci])  # (P, K, 3)
+        cols = cols * r._ancestor[li][:, :, None]
+        return np.einsum("pkc,kn->pcn", cols, r._tree_to_group)
+
 
 @dataclass
 class Robot:
@@ -250,6 +260,17 @@ class Robot:
         T = kin.frames[:, li]
         p_world = T[:, :3, :3] @ np.asarray(point, float) + T[:, :3, 3]
         J = kin.point_jacobians(np.arange(M), np.full(M, li), p_world)
+        return J[0] if q.ndim == 1 else J
+
+    def angular_jacobian(self, positions, link: str) -> np.ndarray:
+        """Angular Jacobian d omega / d qdot (world frame, rad per rad or per m) of `link`.
+
+        positions (M, n) -> (M, 3, n); a single (n,) gives (3, n).
+        """
+        q = np.asarray(positions, dtype=float)
+        kin = self.kinematics(q)
+        M = kin.frames.shape[0]
+        J = kin.angular_jacobians(np.arange(M), np.full(M, self.link_index(link)))
         return J[0] if q.ndim == 1 else J
 
     def link_position(self, positions, link: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:

@@ -1,0 +1,291 @@
+"""Pose goals: a point of a link must reach a world position, and the link an orientation.
+
+Units SI: positions in m (world frame = the robot's base frame), angles in rad. Quaternions
+are (x, y, z, w), ROS order, everywhere in this module.
+
+`PoseGoal` holds the target; the error math (`pose_errors`) is shared by the optimizer's
+`scopt.terms.PoseGoalTerm`, the IK (`scopt.ik`) and validation (`scopt.validate`):
+
+- position error e_p = p(q) - p_goal (3,), m, where p is `offset` (link frame) carried by the link;
+- orientation error, rad: without `free_axis` the rotation vector e_R = log(R_goal^T R(q))
+  (3,), expressed in the goal frame, whose norm is the angle of the relative rotation; with
+  `free_axis` k (the link frame's x, y or z) the rotation about k is free and the error is
+  the rotation vector taking R_goal^T R(q) e_k onto e_k, whose 2 components orthogonal to
+  e_k are kept (its norm: the tilt angle between the link's axis and the target's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ModelError
+from .geometry import quaternion_to_matrix
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _finite_vector(value, length: int, name: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(f"PoseGoal {name}: expected {length} numbers, got {value!r}") from None
+    if v.shape != (length,):
+        raise ModelError(f"PoseGoal {name}: expected {length} numbers, got {v.shape[0]}")
+    if not np.all(np.isfinite(v)):
+        raise ModelError(f"PoseGoal {name}: expected finite numbers, got {v.tolist()}")
+    return v
+
+
+def _tolerance(value, name: str) -> float:
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"PoseGoal {name}: expected a number, got {value!r}") from None
+    if not (np.isfinite(t) and t > 0):
+        raise ModelError(f"PoseGoal {name}: expected a positive finite number, got {value!r}")
+    return t
+
+
+@dataclass(frozen=True, init=False)
+class PoseGoal:
+    """The point `offset` (m, link frame) of `link` at `position` (m, world) and, when
+    `quaternion_xyzw` (x, y, z, w; normalized here) is given, the link's orientation within
+    `orientation_tolerance` (rad, angle of the relative rotation) of it.
+
+    position_tolerance: m, on the distance |p - position|. free_axis: None, or 'x', 'y', 'z':
+    the axis of the link frame about which rotation is free (symmetric grasps); only its
+    tilt from the target's same axis counts. Without a quaternion the orientation is free.
+    """
+
+    link: str
+    position: np.ndarray
+    quaternion_xyzw: np.ndarray | None
+    position_tolerance: float
+    orientation_tolerance: float
+    offset: np.ndarray
+    free_axis: str | None
+
+    def __init__(self, link, position, quaternion_xyzw=None, position_tolerance=1e-3, orientation_tolerance=1e-2,
+                 offset=(0.0, 0.0, 0.0), free_axis=None):
+        if not isinstance(link, str) or not link:
+            raise ModelError(f"PoseGoal link: expected a link name, got {link!r}")
+        set_ = object.__setattr__
+        set_(self, "link", link)
+        set_(self, "position", _finite_vector(position, 3, "position"))
+        if quaternion_xyzw is not None:
+            q = _finite_vector(quaternion_xyzw, 4, "quaternion_xyzw")
+            norm = float(np.linalg.norm(q))
+            if norm < 1e-9:
+                raise ModelError(f"PoseGoal quaternion_xyzw: (x, y, z, w) must be non-zero, got {q.tolist()}")
+            q = q / norm
+        else:
+            q = None
+        set_(self, "quaternion_xyzw", q)
+        set_(self, "position_tolerance", _tolerance(position_tolerance, "position_tolerance"))
+        set_(self, "orientation_tolerance", _tolerance(orientation_tolerance, "orientation_tolerance"))
+        set_(self, "offset", _finite_vector(offset, 3, "offset"))
+        if free_axis is not None and free_axis not in AXES:
+            raise ModelError(f"PoseGoal free_axis: expected None, 'x', 'y' or 'z', got {free_axis!r}")
+        if free_axis is not None and q is None:
+            raise ModelError("PoseGoal free_axis: needs a quaternion_xyzw (without one the orientation is free)")
+        set_(self, "free_axis", free_axis)
+
+    # ----------------------------------------------------------------- derived
+
+    @property
+    def rotation(self) -> np.ndarray | None:
+        """R_goal (3, 3), or None when the orientation is free."""
+        return None if self.quaternion_xyzw is None else quaternion_to_matrix(self.quaternion_xyzw)
+
+    @property
+    def orientation_rows(self) -> int:
+        """Number of orientation residuals: 0 (free), 2 (free axis) or 3."""
+        if self.quaternion_xyzw is None:
+            return 0
+        return 2 if self.free_axis is not None else 3
+
+    def check(self, robot) -> None:
+        """Refuse a link the robot does not have (UnknownNameError naming the valid links), or one
+        that no planning-group joint moves (ModelError)."""
+        li = robot.link_index(self.link)
+        if not np.any(np.abs(robot._ancestor[li] @ robot._tree_to_group) > 0):
+            raise ModelError(f"PoseGoal link: {self.link!r} does not move with any joint of the planning group "
+                             f"({', '.join(robot.joint_names)})")
+
+    def describe(self) -> str:
+        p = ", ".join(f"{v:.4f}" for v in self.position)
+        text = f"pose of {self.link} at ({p}) m"
+        if self.quaternion_xyzw is not None:
+            q = ", ".join(f"{v:.4f}" for v in self.quaternion_xyzw)
+            text += f", quaternion (x, y, z, w) ({q})"
+            if self.free_axis:
+                text += f", free about {self.free_axis}"
+        return text + f"; tolerance {self.position_tolerance * 1000:g} mm, {self.orientation_tolerance:g} rad"
+
+    def to_dict(self) -> dict:
+        return {"link": self.link, "position": self.position.tolist(),
+                "quaternion_xyzw": None if self.quaternion_xyzw is None else self.quaternion_xyzw.tolist(),
+                "position_tolerance": self.position_tolerance, "orientation_tolerance": self.orientation_tolerance,
+                "offset": self.offset.tolist(), "free_axis": self.free_axis}
+
+    # ----------------------------------------------------------------- errors
+
+    def errors(self, robot, positions) -> tuple:
+        """(position error (M,) m, orientation error (M,) rad) of configurations (M, n): the
+        distance of the point from its target and the angle (tilt angle with a free axis; 0
+        when the orientation is free)."""
+        q = np.atleast_2d(np.asarray(positions, float))
+        kin = robot.kinematics(q)
+        e = pose_errors(self, kin.frames[:, robot.link_index(self.link)])
+        pos = np.linalg.norm(e[:, :3], axis=1)
+        rot = np.linalg.norm(e[:, 3:], axis=1) if e.shape[1] > 3 else np.zeros(len(q))
+        return pos, rot
+
+    def reached(self, robot, q, slack: float = 1.0) -> bool:
+        """True when configuration q (n,) is within the tolerances (times `slack`)."""
+        pos, rot = self.errors(robot, q)
+        return bool(pos[0] <= slack * self.position_tolerance and rot[0] <= slack * self.orientation_tolerance)
+
+
+# --------------------------------------------------------------------------- SO(3) math
+
+
+def skew(v) -> np.ndarray:
+    """[v]x (..., 3, 3) of vectors (..., 3)."""
+    v = np.asarray(v, float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def rotation_log(R) -> np.ndarray:
+    """Rotation vectors (..., 3), rad, of rotation matrices (..., 3, 3) (angle in [0, pi])."""
+    R = np.asarray(R, float)
+    cos = np.clip(0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    theta = np.arccos(cos)
+    w = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    s = np.sin(theta)
+    small = s < 1e-6
+    scale = np.where(small, 1.0 + theta**2 / 6.0, theta / np.where(small, 1.0, s))
+    out = w * scale[..., None]
+    near_pi = small & (theta > 3.0)
+    if np.any(near_pi):  # axis from the symmetric part: R = 2 a a^T - I
+        for idx in zip(*np.nonzero(near_pi)) if R.ndim > 2 else [()]:
+            B = 0.5 * (R[idx] + np.eye(3))
+            k = int(np.argmax(np.diag(B)))
+            a = B[:, k] / np.sqrt(max(B[k, k], 1e-12))
+            a = a * (1.0 if a @ w[idx] >= 0 else -1.0)
+            out[idx] = theta[idx] * a
+    return out
+
+
+def exp_rotation(v) -> np.ndarray:
+    """Rotation matrix (3, 3) of a rotation vector (3,), rad."""
+    v = np.asarray(v, float)
+    t = float(np.linalg.norm(v))
+    K = skew(v)
+    if t < 1e-9:
+        return np.eye(3) + K
+    return np.eye(3) + np.sin(t) / t * K + (1 - np.cos(t)) / t**2 * (K @ K)
+
+
+def left_jacobian_inverse(phi) -> np.ndarray:
+    """J_l^{-1}(phi) (..., 3, 3): d log(Exp(w) Exp(phi)) / d w at w = 0."""
+    phi = np.asarray(phi, float)
+    t = np.linalg.norm(phi, axis=-1)
+    K = skew(phi)
+    small = t < 1e-6
+    ts = np.where(small, 1.0, t)
+    c = np.where(small, 1.0 / 12.0, 1.0 / ts**2 - (1 + np.cos(ts)) / (2 * ts * np.sin(np.where(small, 1.0, ts))))
+    return np.eye(3) - 0.5 * K + c[..., None, None] * (K @ K)
+
+
+def _tilt(a, axis: int):
+    """Tilt rotation vectors (M, 3) taking unit vectors a (M, 3) (in the goal frame) onto
+    e_axis, and their derivatives d/da (M, 3, 3)."""
+    e = np.zeros(3)
+    e[axis] = 1.0
+    c = np.cross(a, e)  # (M, 3), |c| = sin(theta)
+    s = np.linalg.norm(c, axis=1)
+    w = a @ e
+    theta = np.arctan2(s, w)
+    small = s < 1e-9
+    ss = np.where(small, 1.0, s)
+    ratio = np.where(small, 1.0, theta / ss)  # theta / sin(theta), -> 1 at theta = 0
+    f = ratio[:, None] * c
+    dc = -skew(e)[None]  # c = -e x a
+    dc = np.broadcast_to(dc, (len(a), 3, 3))
+    ds = np.einsum("mi,mij->mj", c, dc) / ss[:, None]  # (M, 3)
+    dw = np.broadcast_to(e, a.shape)
+    dtheta = (w[:, None] * ds - s[:, None] * dw) / (s**2 + w**2)[:, None]
+    dratio = np.where(small[:, None], 0.0, dtheta / ss[:, None] - (theta / ss**2)[:, None] * ds)
+    df = ratio[:, None, None] * dc + c[:, :, None] * dratio[:, None, :]
+    return f, df
+
+
+def pose_errors(goal: PoseGoal, frames, with_jacobian: bool = False, angular=None, positional=None):
+    """Errors (M, 3 + orientation_rows) of link frames (M, 4, 4) against `goal`: position (m)
+    then orientation (rad) rows, see the module doc.
+
+    With `with_jacobian`, also d error / d q (M, rows, n) from the link's positional Jacobians
+    `positional` (M, 3, n) of the offset point and angular Jacobians `angular` (M, 3, n)
+    (world angular velocity per joint velocity).
+    """
+    frames = np.asarray(frames, float).reshape(-1, 4, 4)
+    R = frames[:, :3, :3]
+    p = R @ goal.offset + frames[:, :3, 3]
+    rows = [p - goal.position]
+    jac = [positional] if with_jacobian else None
+    Rg = goal.rotation
+    if Rg is not None:
+        rel = Rg.T @ R  # (M, 3, 3), goal frame -> link frame, in the goal frame
+        if goal.free_axis is None:
+            phi = rotation_log(rel)
+            rows.append(phi)
+            if with_jacobian:
+                # R' = Exp(w dt) R  =>  R_g^T R' = Exp(R_g^T w dt) R_g^T R  =>  d phi = J_l^{-1}(phi) R_g^T w
+                jac.append(np.einsum("mij,jk,mkn->min", left_jacobian_inverse(phi), Rg.T, angular))
+        else:
+            k = AXES[goal.free_axis]
+            a = rel[:, :, k]  # the link's axis k in the goal frame
+            f, df = _tilt(a, k)
+            keep = [i for i in range(3) if i != k]
+            rows.append(f[:, keep])
+            if with_jacobian:
+                # d a = R_g^T (w x R e_k) = -R_g^T [R e_k]x w
+                da = -np.einsum("ij,mjk,mkn->min", Rg.T, skew(R[:, :, k]), angular)
+                jac.append(np.einsum("mij,mjn->min", df, da)[:, keep])
+    e = np.concatenate(rows, axis=1)
+    if not with_jacobian:
+        return e
+    return e, np.concatenate(jac, axis=1)
+
+
+def pose_of(robot, q, link: str, offset=(0.0, 0.0, 0.0)) -> tuple:
+    """(position (3,) m, quaternion (x, y, z, w)) of the point `offset` of `link` at q (n,)."""
+    T = robot.forward_kinematics(np.asarray(q, float))[robot.link_index(link)]
+    return T[:3, :3] @ np.asarray(offset, float) + T[:3, 3], matrix_to_quaternion(T[:3, :3])
+
+
+def matrix_to_quaternion(R) -> np.ndarray:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (3, 3)."""
+    R = np.asarray(R, float)
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-12))
+        q = np.zeros(4)
+        q[i] = 0.25 * s
+        q[j] = (R[j, i] + R[i, j]) / s
+        q[k] = (R[k, i] + R[i, k]) / s
+        q[3] = (R[k, j] - R[j, k]) / s
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0 else -q
