@@ -2,6 +2,10 @@
 
 `scopt.plan` tries them in order until one ends valid. Every initialization gets the seeded
 tie-breaking bump (`with_tie_break`), once, whatever the optimizer.
+
+For a pose goal (`scopt.PoseGoal`) the trajectories end at IK solutions of the pose
+(`goal_configurations`, damped least squares from deterministic seeds, `scopt.ik`): the
+straight line to the first, then straight lines to the others, then the detours to the first.
 """
 
 from __future__ import annotations
@@ -30,16 +34,59 @@ def through_via(start, goal, via, waypoints: int) -> np.ndarray:
     return out
 
 
-def initializations(problem, opts: PlannerOptions):
+#: IK seeds tried for a pose goal (the start, 'ready', the middle of the ranges, then random)
+IK_SEEDS = 12
+#: at most this many distinct IK solutions end the initializations of a pose goal
+IK_SOLUTIONS = 4
+
+
+def goal_configurations(problem, opts: PlannerOptions) -> list:
+    """Collision-free, in-limit IK solutions (n,) of the problem's pose goal, nearest to the
+    start (joint-space distance) first; at most IK_SOLUTIONS, from IK_SEEDS deterministic
+    seeds (`scopt.ik.ik_seeds` with `opts.seed`). Empty when none is found."""
+    from .ik import ik_seeds, solve_ik
+
+    pose = problem.pose_goal
+    seeds = ik_seeds(problem.robot, problem.start, IK_SEEDS, opts.seed)
+    found = solve_ik(problem.robot, pose, seeds, world=problem.world, margin=0.0,
+                     stop_after=IK_SOLUTIONS + 2)
+    found.sort(key=lambda q: float(np.linalg.norm(q - problem.start)))
+    return found[:IK_SOLUTIONS]
+
+
+def initializations(problem, opts: PlannerOptions, goal_configurations=None):
     """Deterministic sequence of (name, initial trajectory): the straight line, then detours.
 
     Detours pass through joint-space via points: towards the robot's home posture (the SRDF
     'ready' state or the middle of the joint ranges), then the midpoint of start and goal
     with one joint moved by 35 % of its range either way (a base swing, an elbow fold),
     then seeded random offsets from that midpoint. Via points in collision are skipped.
+    A pose goal needs `goal_configurations` (K, n), K >= 1: see the module doc; at most
+    `restarts` trajectories follow the first either way.
     """
-    for name, trajectory in _initial_paths(problem, opts):
+    if problem.pose_goal is None:
+        paths = _initial_paths(problem, opts, problem.goal)
+    else:
+        paths = _pose_goal_paths(problem, opts, list(goal_configurations))
+    for name, trajectory in paths:
         yield name, with_tie_break(trajectory, opts)
+
+
+def _pose_goal_paths(problem, opts, targets):
+    M = opts.waypoints
+    yield "straight line to IK solution 1", straight_line(problem.start, targets[0], M)
+    produced = 0
+    for k, q in enumerate(targets[1:], 2):
+        if produced >= opts.restarts:
+            return
+        produced += 1
+        yield f"straight line to IK solution {k}", straight_line(problem.start, q, M)
+    if produced >= opts.restarts:
+        return
+    detours = _initial_paths(problem, opts.updated(restarts=opts.restarts - produced), targets[0])
+    next(detours)  # the straight line: already tried
+    for name, trajectory in detours:
+        yield f"{name} to IK solution 1", trajectory
 
 
 def with_tie_break(trajectory: np.ndarray, opts: PlannerOptions) -> np.ndarray:
@@ -60,9 +107,9 @@ def with_tie_break(trajectory: np.ndarray, opts: PlannerOptions) -> np.ndarray:
     return out
 
 
-def _initial_paths(problem, opts: PlannerOptions):
+def _initial_paths(problem, opts: PlannerOptions, goal):
     robot, world = problem.robot, problem.world
-    start, goal, M = problem.start, problem.goal, opts.waypoints
+    start, M = problem.start, opts.waypoints
     yield "straight line", straight_line(start, goal, M)
     if opts.restarts <= 0:
         return

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from .initialization import initializations, straight_line, through_via  # noqa: F401  (re-exported)
+from .initialization import goal_configurations, initializations, straight_line, through_via  # noqa: F401
 from .optimizers import get_optimizer, optimizer_names
 from .options import PlannerOptions, check_option_names
 from .options import resolve_options as _resolve
@@ -33,6 +33,11 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     covariant gradient); terms: extra `scopt.terms` objects (costs or constraints) optimized
     beside the defaults; options: any `PlannerOptions` field (waypoints, safety_margin, ...).
     Raises OptionError for a bad option, SolverNotFound for a solver that is not installed.
+
+    A pose goal (`problem.goal` a `scopt.PoseGoal`): IK solutions of the pose (`scopt.ik`)
+    seed the initializations; an optimizer with `free_goal` (SCP) keeps the last waypoint
+    free and reaches the pose itself (`scopt.terms.PoseGoalTerm`), any other (CHOMP) plans
+    to the first IK solution with the last waypoint fixed there (metrics["pose_goal_mode"]).
     """
     optimizer_class = get_optimizer(optimizer)
     if solver is not None:
@@ -46,15 +51,28 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     deadline = t0 + opts.time_limit
     calls_before = problem.world.exact_calls
 
+    pose = problem.pose_goal
     blocked = endpoint_problem(problem)
+    targets = None
+    if blocked is None and pose is not None:
+        t_ik = time.perf_counter()
+        targets = goal_configurations(problem, opts)
+        ik_time = time.perf_counter() - t_ik
+        if not targets:
+            blocked = (f"no collision-free IK solution inside the joint limits found for the goal "
+                       f"({pose.describe()})")
+        elif not optimizer_class.free_goal:
+            return _plan_fixed_at_ik(problem, targets[0], solver, optimizer, terms, options, t0, ik_time)
     if blocked is not None:
-        positions = straight_line(problem.start, problem.goal, opts.waypoints)
+        end = problem.goal if pose is None else problem.start
+        positions = straight_line(problem.start, end, opts.waypoints)
         report = validate(problem, positions, opts.validation_resolution, _validation_query(opts))
         return _result(problem, positions, "infeasible", False, blocked, opts, optimizer, t0, None, report,
                        "straight line", 0, None)
 
-    term_set = TermSet.of([*default_terms(problem, opts), *terms])
-    term_set.setup(TrajectoryLayout(opts.waypoints, problem.robot.dof, problem.start, problem.goal))
+    term_set = TermSet.of([*default_terms(problem, opts, targets), *terms])
+    term_set.setup(TrajectoryLayout(opts.waypoints, problem.robot.dof, problem.start,
+                                    problem.goal if pose is None else None, free_goal=pose is not None))
     runner = optimizer_class(problem, term_set, opts)
 
     # The work budget (deterministic) ends the restarts; the deadline is only a safety limit.
@@ -64,7 +82,7 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     attempts = 0
     totals: dict = {}
     out_of_time = False
-    for name, init in initializations(problem, opts):
+    for name, init in initializations(problem, opts, targets):
         if attempts > 0 and used >= budget:
             break
         if attempts > 0 and time.perf_counter() > deadline:
@@ -99,7 +117,39 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     totals["other_s"] = max(0.0, result.metrics["planning_time_s"] - sum(totals.values()))
     result.metrics["timings"] = totals
     result.metrics["qp_fallbacks"] = fallbacks
+    if pose is not None:
+        result.metrics["pose_goal_mode"] = "free last waypoint"
+        result.metrics["ik_solutions"] = len(targets)
+        result.metrics["ik_time_s"] = ik_time
     return result
+
+
+def _plan_fixed_at_ik(problem, q_goal, solver, optimizer, terms, options, t0, ik_time) -> Result:
+    """A pose goal for an optimizer without `free_goal`: plan to the IK solution q_goal (n,)
+    as a joint goal, then validate against the pose."""
+    inner = plan(problem.with_goal(q_goal), solver=solver, optimizer=optimizer, terms=terms, **options)
+    opts = resolve_options(problem, options)
+    report = validate(problem, inner.positions, opts.validation_resolution, _validation_query(opts))
+    result = Result(inner.positions, inner.joint_names, inner.status, bool(report.valid), inner.message,
+                    dict(inner.metrics), inner.log, report)
+    if inner.success and not report.valid:
+        result.status = "infeasible"
+        result.message = f"the path to the IK solution is valid but the pose goal is not reached: {report.summary()}"
+    result.metrics.update(_goal_metrics(problem, inner.positions))
+    result.metrics["pose_goal_mode"] = "last waypoint fixed at IK solution 1"
+    result.metrics["ik_solutions"] = 1
+    result.metrics["ik_time_s"] = ik_time
+    result.metrics["planning_time_s"] = time.perf_counter() - t0
+    return result
+
+
+def _goal_metrics(problem, positions) -> dict:
+    """goal_position_error_m, goal_orientation_error_rad of the last waypoint (pose goals; {} otherwise)."""
+    pose = problem.pose_goal
+    if pose is None:
+        return {}
+    pos, rot = pose.errors(problem.robot, np.asarray(positions)[-1])
+    return {"goal_position_error_m": float(pos[0]), "goal_orientation_error_rad": float(rot[0])}
 
 
 def _validation_query(opts) -> float:
@@ -142,6 +192,7 @@ def _result(problem, positions, status, success, message, opts, optimizer, t0, o
         "min_distance_m": report.min_distance if report is not None else None,
         "min_distance_pair": report.min_distance_pair if report is not None else None,
         "states_checked": report.states_checked if report is not None else 0,
+        **_goal_metrics(problem, positions),
     }
     log = []
     if outcome is not None:

@@ -8,6 +8,7 @@ import numpy as np
 
 from .collision import CollisionWorld
 from .errors import PlanningError
+from .goals import PoseGoal
 from .robot import Robot
 
 
@@ -15,8 +16,9 @@ from .robot import Robot
 class Problem:
     """A planning problem in joint space.
 
-    start, goal: (n,) joint positions (rad or m) in the order of `robot.joint_names`;
-    options: planner options from the scene file (names of `PlannerOptions` fields), which
+    start, goal: (n,) joint positions (rad or m) in the order of `robot.joint_names`; goal
+    may instead be a `scopt.PoseGoal` (a link pose, m and quaternion (x, y, z, w)), and the
+    final configuration is then chosen by the optimizer (`pose_goal`); options: planner options from the scene file (names of `PlannerOptions` fields), which
     keyword arguments to `scopt.plan` override.
     """
 
@@ -30,7 +32,11 @@ class Problem:
 
     def __post_init__(self):
         n = self.robot.dof
+        if isinstance(self.goal, PoseGoal):
+            self.goal.check(self.robot)
         for label in ("start", "goal"):
+            if label == "goal" and isinstance(self.goal, PoseGoal):
+                continue
             value = np.asarray(getattr(self, label), dtype=float).reshape(-1)
             if value.shape != (n,):
                 raise PlanningError(
@@ -41,6 +47,15 @@ class Problem:
             setattr(self, label, value)
         if self.world.robot is not self.robot:
             raise PlanningError("the collision world was built for another robot object")
+
+    @property
+    def pose_goal(self) -> PoseGoal | None:
+        """The goal when it is a `PoseGoal`, else None (a joint goal)."""
+        return self.goal if isinstance(self.goal, PoseGoal) else None
+
+    def with_goal(self, goal) -> "Problem":
+        """The same robot, world, start and options with another goal (joint values or a PoseGoal)."""
+        return Problem(self.robot, self.world, self.start, goal, dict(self.options), self.name, self.source)
 
     @property
     def joint_names(self) -> list:

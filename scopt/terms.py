@@ -1,7 +1,9 @@
 """Cost and constraint terms of the trajectory problem: the extension point of both optimizers.
 
 The decision vector x stacks the free waypoints q_1..q_{N-1} (waypoint-major, n joints each);
-q_0 = start and q_N = goal are fixed (`TrajectoryLayout`). A term sees the full trajectory
+q_0 = start and q_N = goal are fixed (`TrajectoryLayout`). With a pose goal
+(`scopt.PoseGoal`) the last waypoint is free too (`TrajectoryLayout.free_goal`): x stacks
+q_1..q_N and `PoseGoalTerm` pulls q_N onto the pose. A term sees the full trajectory
 (N+1, n). Four kinds, each an abstract base class that the optimizers treat generically:
 
 - `QuadraticCost`: an exact convex quadratic 1/2 x^T H x + g^T x + c (smoothness, a user's
@@ -34,35 +36,54 @@ ENDPOINT_RAMP = 3
 @dataclass(frozen=True)
 class TrajectoryLayout:
     """Where the decision vector x sits in a trajectory (num_waypoints, dof): the free
-    waypoints 1..N-1, waypoint-major; start and goal (dof,) fixed."""
+    waypoints, waypoint-major.
+
+    Joint goal (free_goal False, the default): waypoints 1..N-1 are free, start and goal
+    (dof,) fixed. Pose goal (free_goal True): waypoints 1..N are free (the last one is
+    where the pose is reached), only the start is fixed; `goal` is then unused (None or
+    a seed configuration)."""
 
     num_waypoints: int
     dof: int
     start: np.ndarray
-    goal: np.ndarray
+    goal: np.ndarray | None
+    free_goal: bool = False
+
+    @property
+    def last_free(self) -> int:
+        """Index of the last free waypoint: N - 1, or N with a free goal."""
+        return self.num_waypoints - (1 if self.free_goal else 2)
+
+    @property
+    def free(self) -> slice:
+        """The slice of the free waypoints in a trajectory."""
+        return slice(1, self.last_free + 1)
 
     @property
     def num_free(self) -> int:
-        """Number of free waypoints (N - 1)."""
-        return self.num_waypoints - 2
+        """Number of free waypoints (N - 1, or N with a free goal)."""
+        return self.last_free
 
     @property
     def size(self) -> int:
-        """Length of x: dof * (N - 1)."""
+        """Length of x: dof * num_free."""
         return self.dof * self.num_free
 
     def vector(self, trajectory: np.ndarray) -> np.ndarray:
         """x (size,) of a trajectory (num_waypoints, dof)."""
-        return np.asarray(trajectory, float)[1:-1].reshape(-1)
+        return np.asarray(trajectory, float)[self.free].reshape(-1)
 
     def trajectory(self, x: np.ndarray) -> np.ndarray:
-        """The trajectory (num_waypoints, dof) with free waypoints x and the fixed endpoints."""
-        return np.vstack([self.start, np.asarray(x, float).reshape(self.num_free, self.dof), self.goal])
+        """The trajectory (num_waypoints, dof) with free waypoints x and the fixed endpoint(s)."""
+        free = np.asarray(x, float).reshape(self.num_free, self.dof)
+        if self.free_goal:
+            return np.vstack([self.start, free])
+        return np.vstack([self.start, free, self.goal])
 
     def is_free(self, waypoint) -> np.ndarray:
         """Mask of waypoint indices that are decision variables."""
         waypoint = np.asarray(waypoint)
-        return (waypoint >= 1) & (waypoint <= self.num_waypoints - 2)
+        return (waypoint >= 1) & (waypoint <= self.last_free)
 
     def columns(self, waypoint) -> np.ndarray:
         """Columns (P, dof) of x for free waypoint indices (P,)."""
@@ -93,15 +114,16 @@ def smoothness_hessian_full(num_waypoints: int, weights: dict) -> sp.csr_matrix:
     return H.tocsr()
 
 
-def reduced_smoothness(num_waypoints: int, weights: dict):
-    """Hessian on the internal waypoints and the coupling to the fixed endpoints.
+def reduced_smoothness(num_waypoints: int, weights: dict, free_goal: bool = False):
+    """Hessian on the free waypoints and the coupling to the fixed endpoints.
 
     Returns (H_int (M-2, M-2), H_ie (M-2, 2)) for one joint: with endpoints e = (q_0, q_N),
-    cost = 1/2 x^T H_int x + x^T H_ie e + const.
+    cost = 1/2 x^T H_int x + x^T H_ie e + const. With `free_goal` the last waypoint is free:
+    (H_int (M-1, M-1), H_ie (M-1, 1)) with e = (q_0,).
     """
     H = smoothness_hessian_full(num_waypoints, weights).tocsc()
-    interior = np.arange(1, num_waypoints - 1)
-    ends = np.array([0, num_waypoints - 1])
+    interior = np.arange(1, num_waypoints if free_goal else num_waypoints - 1)
+    ends = np.array([0]) if free_goal else np.array([0, num_waypoints - 1])
     return H[interior][:, interior].tocsc(), H[interior][:, ends].toarray()
 
 
@@ -144,6 +166,9 @@ class Term(ABC):
     """A cost or constraint on the trajectory. `name` labels it in metrics and logs."""
 
     name = "term"
+    #: set by terms built for a layout with (True) or without (False) a free last waypoint;
+    #: None: works with either
+    free_goal: bool | None = None
 
     def setup(self, layout: TrajectoryLayout) -> None:
         """Called once by `scopt.plan` before optimizing, with the trajectory layout.
@@ -153,7 +178,17 @@ class Term(ABC):
         if built_for is not None and built_for != layout.num_waypoints:
             raise ModelError(f"term {self.name!r} was built for {built_for} waypoints, the plan has "
                              f"{layout.num_waypoints}")
+        if self.free_goal is not None and bool(self.free_goal) != bool(layout.free_goal):
+            raise ModelError(f"term {self.name!r} was built for a {'free' if self.free_goal else 'fixed'} last "
+                             f"waypoint, the plan's is {'free' if layout.free_goal else 'fixed'}")
         self.layout = layout
+
+    def _x(self, trajectory: np.ndarray) -> np.ndarray:
+        """x of a trajectory under this term's layout (fixed endpoints before `setup`)."""
+        layout = getattr(self, "layout", None)
+        if layout is not None:
+            return layout.vector(trajectory)
+        return np.asarray(trajectory, float)[1:-1].reshape(-1)
 
     @abstractmethod
     def value(self, trajectory: np.ndarray) -> float:
@@ -169,13 +204,13 @@ class QuadraticCost(Term):
 
     def value(self, trajectory: np.ndarray) -> float:
         q = self.quadratic()
-        x = np.asarray(trajectory, float)[1:-1].reshape(-1)
+        x = self._x(trajectory)
         return 0.5 * float(x @ (q.H @ x)) + float(q.g @ x) + q.c
 
     def gradient(self, trajectory: np.ndarray) -> np.ndarray:
         """d cost / d x (size,) at the trajectory."""
         q = self.quadratic()
-        return q.H @ np.asarray(trajectory, float)[1:-1].reshape(-1) + q.g
+        return q.H @ self._x(trajectory) + q.g
 
 
 class _RowTerm(Term):
@@ -216,7 +251,7 @@ class LinearConstraint(Term):
     def value(self, trajectory: np.ndarray) -> float:
         """Largest row violation max(0, G x - h) at the trajectory (0 when satisfied)."""
         G, h = self.rows()
-        x = np.asarray(trajectory, float)[1:-1].reshape(-1)
+        x = self._x(trajectory)
         return float(np.max(np.maximum(0.0, G @ x - h), initial=0.0))
 
 
@@ -259,6 +294,7 @@ class TermSet:
         yield from self.constraints
 
     def setup(self, layout: TrajectoryLayout) -> None:
+        self.layout = layout
         for term in self:
             term.setup(layout)
 
@@ -275,7 +311,9 @@ class TermSet:
 
 
 class SmoothnessCost(QuadraticCost):
-    """Velocity, acceleration and jerk cost (finite differences) with fixed endpoints folded in."""
+    """Velocity, acceleration and jerk cost (finite differences) with fixed endpoints folded in.
+
+    goal None: the last waypoint is free (a pose goal, `TrajectoryLayout.free_goal`)."""
 
     name = "smoothness"
 
@@ -285,13 +323,18 @@ class SmoothnessCost(QuadraticCost):
             # Jerk alone leaves q_k = c k (k - N) free: the reduced Hessian would be singular.
             raise ModelError("a velocity or acceleration weight must be positive (jerk alone does not fix the path)")
         self.num_waypoints, self.dof = num_waypoints, dof
-        self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
-        H_int, H_ie = reduced_smoothness(num_waypoints, self.weights)
+        self.free_goal = goal is None
+        self.start = np.asarray(start, float)
+        self.goal = None if goal is None else np.asarray(goal, float)
+        H_int, H_ie = reduced_smoothness(num_waypoints, self.weights, self.free_goal)
         eye = sp.identity(dof, format="csc")
         self._H = sp.kron(H_int, eye, format="csc")
-        ends = np.stack([self.start, self.goal])  # (2, n)
+        ends = np.stack([self.start] if self.free_goal else [self.start, self.goal])  # (1 or 2, n)
         self._g = (H_ie @ ends).reshape(-1)  # waypoint-major
-        full = np.vstack([self.start, np.zeros((num_waypoints - 2, dof)), self.goal])
+        if self.free_goal:
+            full = np.vstack([self.start, np.zeros((num_waypoints - 1, dof))])
+        else:
+            full = np.vstack([self.start, np.zeros((num_waypoints - 2, dof)), self.goal])
         self._c = smoothness_value(full, self.weights)
 
     def quadratic(self) -> Quadratic:
@@ -301,8 +344,8 @@ class SmoothnessCost(QuadraticCost):
         return smoothness_value(trajectory, self.weights)
 
     def gradient(self, trajectory: np.ndarray) -> np.ndarray:
-        """d cost / d x at the trajectory's internal waypoints, (n(N-1),)."""
-        x = trajectory[1:-1].reshape(-1)
+        """d cost / d x at the trajectory's free waypoints, (size,)."""
+        x = np.asarray(trajectory, float)[1:len(trajectory) - (0 if self.free_goal else 1)].reshape(-1)
         return self._H @ x + self._g
 
 
@@ -310,15 +353,20 @@ class SmoothnessCost(QuadraticCost):
 
 
 class VelocityLimits(LinearConstraint):
-    """|q_{k+1} - q_k| <= v_max * dt for every step, as hard rows (endpoints folded into h)."""
+    """|q_{k+1} - q_k| <= v_max * dt for every step, as hard rows (endpoints folded into h).
+
+    goal None: the last waypoint is free (a pose goal)."""
 
     name = "velocity_limits"
 
     def __init__(self, num_waypoints: int, dof: int, start, goal, max_step):
         self.max_step = np.broadcast_to(np.asarray(max_step, float), (dof,))
+        self.free_goal = goal is None
         D = difference_matrix(num_waypoints, 1)  # (N, N+1)
-        Dx = sp.kron(D[:, 1:-1], sp.identity(dof), format="csr")
-        offset = (np.outer(D[:, 0].toarray().ravel(), start) + np.outer(D[:, -1].toarray().ravel(), goal)).ravel()
+        Dx = sp.kron(D[:, 1:] if self.free_goal else D[:, 1:-1], sp.identity(dof), format="csr")
+        offset = np.outer(D[:, 0].toarray().ravel(), start).ravel()
+        if not self.free_goal:
+            offset = offset + np.outer(D[:, -1].toarray().ravel(), goal).ravel()
         step = np.tile(self.max_step, num_waypoints - 1)
         finite = np.isfinite(step)
         self._G = sp.vstack([Dx[finite], -Dx[finite]], format="csr")
@@ -338,13 +386,22 @@ class EndpointClearance:
     MotionBenchMaker problems). For a pair that is closer than the margin at the start or the
     goal, the requirement rises linearly from half its clearance there to the margin over
     `ramp` waypoints, so such endpoints stay reachable. Shared by the SCP and CHOMP optimizers.
+
+    With a pose goal the final configuration is not known in advance: `goal` may then be
+    several reference configurations (K, n) (the IK solutions the initializations end at)
+    or None; a pair near the goal in any of them is relaxed by its smallest clearance.
     """
 
     def __init__(self, world, start, goal, num_waypoints: int, margin: float,
                  self_collision: bool = True, ramp: int = ENDPOINT_RAMP):
         self.margin, self.ramp = float(margin), max(1, int(ramp))
         self.segments = num_waypoints - 1
-        self.at_endpoint = [self._near_pairs(world, q, self_collision) for q in (start, goal)]
+        goals = np.zeros((0, len(start))) if goal is None else np.atleast_2d(np.asarray(goal, float))
+        near_goal: dict = {}
+        for q in goals:
+            for key, d in self._near_pairs(world, q, self_collision).items():
+                near_goal[key] = min(near_goal.get(key, np.inf), d)
+        self.at_endpoint = [self._near_pairs(world, start, self_collision), near_goal]
 
     def _near_pairs(self, world, q, self_collision) -> dict:
         """(body, obstacle, other_body) -> distance, for pairs closer than the margin at q."""
@@ -393,19 +450,24 @@ class CollisionPenalty(HingePenalty):
     d_required is the safety margin, relaxed near an endpoint that is itself closer than the
     margin (`EndpointClearance`), so grasps a few millimetres from an object stay feasible.
     Pairs with sd > d_required + buffer are not linearized (their hinge is zero nearby).
+    free_goal: the last waypoint is a decision variable (a pose goal); `goal` is then None
+    or the reference configurations (K, n) of the endpoint rule (`EndpointClearance`).
     """
 
     name = "collision"
 
     def __init__(self, world, start, goal, num_waypoints: int, margin: float, buffer: float,
-                 swept: bool = True, self_collision: bool = True, ramp: int = ENDPOINT_RAMP):
+                 swept: bool = True, self_collision: bool = True, ramp: int = ENDPOINT_RAMP,
+                 free_goal: bool = False):
         self.world, self.robot = world, world.robot
         self.num_waypoints = num_waypoints
         self.margin, self.buffer = float(margin), float(buffer)
         self.swept, self.self_collision, self.ramp = swept, self_collision, max(1, int(ramp))
         self.swept_buffer = 0.25 * self.buffer
         self.dof = self.robot.dof
-        self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
+        self.free_goal = bool(free_goal)
+        self.start = np.asarray(start, float)
+        self.goal = None if goal is None else np.asarray(goal, float)
         self.requirement = EndpointClearance(world, self.start, self.goal, num_waypoints, self.margin,
                                              self_collision, self.ramp)
         self._cache_key = None
@@ -425,7 +487,7 @@ class CollisionPenalty(HingePenalty):
         parts = []
         # Discrete pairs at internal waypoints (world and self).
         d_all = world.distances_from_frames(frames, query, world=True, self_collision=self.self_collision)
-        internal = (d_all.config >= 1) & (d_all.config <= N1 - 2)
+        internal = (d_all.config >= 1) & (d_all.config <= self._last_free(N1))
         parts.append(("discrete", d_all.select(internal)))
         if self.swept:
             mid_frames = kin.frames[N1:]
@@ -462,10 +524,13 @@ class CollisionPenalty(HingePenalty):
         """The (kind, ContactSet, residual) triples found at the trajectory."""
         return self._rows(trajectory)[1]
 
+    def _last_free(self, N1: int) -> int:
+        return N1 - 1 if self.free_goal else N1 - 2
+
     def linearize(self, trajectory: np.ndarray) -> Linearization:
         kin, rows = self._rows(trajectory)
         n, N1 = self.dof, len(trajectory)
-        nx = n * (N1 - 2)
+        nx = n * self._last_free(N1)
         data_r, data_c, data_v, b_all = [], [], [], []
         row0 = 0
         bodies = self.robot.collision_bodies
@@ -493,11 +558,11 @@ class CollisionPenalty(HingePenalty):
             return Linearization(sp.csr_matrix((0, nx)), np.zeros(0))
         A = sp.csr_matrix((np.concatenate(data_v), (np.concatenate(data_r), np.concatenate(data_c))), shape=(row0, nx))
         h = np.concatenate(b_all)
-        x0 = trajectory[1:-1].reshape(-1)
+        x0 = trajectory[1:self._last_free(N1) + 1].reshape(-1)
         return Linearization(A, h - A @ x0)
 
     def _scatter(self, rr, cc, vv, rows, waypoint, grads, N1):
-        inside = (waypoint >= 1) & (waypoint <= N1 - 2)
+        inside = (waypoint >= 1) & (waypoint <= self._last_free(N1))
         if not np.any(inside):
             return
         n = self.dof
@@ -508,18 +573,95 @@ class CollisionPenalty(HingePenalty):
         vv.append(grads.ravel())
 
 
+# --------------------------------------------------------------------------- pose goal
+
+
+#: PoseGoalTerm aims at this fraction of the goal's tolerances (the rest absorbs the
+#: linearization error of the last accepted step, so the validated pose is within them)
+POSE_TARGET_FRACTION = 0.5
+
+
+class PoseGoalTerm(HingePenalty):
+    """The last waypoint reaches a `scopt.PoseGoal`: its pose error within the tolerances.
+
+    The error e (`scopt.goals.pose_errors`: position, m, then orientation, rad: the rotation
+    vector log(R_goal^T R), or its 2 tilt components with a free axis) must lie in a box
+    deadband |e_i| <= t, written as two hinge rows e_i - t <= 0 and -e_i - t <= 0, l1
+    penalized like the collision rows and linearized with the link's positional and angular
+    Jacobians at every convexification. t = fraction * tolerance / sqrt(rows of the group),
+    so the box sits inside the ball |e| <= fraction * tolerance (fraction =
+    POSE_TARGET_FRACTION). Why a box of hinges and not |e| = 0 or a hinge on the norm: the
+    rows are affine in e, so the QP model is exact up to the Jacobian's linearization and the
+    merit's trust-region ratio stays near 1 (a linearized norm ignores the tangential drift);
+    and inside the deadband the pose costs nothing, so the smoothness and clearance terms may
+    use the tolerance. With a zero-width deadband it is the l1 equality of TrajOpt
+    (Schulman et al. 2014, sec. IV-C). Needs a free last waypoint (`TrajectoryLayout.free_goal`).
+    """
+
+    name = "pose_goal"
+    free_goal = True
+
+    def __init__(self, robot, goal, fraction: float = POSE_TARGET_FRACTION):
+        goal.check(robot)
+        self.robot, self.goal = robot, goal
+        self.link_index = robot.link_index(goal.link)
+        rows_o = goal.orientation_rows
+        t_pos = fraction * goal.position_tolerance / np.sqrt(3.0)
+        t_rot = fraction * goal.orientation_tolerance / np.sqrt(max(rows_o, 1))
+        self.deadband = np.concatenate([np.full(3, t_pos), np.full(rows_o, t_rot)])
+
+    def errors(self, q) -> tuple:
+        """(e (rows,), d e / d q (rows, n)) at configuration q (n,)."""
+        kin = self.robot.kinematics(np.asarray(q, float)[None])
+        T = kin.frames[:, self.link_index]
+        p = T[:, :3, :3] @ self.goal.offset + T[:, :3, 3]
+        from .goals import pose_errors
+
+        e, J = pose_errors(self.goal, T, True, kin.angular_jacobians([0], [self.link_index]),
+                           kin.point_jacobians([0], [self.link_index], p))
+        return e[0], J[0]
+
+    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        from .goals import pose_errors
+
+        T = self.robot.kinematics(np.asarray(trajectory, float)[-1][None]).frames[:, self.link_index]
+        e = pose_errors(self.goal, T)[0]
+        return np.concatenate([e - self.deadband, -e - self.deadband])
+
+    def linearize(self, trajectory: np.ndarray) -> Linearization:
+        layout = self.layout
+        q = np.asarray(trajectory, float)[-1]
+        e, J = self.errors(q)
+        n, size = layout.dof, layout.size
+        A_last = np.vstack([J, -J])  # (2 rows, n)
+        A = sp.hstack([sp.csr_matrix((len(A_last), size - n)), sp.csr_matrix(A_last)], format="csr")
+        h = np.concatenate([e - self.deadband, -e - self.deadband])
+        return Linearization(A, h - A_last @ q)
+
+
 # --------------------------------------------------------------------------- the default list
 
 
-def default_terms(problem, options) -> list:
+def default_terms(problem, options, goal_configurations=None) -> list:
     """The terms `scopt.plan` optimizes by default: smoothness (velocity, acceleration and jerk
-    weights), collision clearance (discrete, swept, self) and, when asked, velocity limits."""
+    weights), collision clearance (discrete, swept, self) and, when asked, velocity limits.
+
+    With a pose goal (`problem.pose_goal`) the last waypoint is free: the terms are built for
+    `TrajectoryLayout(..., free_goal=True)`, a `PoseGoalTerm` is added, and
+    `goal_configurations` (K, n) (the IK solutions the initializations end at) are the
+    references of the collision term's endpoint rule."""
     M, robot = options.waypoints, problem.robot
-    terms = [SmoothnessCost(M, robot.dof, problem.start, problem.goal, options.velocity_weight,
+    pose = getattr(problem, "pose_goal", None)
+    goal = None if pose is not None else problem.goal
+    references = goal_configurations if pose is not None else problem.goal
+    terms = [SmoothnessCost(M, robot.dof, problem.start, goal, options.velocity_weight,
                             options.acceleration_weight, options.jerk_weight),
-             CollisionPenalty(problem.world, problem.start, problem.goal, M, options.safety_margin,
-                              options.collision_buffer, options.swept_collision, options.self_collision)]
+             CollisionPenalty(problem.world, problem.start, references, M, options.safety_margin,
+                              options.collision_buffer, options.swept_collision, options.self_collision,
+                              free_goal=pose is not None)]
     if options.velocity_limits and options.duration:
         dt = options.duration / (M - 1)
-        terms.append(VelocityLimits(M, robot.dof, problem.start, problem.goal, robot.velocity_limits * dt))
+        terms.append(VelocityLimits(M, robot.dof, problem.start, goal, robot.velocity_limits * dt))
+    if pose is not None:
+        terms.append(PoseGoalTerm(robot, pose))
     return terms

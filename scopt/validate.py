@@ -18,7 +18,8 @@ class ValidationReport:
     """What the dense check found along a trajectory.
 
     valid: collision-free (distance > 0 for every checked pair at every checked state), inside
-    the joint limits, and starting and ending at the problem's start and goal.
+    the joint limits, and starting and ending at the problem's start and goal (for a pose
+    goal: the start exact and the final pose within the goal's tolerances).
     min_distance: smallest signed distance along the path, m (exact when below
     `query_distance`; otherwise a lower bound from the bounding volumes, never an overestimate).
     clearance: (S,) smallest distance at each checked state (capped at `query_distance`);
@@ -36,6 +37,8 @@ class ValidationReport:
     states_checked: int
     clearance: np.ndarray = field(repr=False)
     state_time: np.ndarray = field(repr=False)
+    #: pose goals: (position error m, orientation error rad) of the last waypoint; None otherwise
+    goal_error: tuple | None = None
 
     def summary(self) -> str:
         """One line: valid or why not, and the clearance."""
@@ -43,7 +46,9 @@ class ValidationReport:
             return f"valid: {self.states_checked} states checked, min clearance {self.min_distance * 1000:.1f} mm ({self.min_distance_pair})"
         why = []
         if not self.endpoints_match:
-            why.append("endpoints differ from start/goal")
+            why.append("endpoints differ from start/goal" if self.goal_error is None else
+                       f"endpoints differ from start/goal pose (final pose off by {self.goal_error[0] * 1000:.2f} mm, "
+                       f"{self.goal_error[1]:.4f} rad)")
         if not self.within_limits:
             v = self.limit_violations[0]
             why.append(f"joint {v['joint']} outside its limits at waypoint {v['time']:.2f} ({v['value']:.4f})")
@@ -116,7 +121,7 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
         valid=bool(endpoints and within and free), collision_free=free, within_limits=within,
         endpoints_match=endpoints, min_distance=min_d, min_distance_pair=best_pair,
         first_collision=first, limit_violations=violations, states_checked=len(states),
-        clearance=clearance, state_time=times,
+        clearance=clearance, state_time=times, goal_error=goal_pose_error(problem, q[-1]),
     )
 
 
@@ -128,22 +133,47 @@ def _trajectory(problem, positions) -> np.ndarray:
     return q
 
 
+def goal_pose_error(problem, q) -> tuple | None:
+    """(position error m, orientation error rad) of configuration q (n,) against the problem's
+    pose goal, None for a joint goal."""
+    pose = getattr(problem, "pose_goal", None)
+    if pose is None:
+        return None
+    pos, rot = pose.errors(problem.robot, q)
+    return float(pos[0]), float(rot[0])
+
+
 def endpoint_errors(problem, positions, tolerance: float = 1e-6) -> list:
     """How a trajectory's first and last waypoints miss the problem's start and goal.
 
     positions: (M, n) joint positions. One dict per endpoint off by more than `tolerance`
     (rad or m) in some joint: {"endpoint": "start" or "goal", "waypoint": "first" or "last",
     "joint": the joint that is off most, "error": by how much}; empty when both match.
+    For a pose goal the last waypoint is checked against the pose instead: a dict
+    {"endpoint": "goal", "waypoint": "last", "joint": None, "error": position error (m),
+    "orientation_error": rad} when either is beyond the goal's tolerance.
     """
     q = _trajectory(problem, positions)
     out = []
-    ends = (("start", "first", q[0], problem.start), ("goal", "last", q[-1], problem.goal))
+    ends = [("start", "first", q[0], problem.start)]
+    pose = getattr(problem, "pose_goal", None)
+    if pose is None:
+        ends.append(("goal", "last", q[-1], problem.goal))
+    else:
+        pos, rot = goal_pose_error(problem, q[-1])
+        if pos > pose.position_tolerance or rot > pose.orientation_tolerance:
+            out_goal = {"endpoint": "goal", "waypoint": "last", "joint": None, "error": pos,
+                        "orientation_error": rot}
+        else:
+            out_goal = None
     for endpoint, waypoint, row, want in ends:
         err = np.abs(row - want)
         if err.max() > tolerance:
             j = int(np.argmax(err))
             out.append({"endpoint": endpoint, "waypoint": waypoint, "joint": problem.joint_names[j],
                         "error": float(err[j])})
+    if pose is not None and out_goal is not None:
+        out.append(out_goal)
     return out
 
 
@@ -217,9 +247,12 @@ def state_report(problem, positions, label: str = "state", pairs: int = 3,
 
 
 def endpoint_report(problem, pairs: int = 3, query_distance: float = np.inf) -> tuple:
-    """(start, goal) `StateReport`s of `problem`; see `state_report`."""
-    return tuple(state_report(problem, q, label, pairs, query_distance)
-                 for label, q in (("start", problem.start), ("goal", problem.goal)))
+    """(start, goal) `StateReport`s of `problem`; see `state_report`. For a pose goal only
+    (start,): the final configuration is the optimizer's choice."""
+    ends = [("start", problem.start)]
+    if getattr(problem, "pose_goal", None) is None:
+        ends.append(("goal", problem.goal))
+    return tuple(state_report(problem, q, label, pairs, query_distance) for label, q in ends)
 
 
 def endpoint_problem(problem) -> str | None:

@@ -50,7 +50,11 @@ def run(args) -> int:
                          + (f" (and {len(report.limit_violations) - 1} more states)"
                             if len(report.limit_violations) > 1 else ""))
         for e in endpoint_errors(problem, positions):
-            lines.append(f"  endpoints: the {e['waypoint']} waypoint differs from the {e['endpoint']}"
-                         f" by {e['error']:.4g} ({e['joint']})")
+            if e["joint"] is None:  # a pose goal
+                lines.append(f"  endpoints: the {e['waypoint']} waypoint misses the goal pose by "
+                             f"{e['error'] * 1000:.3g} mm, {e['orientation_error']:.4g} rad")
+            else:
+                lines.append(f"  endpoints: the {e['waypoint']} waypoint differs from the {e['endpoint']}"
+                             f" by {e['error']:.4g} ({e['joint']})")
     print("\n".join(lines))
     return EXIT_OK if report.valid else EXIT_INVALID

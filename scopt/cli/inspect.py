@@ -62,6 +62,8 @@ def run(args) -> int:
     reports = endpoint_report(problem, pairs=max(1, args.pairs))
     for report in reports:
         out += state_lines(report)
+    if problem.pose_goal is not None:
+        out.append(f"goal: {problem.pose_goal.describe()}")
     ok = all(r.valid for r in reports)
     out.append("start and goal are valid" if ok else "start or goal is INVALID")
     print("\n".join(out))

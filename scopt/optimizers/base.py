@@ -60,11 +60,14 @@ class Optimizer(ABC):
     """Base of the trajectory optimizers. Subclasses set `name` and implement `run`.
 
     uses_qp_solver: whether the `solver` and `qp_fallback_solver` options apply (the CLI
-    and `scopt bench` pair such optimizers with QP solvers).
+    and `scopt bench` pair such optimizers with QP solvers). free_goal: whether it optimizes
+    the last waypoint of a pose-goal problem (`TrajectoryLayout.free_goal`); otherwise
+    `scopt.plan` fixes the last waypoint at an IK solution of the pose.
     """
 
     name = ""
     uses_qp_solver = False
+    free_goal = False
     description = ""
     #: the option that bounds one run's work (the unit of `OptimizerOutcome.work`)
     work_option = "max_iterations"

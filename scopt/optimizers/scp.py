@@ -103,12 +103,20 @@ class SCP(Optimizer):
 
     name = "scp"
     uses_qp_solver = True
+    free_goal = True
     description = "TrajOpt-style sequential convex programming (l1 penalty, trust region, sparse QPs)"
 
     def __init__(self, problem, terms, options):
         super().__init__(problem, terms, options)
-        layout = terms.costs[0].layout if terms.costs else None
-        nx = layout.size if layout is not None else problem.robot.dof * (options.waypoints - 2)
+        layout = getattr(terms, "layout", None)
+        if layout is None:
+            layout = terms.costs[0].layout if terms.costs else None
+        if layout is None:
+            from ..terms import TrajectoryLayout
+
+            layout = TrajectoryLayout(options.waypoints, problem.robot.dof, problem.start, problem.goal)
+        self.layout = layout  # with a pose goal the last waypoint is free too (free_goal)
+        nx = layout.size
         H = sp.csc_matrix((nx, nx))
         g = np.zeros(nx)
         c = 0.0
@@ -117,9 +125,8 @@ class SCP(Optimizer):
             H, g, c = H + quad.H, g + quad.g, c + quad.c
         self.H, self.g, self.c = sp.csc_matrix(H), g, c
         self.nx = nx
-        N1 = options.waypoints
-        self.lower = np.tile(problem.robot.lower, N1 - 2)
-        self.upper = np.tile(problem.robot.upper, N1 - 2)
+        self.lower = np.tile(problem.robot.lower, layout.num_free)
+        self.upper = np.tile(problem.robot.upper, layout.num_free)
         self.G_hard, self.h_hard = None, None
         if terms.constraints:
             rows = [t.rows() for t in terms.constraints]
@@ -141,7 +148,7 @@ class SCP(Optimizer):
         self.timings["collision_s"] += time.perf_counter() - t0
         hinge = _hinge(np.concatenate(res)) if res else np.zeros(0)
         absolute = np.abs(np.concatenate(eq)) if eq else np.zeros(0)
-        x = trajectory[1:-1].reshape(-1)
+        x = self.layout.vector(trajectory)
         both = np.concatenate([hinge, absolute])
         return _Iterate(trajectory, x, self.cost(x), float(both.sum()), float(both.max(initial=0.0)))
 
@@ -178,14 +185,16 @@ class SCP(Optimizer):
     # ------------------------------------------------------------------ the loop
 
     def run(self, initial: np.ndarray, deadline: float, max_work: int | None = None) -> OptimizerOutcome:
-        """Minimize the merit from `initial` (N+1, n), endpoints fixed, until converged or a budget
+        """Minimize the merit from `initial` (N+1, n), the start fixed (the goal too unless the
+        layout's `free_goal`: a pose goal), until converged or a budget
         ends: `max_work` QP solves (default `max_iterations`) or the deadline."""
         opts = self.options
         self.max_qp_solves = opts.max_iterations if max_work is None else min(opts.max_iterations, int(max_work))
         t_start = time.perf_counter()
         self.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
         traj = np.array(initial, dtype=float)
-        traj[1:-1] = np.clip(traj[1:-1], self.problem.robot.lower, self.problem.robot.upper)
+        free = self.layout.free
+        traj[free] = np.clip(traj[free], self.problem.robot.lower, self.problem.robot.upper)
         it = self.evaluate(traj)
         mu, delta = opts.penalty_initial, opts.trust_region_initial
         rho, rho_final = opts.qp_regularization, opts.qp_regularization_final
@@ -263,7 +272,8 @@ class SCP(Optimizer):
                 record(_row(counts, mu, delta, merit0, model_impr, np.nan, it, sol.solve_time, "converged"))
                 return None, "", it, delta, True, last
             traj_new = it.trajectory.copy()
-            traj_new[1:-1] = x_new.reshape(traj_new[1:-1].shape)
+            free = self.layout.free
+            traj_new[free] = x_new.reshape(traj_new[free].shape)
             candidate = self.evaluate(traj_new)
             true_impr = merit0 - candidate.merit(mu)
             counts["iterations"] += 1
