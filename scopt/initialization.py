@@ -34,8 +34,9 @@ def through_via(start, goal, via, waypoints: int) -> np.ndarray:
     return out
 
 
-#: IK seeds tried for a pose goal (the start, 'ready', the middle of the ranges, then random)
-IK_SEEDS = 12
+#: IK seeds tried for a pose goal (the start, 'ready', the middle of the ranges, then random;
+#: batched, so 48 cost about what 12 do)
+IK_SEEDS = 48
 #: at most this many distinct IK solutions end the initializations of a pose goal
 IK_SOLUTIONS = 4
 
@@ -48,8 +49,7 @@ def goal_configurations(problem, opts: PlannerOptions) -> list:
 
     pose = problem.pose_goal
     seeds = ik_seeds(problem.robot, problem.start, IK_SEEDS, opts.seed)
-    found = solve_ik(problem.robot, pose, seeds, world=problem.world, margin=0.0,
-                     stop_after=IK_SOLUTIONS + 2)
+    found = solve_ik(problem.robot, pose, seeds, world=problem.world, margin=0.0)
     found.sort(key=lambda q: float(np.linalg.norm(q - problem.start)))
     return found[:IK_SOLUTIONS]
 
