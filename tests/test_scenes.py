@@ -192,8 +192,24 @@ BAD_SCENES = {
     "unknown_group_state": (POINT.replace("[-0.5, 0]", "home"), "start", "unknown group state 'home'"),
     "mapping_missing_joint": (POINT.replace("[1, 0]", "{x: 1}"), "goal", "missing joint values"),
     "mapping_unknown_joint": (POINT.replace("[1, 0]", "{x: 1, y: 0, z: 0}"), "goal.z", "not a joint"),
-    "pose_goal": (POINT.replace("[1, 0]", "{pose: {position: [1, 0, 0]}}"), "goal.pose",
-                  "pose goals are not supported yet; give joint values"),
+    "pose_goal_no_link": (POINT.replace("[1, 0]", "{pose: {position: [1, 0, 0]}}"), "goal.pose.link", "missing"),
+    "pose_goal_unknown_link": (POINT.replace("[1, 0]", "{pose: {link: hand, position: [1, 0, 0]}}"), "goal.pose.link",
+                               "unknown link 'hand'; links of point2d"),
+    "pose_goal_short_position": (POINT.replace("[1, 0]", "{pose: {link: point, position: [1, 0]}}"),
+                                 "goal.pose.position", "3 values"),
+    "pose_goal_zero_quaternion": (POINT.replace("[1, 0]", "{pose: {link: point, position: [1, 0, 0], "
+                                                          "orientation: [0, 0, 0, 0]}}"),
+                                  "goal.pose.orientation", "non-zero"),
+    "pose_goal_bad_axis": (POINT.replace("[1, 0]", "{pose: {link: point, position: [1, 0, 0], "
+                                                   "orientation: [0, 0, 0, 1], free_axis: w}}"),
+                           "goal.pose.free_axis", "x, y, z"),
+    "pose_goal_tolerance": (POINT.replace("[1, 0]", "{pose: {link: point, position: [1, 0, 0]}, "
+                                                    "tolerance: {position: -1}}"),
+                            "goal.tolerance.position", "positive"),
+    "pose_goal_unknown_key": (POINT.replace("[1, 0]", "{pose: {link: point, position: [1, 0, 0]}, weight: 1}"),
+                              "goal.weight", "unknown field"),
+    "pose_start": (POINT.replace("[-0.5, 0]", "{pose: {link: point, position: [1, 0, 0]}}"), "start.pose",
+                   "only allowed for the goal"),
     "unknown_link": (POINT + "collision_links: [hand]\n", "collision_links[0]", "links with geometry: point"),
     "zero_quaternion": (POINT + "obstacles: [{name: a, type: box, size: [1, 1, 1], orientation: [0, 0, 0, 0]}]\n",
                         "obstacles[0].orientation", "non-zero"),
@@ -402,8 +418,8 @@ BAD_MOVEIT = {
                    "goal_constraints[0].joint_constraints[3].position", "expected a number"),
     "goal_limits": ("request", ("goal_constraints", 0, "joint_constraints", 3, "position"), 0.5,
                     "goal_constraints[0].joint_constraints[3].position", "outside its limits"),
-    "pose_goal": ("request", ("goal_constraints", 0, "position_constraints"), [{"link_name": "panda_hand"}],
-                  "goal_constraints[0].position_constraints", "pose goals are not supported yet"),
+    "pose_and_joint_goal": ("request", ("goal_constraints", 0, "position_constraints"), [{"link_name": "panda_hand"}],
+                            "goal_constraints[0].joint_constraints", "not both"),
     "no_goal": ("request", ("goal_constraints",), [], "goal_constraints", "at least one"),
 }
 

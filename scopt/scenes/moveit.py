@@ -1,6 +1,7 @@
 """MoveIt import: a `moveit_msgs/PlanningScene` YAML and a `MotionPlanRequest` YAML -> `Problem`.
 
-Joint goals only; the robot base must sit at the world origin. Obstacles are the scene's
+Joint goals (`joint_constraints`) or pose goals (`position_constraints` with an optional
+`orientation_constraints`, as `scopt.PoseGoal`); the robot base must sit at the world origin. Obstacles are the scene's
 collision objects (box, sphere and cylinder primitives, meshes as their convex hulls).
 """
 
@@ -11,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from ..collision import Obstacle
-from ..errors import SceneError
+from ..errors import SceneError, ScoptError
 from ..geometry import Box, ConvexMesh, Cylinder, Sphere, pose_matrix
+from ..goals import PoseGoal
 from ..problem import Problem
 from ..urdf import shipped_robots
 from .fields import LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, make_world, read_yaml, robot_for_group
@@ -54,7 +56,7 @@ class _MoveItScene:
         self.check_virtual_joint(self.fr, request.get("start_state"), "start_state")
         start, held = self.start(robot, request)
         robot.set_fixed_positions(held)
-        goal = self.goal(robot, request, held)
+        goal = self.goal(robot, request, held, frames)
         obstacles, groups = self.obstacles(robot, scene, frames)
         allowed = self.allowed(robot, scene, groups)
         world = make_world(self.fs, robot, obstacles, None, True, allowed, "world.collision_objects")
@@ -181,16 +183,21 @@ class _MoveItScene:
         check_limits(fr, robot, q, lambda i: f"{field}.position[{index[robot.joint_names[i]]}]")
         return q, held
 
-    def goal(self, robot, request, held) -> np.ndarray:
+    def goal(self, robot, request, held, frames=()):
         fr = self.fr
         goals = fr.list(fr.require(request, "goal_constraints", ""), "goal_constraints")
         if not goals:
             raise fr.error("goal_constraints", "expected at least one set of goal constraints, got an empty list")
         field = "goal_constraints[0]"
         c = fr.mapping(goals[0], field)
-        for key in ("position_constraints", "orientation_constraints", "visibility_constraints"):
-            if c.get(key):
-                raise fr.error(f"{field}.{key}", "pose goals are not supported yet; give joint values (joint_constraints)")
+        if c.get("visibility_constraints"):
+            raise fr.error(f"{field}.visibility_constraints", "visibility constraints are not supported")
+        pose_keys = [k for k in ("position_constraints", "orientation_constraints") if c.get(k)]
+        if pose_keys:
+            if c.get("joint_constraints"):
+                raise fr.error(f"{field}.joint_constraints", "expected either joint_constraints (a joint goal) or "
+                                                             "position/orientation constraints (a pose goal), not both")
+            return self.pose_goal(robot, c, field, frames)
         items = fr.list(fr.require(c, "joint_constraints", field), f"{field}.joint_constraints")
         values = {}
         where = {}
@@ -219,6 +226,88 @@ class _MoveItScene:
         q = np.array([values[j] for j in robot.joint_names])
         check_limits(fr, robot, q, lambda i: f"{where[robot.joint_names[i]]}.position")
         return q
+
+    def _frame(self, value: dict, field: str, frames) -> None:
+        """header.frame_id, if given, must be the world (the robot base)."""
+        fr = self.fr
+        header = value.get("header")
+        if header is None:
+            return
+        fr.mapping(header, f"{field}.header")
+        frame = header.get("frame_id", "")
+        fr.string(frame, f"{field}.header.frame_id")
+        if frames and frame not in frames:
+            raise fr.error(f"{field}.header.frame_id", f"frame {frame!r} is not the planning frame; expected one of "
+                                                       f"{', '.join(repr(f) for f in sorted(frames))}")
+
+    def pose_goal(self, robot, c: dict, field: str, frames) -> PoseGoal:
+        """position_constraints[0] (link_name, target_point_offset, constraint_region: one box or
+        sphere primitive with its pose; the region's centre is the target and its inscribed
+        ball the position tolerance) and orientation_constraints[0] (link_name, orientation
+        x, y, z, w; the smallest absolute_x/y/z_axis_tolerance is the orientation tolerance,
+        an axis whose tolerance is >= pi is free) -> PoseGoal."""
+        fr = self.fr
+        pcs = fr.list(c.get("position_constraints") or [], f"{field}.position_constraints")
+        ocs = fr.list(c.get("orientation_constraints") or [], f"{field}.orientation_constraints")
+        if not pcs:
+            raise fr.error(f"{field}.position_constraints", "an orientation constraint alone is not supported; "
+                                                            "give a position constraint for the same link")
+        if len(pcs) > 1:
+            raise fr.error(f"{field}.position_constraints", f"expected one position constraint, got {len(pcs)}")
+        if len(ocs) > 1:
+            raise fr.error(f"{field}.orientation_constraints", f"expected at most one orientation constraint, got {len(ocs)}")
+        pf = f"{field}.position_constraints[0]"
+        pc = fr.mapping(pcs[0], pf)
+        self._frame(pc, pf, frames)
+        link = fr.string(fr.require(pc, "link_name", pf), f"{pf}.link_name")
+        if link not in robot.link_names:
+            raise fr.error(f"{pf}.link_name", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+        offset = fr.xyz(pc["target_point_offset"], f"{pf}.target_point_offset") if "target_point_offset" in pc else np.zeros(3)
+        rf = f"{pf}.constraint_region"
+        region = fr.mapping(fr.require(pc, "constraint_region", pf), rf)
+        if region.get("meshes"):
+            raise fr.error(f"{rf}.meshes", "mesh regions are not supported; expected one box or sphere primitive")
+        prims = fr.list(region.get("primitives") or [], f"{rf}.primitives")
+        poses = fr.list(region.get("primitive_poses") or [], f"{rf}.primitive_poses")
+        if len(prims) != 1:
+            raise fr.error(f"{rf}.primitives", f"expected one box or sphere primitive, got {len(prims)}")
+        if len(poses) != 1:
+            raise fr.error(f"{rf}.primitive_poses", f"expected one pose (the region's centre), got {len(poses)}")
+        prim = fr.mapping(prims[0], f"{rf}.primitives[0]")
+        t = fr.require(prim, "type", f"{rf}.primitives[0]")
+        kind = _PRIMITIVE_TYPES.get(t) if isinstance(t, int) and not isinstance(t, bool) else (
+            t.lower() if isinstance(t, str) else None)
+        if kind not in ("box", "sphere"):
+            raise fr.error(f"{rf}.primitives[0].type", f"expected a box or sphere region, got {t!r}")
+        dims = fr.vector(fr.require(prim, "dimensions", f"{rf}.primitives[0]"), f"{rf}.primitives[0].dimensions",
+                         3 if kind == "box" else 1, positive=True)
+        tolerance = float(dims[0]) if kind == "sphere" else 0.5 * float(dims.min())
+        target = self._pose(fr, poses[0], f"{rf}.primitive_poses[0]")[:3, 3]
+        quaternion, orientation_tolerance, free_axis = None, 1e-2, None
+        if ocs:
+            of = f"{field}.orientation_constraints[0]"
+            oc = fr.mapping(ocs[0], of)
+            self._frame(oc, of, frames)
+            olink = fr.string(fr.require(oc, "link_name", of), f"{of}.link_name")
+            if olink != link:
+                raise fr.error(f"{of}.link_name", f"expected the position constraint's link {link!r}, got {olink!r}")
+            quaternion = fr.quaternion(fr.require(oc, "orientation", of), f"{of}.orientation")
+            tols = {}
+            for axis in "xyz":
+                key = f"absolute_{axis}_axis_tolerance"
+                tols[axis] = fr.number(oc[key], f"{of}.{key}", positive=True) if key in oc else 1e-2
+            free = [a for a in "xyz" if tols[a] >= np.pi]
+            if len(free) > 1:
+                raise fr.error(of, "at most one free axis (tolerance >= pi) is supported; drop the orientation "
+                                   "constraint for a free orientation")
+            free_axis = free[0] if free else None
+            orientation_tolerance = min(tols[a] for a in "xyz" if a not in free)
+        try:
+            goal = PoseGoal(link, target, quaternion, tolerance, orientation_tolerance, offset, free_axis)
+            goal.check(robot)
+        except ScoptError as exc:
+            raise fr.error(pf, str(exc)) from None
+        return goal
 
     # ----------------------------------------------------------------- obstacles
 

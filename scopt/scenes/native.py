@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from ..collision import Obstacle
-from ..errors import OptionError
+from ..errors import OptionError, ScoptError
 from ..geometry import SHAPE_TYPES, pose_matrix
+from ..goals import AXES, PoseGoal
 from ..options import check_option, option_names
 from ..problem import Problem
 from ..urdf import shipped_robots
@@ -73,7 +74,10 @@ class _NativeScene:
         obstacles = self.obstacles(robot, data.get("obstacles", []))
         allowed = self.allowed(robot, obstacles, data["allowed_collisions"]) if "allowed_collisions" in data else []
         start = self.configuration(robot, data["start"], "start")
-        goal = self.configuration(robot, data["goal"], "goal")
+        if isinstance(data["goal"], dict) and "pose" in data["goal"]:
+            goal = self.pose_goal(robot, data["goal"], "goal")
+        else:
+            goal = self.configuration(robot, data["goal"], "goal")
         options = self.planner(data["planner"]) if "planner" in data else {}
         world = make_world(f, robot, obstacles, links, self_collision, allowed, "collision_links")
         return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path))
@@ -182,7 +186,7 @@ class _NativeScene:
         elif isinstance(value, dict):
             f.mapping(value, field)
             if "pose" in value:
-                raise f.error(f"{field}.pose", "pose goals are not supported yet; give joint values")
+                raise f.error(f"{field}.pose", "a pose is only allowed for the goal; give joint values")
             for key in value:
                 if key not in joints:
                     raise f.error(f"{field}.{key}", f"not a joint of the planning group; joints: {', '.join(joints)}")
@@ -208,6 +212,43 @@ class _NativeScene:
             raise f.error(field, f"expected a list of {n} joint values, a mapping joint -> value or a group state name, "
                                  f"got {kind_of(value)}")
         return q
+
+    def pose_goal(self, robot, value, field: str) -> PoseGoal:
+        """goal: {pose: {link, position, orientation (x, y, z, w), offset, free_axis},
+        tolerance: {position (m), orientation (rad)}}."""
+        f = self.f
+        f.check_keys(value, field, ("pose", "tolerance"), required=("pose",))
+        pf = f"{field}.pose"
+        pose = f.mapping(value["pose"], pf)
+        f.check_keys(pose, pf, ("link", "position", "orientation", "offset", "free_axis"),
+                     required=("link", "position"))
+        link = f.string(pose["link"], f"{pf}.link")
+        if link not in robot.link_names:
+            raise f.error(f"{pf}.link", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+        position = f.vector(pose["position"], f"{pf}.position", 3)
+        quaternion = f.quaternion(pose["orientation"], f"{pf}.orientation") if "orientation" in pose else None
+        offset = f.vector(pose["offset"], f"{pf}.offset", 3) if "offset" in pose else np.zeros(3)
+        free_axis = None
+        if "free_axis" in pose:
+            free_axis = f.string(pose["free_axis"], f"{pf}.free_axis")
+            if free_axis not in AXES:
+                raise f.error(f"{pf}.free_axis", f"expected one of x, y, z (an axis of the link frame), got {free_axis!r}")
+            if quaternion is None:
+                raise f.error(f"{pf}.free_axis", "needs an orientation (without one the orientation is free)")
+        tolerances = {"position": 1e-3, "orientation": 1e-2}
+        if "tolerance" in value:
+            tf = f"{field}.tolerance"
+            tol = f.mapping(value["tolerance"], tf)
+            f.check_keys(tol, tf, ("position", "orientation"))
+            for key in tol:
+                tolerances[key] = f.number(tol[key], f"{tf}.{key}", positive=True)
+        try:
+            goal = PoseGoal(link, position, quaternion, tolerances["position"], tolerances["orientation"], offset,
+                            free_axis)
+            goal.check(robot)
+        except ScoptError as exc:
+            raise f.error(pf, str(exc)) from None
+        return goal
 
     # ----------------------------------------------------------------- obstacles
 
