@@ -1,0 +1,279 @@
+"""Pose goals: PoseGoal inputs, the pose residual's Jacobian against finite differences, the
+free-goal layout of the terms, scenes with pose goals and plans that reach the pose.
+Units: m, rad; quaternions (x, y, z, w)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+import scopt
+from conftest import SCENES, shared_data
+from scopt.errors import ModelError, UnknownNameError
+from scopt.goals import PoseGoal, exp_rotation, matrix_to_quaternion, pose_errors, pose_of
+from scopt.terms import (CollisionPenalty, PoseGoalTerm, SmoothnessCost, TrajectoryLayout, VelocityLimits,
+                         smoothness_value)
+from test_cli_plan import needs_panda
+
+
+@pytest.fixture(scope="module")
+def panda():
+    needs_panda()
+    return scopt.load_robot("panda")
+
+
+def random_goal(rng, free_axis=None, offset=(0.0, 0.0, 0.1)):
+    quat = matrix_to_quaternion(exp_rotation(rng.normal(size=3)))
+    return PoseGoal("panda_hand", [0.5, 0.1, 0.4], quat, offset=offset, free_axis=free_axis)
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"position": [0, 0]}, "position: expected 3 numbers"),
+    ({"position": [0, np.nan, 0]}, "position: expected finite"),
+    ({"quaternion_xyzw": [0, 0, 0, 0]}, "quaternion_xyzw"),
+    ({"quaternion_xyzw": [0, 0, 1]}, "quaternion_xyzw: expected 4 numbers"),
+    ({"position_tolerance": 0}, "position_tolerance"),
+    ({"orientation_tolerance": np.inf}, "orientation_tolerance"),
+    ({"offset": "abc"}, "offset"),
+    ({"free_axis": "w", "quaternion_xyzw": [0, 0, 0, 1]}, "free_axis"),
+    ({"free_axis": "z"}, "free_axis: needs a quaternion"),
+])
+def test_pose_goal_refuses_bad_inputs_naming_the_field(kwargs, words):
+    args = {"link": "panda_hand", "position": [0.5, 0, 0.5], **kwargs}
+    with pytest.raises(ModelError, match=words):
+        PoseGoal(**args)
+
+
+def test_pose_goal_normalizes_the_quaternion_and_checks_the_link(panda):
+    g = PoseGoal("panda_hand", [0.5, 0, 0.5], [0, 0, 0, 2.0])
+    np.testing.assert_allclose(g.quaternion_xyzw, [0, 0, 0, 1])
+    with pytest.raises(UnknownNameError, match="unknown link 'hand'"):
+        PoseGoal("hand", [0.5, 0, 0.5]).check(panda)
+    with pytest.raises(ModelError, match="does not move"):
+        PoseGoal("panda_link0", [0, 0, 0]).check(panda)
+    world = scopt.CollisionWorld(panda, [])
+    with pytest.raises(UnknownNameError):
+        scopt.Problem(panda, world, np.zeros(7), PoseGoal("hand", [0.5, 0, 0.5]))
+
+
+# --------------------------------------------------------------------------- the residual's Jacobian
+
+
+@pytest.mark.parametrize("free_axis, with_orientation", [(None, True), ("x", True), ("z", True), (None, False)])
+def test_pose_residual_jacobian_matches_finite_differences(panda, free_axis, with_orientation):
+    rng = np.random.default_rng(3)
+    goal = random_goal(rng, free_axis)
+    if not with_orientation:
+        goal = PoseGoal("panda_hand", goal.position, offset=goal.offset)
+    term = PoseGoalTerm(panda, goal)
+    M = 6
+    term.setup(TrajectoryLayout(M, 7, np.zeros(7), None, free_goal=True))
+    traj = rng.uniform(panda.lower, panda.upper, size=(M, 7)) * 0.8
+    lin = term.linearize(traj)
+    x0 = term.layout.vector(traj)
+    np.testing.assert_allclose(lin.A @ x0 + lin.b, term.residuals(traj), atol=1e-12)
+    A = lin.A.toarray()
+    assert np.all(A[:, :-7] == 0)  # only the last waypoint
+    h = 1e-6
+    for j in range(7):
+        plus, minus = traj.copy(), traj.copy()
+        plus[-1, j] += h
+        minus[-1, j] -= h
+        fd = (term.residuals(plus) - term.residuals(minus)) / (2 * h)
+        np.testing.assert_allclose(A[:, -7 + j], fd, atol=1e-6)
+    assert A.shape[0] == 2 * (3 + goal.orientation_rows)
+
+
+def test_orientation_error_is_the_angle_of_the_relative_rotation(panda):
+    rng = np.random.default_rng(5)
+    q = rng.uniform(panda.lower, panda.upper) * 0.7
+    p, quat = pose_of(panda, q, "panda_hand")
+    R = scopt.geometry.quaternion_to_matrix(quat)
+    turn = exp_rotation(np.array([0.0, 0.0, 0.3]))  # 0.3 rad about the hand's z axis
+    goal = PoseGoal("panda_hand", p, matrix_to_quaternion(R @ turn))
+    pos, rot = goal.errors(panda, q)
+    assert pos[0] < 1e-12 and rot[0] == pytest.approx(0.3, abs=1e-9)
+    free = PoseGoal("panda_hand", p, matrix_to_quaternion(R @ turn), free_axis="z")
+    assert free.errors(panda, q)[1][0] < 1e-9  # rotation about the free axis does not count
+    tilt = PoseGoal("panda_hand", p, matrix_to_quaternion(R @ exp_rotation([0.2, 0, 0])), free_axis="z")
+    assert tilt.errors(panda, q)[1][0] == pytest.approx(0.2, abs=1e-9)
+    T = panda.forward_kinematics(q)[panda.link_index("panda_hand")]
+    assert pose_errors(goal, T).shape == (1, 6) and pose_errors(free, T).shape == (1, 5)
+
+
+# --------------------------------------------------------------------------- the free-goal layout
+
+
+def test_layout_with_a_free_goal_stacks_waypoints_1_to_N():
+    start = np.array([0.0, 1.0])
+    layout = TrajectoryLayout(5, 2, start, None, free_goal=True)
+    assert layout.num_free == 4 and layout.size == 8
+    traj = np.arange(10.0).reshape(5, 2)
+    traj[0] = start
+    np.testing.assert_array_equal(layout.vector(traj), traj[1:].ravel())
+    np.testing.assert_array_equal(layout.trajectory(layout.vector(traj)), traj)
+    assert list(layout.is_free([0, 1, 4])) == [False, True, True]
+    np.testing.assert_array_equal(layout.columns(np.array([4])), [[6, 7]])
+    fixed = TrajectoryLayout(5, 2, start, np.ones(2))
+    assert fixed.num_free == 3 and fixed.size == 6 and not fixed.is_free([4])[0]
+
+
+def test_smoothness_and_velocity_limits_with_a_free_goal():
+    rng = np.random.default_rng(0)
+    M, n = 9, 3
+    start = rng.normal(size=n)
+    cost = SmoothnessCost(M, n, start, None, velocity=0.3, acceleration=1.0, jerk=0.2)
+    cost.setup(TrajectoryLayout(M, n, start, None, free_goal=True))
+    traj = np.vstack([start, rng.normal(size=(M - 1, n))])
+    assert cost.value(traj) == pytest.approx(smoothness_value(traj, cost.weights))
+    q = cost.quadratic()
+    x = traj[1:].ravel()
+    assert 0.5 * x @ (q.H @ x) + q.g @ x + q.c == pytest.approx(smoothness_value(traj, cost.weights))
+    assert np.linalg.eigvalsh(q.H.toarray()).min() > 1e-10  # still definite: the start anchors it
+    vl = VelocityLimits(M, n, start, None, max_step=0.5)
+    G, h = vl.rows()
+    steps = np.abs(np.diff(traj, axis=0)).ravel()
+    np.testing.assert_allclose(np.maximum(0, G @ x - h).max(), max(0.0, steps.max() - 0.5), atol=1e-12)
+    with pytest.raises(ModelError, match="free"):
+        cost.setup(TrajectoryLayout(M, n, start, np.zeros(n)))
+
+
+def test_collision_linearization_reaches_the_free_last_waypoint(panda):
+    world = scopt.CollisionWorld(panda, [scopt.Obstacle.at("box", scopt.Box((0.2, 0.2, 0.2)), position=(0.45, 0, 0.35))])
+    ready = np.array([panda.group_states["ready"][j] for j in panda.joint_names])
+    M = 5
+    term = CollisionPenalty(world, ready, None, M, margin=0.05, buffer=0.1, free_goal=True)
+    term.setup(TrajectoryLayout(M, 7, ready, None, free_goal=True))
+    hand_low = ready.copy()
+    hand_low[1], hand_low[3] = 0.6, -1.6
+    traj = np.linspace(ready, hand_low, M)
+    lin = term.linearize(traj)
+    assert lin.A.shape[1] == 7 * (M - 1)
+    last = lin.A.toarray()[:, -7:]
+    assert np.abs(last).max() > 0  # rows of the last waypoint reach its columns
+    np.testing.assert_allclose(lin.A @ term.layout.vector(traj) + lin.b, term.residuals(traj), atol=1e-12)
+
+
+# --------------------------------------------------------------------------- plans
+
+
+def test_planar_position_goal_may_end_on_another_ik_branch():
+    problem = scopt.load_scene(SCENES / "planar2r_links.yaml")
+    tool, _ = pose_of(problem.robot, problem.goal, "tool")
+    posed = problem.with_goal(PoseGoal("tool", tool))
+    result = scopt.plan(posed)
+    assert result.success, result.message
+    m = result.metrics
+    assert m["goal_position_error_m"] <= 1e-3 and m["goal_orientation_error_rad"] == 0.0
+    np.testing.assert_allclose(problem.robot.link_position(result.positions[-1], "tool"), tool, atol=1e-3)
+    np.testing.assert_array_equal(result.positions[0], problem.start)
+    assert scopt.validate(posed, result.positions).valid
+    assert "IK solution" in m["initialization"] and m["pose_goal_mode"] == "free last waypoint"
+    # the validation refuses a trajectory that stops short of the pose
+    short = result.positions.copy()
+    short[-1] = short[-2]
+    report = scopt.validate(posed, short)
+    assert not report.endpoints_match and "final pose off by" in report.summary()
+    json_text = result.to_json()
+    assert "goal_position_error_m" in json_text
+
+
+def test_panda_pose_shelf_plan_is_valid_and_reaches_the_pose(panda):
+    problem = scopt.load_scene(SCENES / "panda_pose_shelf.yaml")
+    goal = problem.pose_goal
+    assert goal.link == "panda_hand" and goal.position_tolerance == 0.001 and goal.orientation_tolerance == 0.01
+    result = scopt.plan(problem)
+    assert result.success, result.message
+    assert scopt.validate(problem, result.positions, resolution=0.005).valid
+    pos, rot = goal.errors(problem.robot, result.positions[-1])
+    assert pos[0] <= 1e-3 and rot[0] <= 0.01
+    assert result.metrics["goal_position_error_m"] == pytest.approx(pos[0])
+    np.testing.assert_array_equal(result.positions[0], problem.start)
+
+
+def test_chomp_fixes_the_last_waypoint_at_an_ik_solution():
+    problem = scopt.load_scene(SCENES / "lesson_2r.yaml")  # CHOMP fails planar2r_links with a joint goal too
+    tool, _ = pose_of(problem.robot, problem.goal, "tool")
+    result = scopt.plan(problem.with_goal(PoseGoal("tool", tool)), optimizer="chomp")
+    assert result.metrics["pose_goal_mode"] == "last waypoint fixed at IK solution 1"
+    assert result.success, result.message
+    assert result.metrics["goal_position_error_m"] < 1e-4  # the IK solution's own accuracy
+
+
+def test_unreachable_pose_is_refused_before_optimizing():
+    problem = scopt.load_scene(SCENES / "planar2r_links.yaml")
+    result = scopt.plan(problem.with_goal(PoseGoal("tool", [3.0, 0.0, 0.0])))
+    assert not result.success and result.status == "infeasible"
+    assert "no collision-free IK solution" in result.message
+
+
+# --------------------------------------------------------------------------- MoveIt requests
+
+
+def _pose_request(request_path, region, orientation=True):
+    data = yaml.safe_load(request_path.read_text())
+    problem_goal = {c["joint_name"]: c["position"] for c in data["goal_constraints"][0]["joint_constraints"]}
+    constraint = {"position_constraints": [{
+        "link_name": "panda_hand", "header": {"frame_id": "panda_link0"},
+        "target_point_offset": {"x": 0.0, "y": 0.0, "z": 0.0},
+        "constraint_region": {"primitives": [region],
+                              "primitive_poses": [{"position": [0.5, 0.1, 0.4], "orientation": [0, 0, 0, 1]}]},
+        "weight": 1.0}]}
+    if orientation:
+        constraint["orientation_constraints"] = [{
+            "link_name": "panda_hand", "orientation": {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0},
+            "absolute_x_axis_tolerance": 0.02, "absolute_y_axis_tolerance": 0.01,
+            "absolute_z_axis_tolerance": 3.2, "weight": 1.0}]
+    out = copy.deepcopy(data)
+    out["goal_constraints"] = [constraint]
+    return out, problem_goal
+
+
+def test_moveit_position_and_orientation_constraints_become_a_pose_goal(tmp_path):
+    folder = shared_data("mbm-dev", "box_panda")
+    request, _ = _pose_request(folder / "request0001.yaml", {"type": "box", "dimensions": [0.004, 0.002, 0.01]})
+    path = tmp_path / "request.yaml"
+    path.write_text(yaml.safe_dump(request))
+    problem = scopt.load_scene(folder / "scene0001.yaml", request=path)
+    g = problem.pose_goal
+    np.testing.assert_allclose(g.position, [0.5, 0.1, 0.4])
+    np.testing.assert_allclose(g.quaternion_xyzw, [1, 0, 0, 0])
+    assert g.position_tolerance == pytest.approx(0.001)  # the box's inscribed ball
+    assert g.orientation_tolerance == pytest.approx(0.01) and g.free_axis == "z"
+    request, _ = _pose_request(folder / "request0001.yaml", {"type": 2, "dimensions": [0.003]}, orientation=False)
+    path.write_text(yaml.safe_dump(request))
+    g = scopt.load_scene(folder / "scene0001.yaml", request=path).pose_goal
+    assert g.quaternion_xyzw is None and g.position_tolerance == pytest.approx(0.003)
+
+
+@pytest.mark.parametrize("change, field, words", [
+    (lambda c: c["position_constraints"][0].update(link_name="hand"), "position_constraints[0].link_name",
+     "unknown link"),
+    (lambda c: c["position_constraints"][0]["constraint_region"]["primitives"][0].update(type="cylinder"),
+     "position_constraints[0].constraint_region.primitives[0].type", "box or sphere"),
+    (lambda c: c["position_constraints"][0]["constraint_region"].update(primitive_poses=[]),
+     "position_constraints[0].constraint_region.primitive_poses", "expected one pose"),
+    (lambda c: c["orientation_constraints"][0].update(link_name="panda_link7"),
+     "orientation_constraints[0].link_name", "panda_hand"),
+    (lambda c: c["orientation_constraints"][0].update(orientation=[0, 0, 0, 0]),
+     "orientation_constraints[0].orientation", "non-zero"),
+    (lambda c: c.pop("position_constraints"), "position_constraints", "alone"),
+    (lambda c: c["position_constraints"][0].update(header={"frame_id": "camera"}),
+     "position_constraints[0].header.frame_id", "planning frame"),
+])
+def test_bad_moveit_pose_constraints_give_one_line_errors(tmp_path, change, field, words):
+    folder = shared_data("mbm-dev", "box_panda")
+    request, _ = _pose_request(folder / "request0001.yaml", {"type": "box", "dimensions": [0.002, 0.002, 0.002]})
+    change(request["goal_constraints"][0])
+    path = tmp_path / "request.yaml"
+    path.write_text(yaml.safe_dump(request))
+    with pytest.raises(scopt.SceneError) as err:
+        scopt.load_scene(folder / "scene0001.yaml", request=path)
+    message = str(err.value)
+    assert "\n" not in message and f"goal_constraints[0].{field}: " in message and words in message, message
