@@ -66,3 +66,15 @@ def test_scene_in_code_plans_without_any_file(tmp_path):
     out = tmp_path / "code.json"
     run_example("scene_in_code.py", out, cwd=tmp_path)
     assert json.loads(out.read_text())["success"] is True
+
+
+def test_pose_goal_reaches_the_pose_built_in_code(tmp_path):
+    needs_panda()
+    stdout = run_example("pose_goal.py", cwd=tmp_path)
+    assert "planned: valid" in stdout and "final pose error" in stdout
+    assert list(tmp_path.iterdir()) == []
+    out = tmp_path / "pose.json"
+    run_example("pose_goal.py", out, cwd=tmp_path)
+    data = json.loads(out.read_text())
+    assert data["success"] is True
+    assert data["metrics"]["goal_position_error_m"] <= 1e-3 and data["metrics"]["goal_orientation_error_rad"] <= 0.01
