@@ -62,9 +62,19 @@ def run(args) -> int:
     reports = endpoint_report(problem, pairs=max(1, args.pairs))
     for report in reports:
         out += state_lines(report)
-    if problem.pose_goal is not None:
-        out.append(f"goal: {problem.pose_goal.describe()}")
     ok = all(r.valid for r in reports)
+    if problem.pose_goal is not None:
+        from ..initialization import goal_configurations
+        from ..options import resolve_options
+
+        out.append(f"goal: {problem.pose_goal.describe()}")
+        solutions = goal_configurations(problem, resolve_options(problem.options, {}))
+        if solutions:
+            out.append(f"  reachable: {len(solutions)} collision-free IK solution(s) inside the limits; nearest to the "
+                       f"start: {fmt(solutions[0], 4)}")
+        else:
+            out.append("  INVALID: no collision-free IK solution inside the joint limits found")
+            ok = False
     out.append("start and goal are valid" if ok else "start or goal is INVALID")
     print("\n".join(out))
     return EXIT_OK if ok else EXIT_INVALID

@@ -59,7 +59,9 @@ def plan_summary(result) -> str:
     return (f"{result.status}, {verdict}: {iters if iters is not None else 0} iterations, "
             f"{m.get('qp_solves', 0)} QP solves, {m.get('planning_time_s', 0.0):.2f} s; "
             f"{clearance_text(clearance, pair)}"
-            + f"; initialization: {m.get('initialization')} ({m.get('attempts', 1)} tried)")
+            + f"; initialization: {m.get('initialization')} ({m.get('attempts', 1)} tried)"
+            + (f"; final pose off by {m['goal_position_error_m'] * 1000:.3f} mm, {m['goal_orientation_error_rad']:.4f} rad"
+               if "goal_position_error_m" in m else ""))
 
 
 def run(args) -> int:
