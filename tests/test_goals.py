@@ -277,3 +277,23 @@ def test_bad_moveit_pose_constraints_give_one_line_errors(tmp_path, change, fiel
         scopt.load_scene(folder / "scene0001.yaml", request=path)
     message = str(err.value)
     assert "\n" not in message and f"goal_constraints[0].{field}: " in message and words in message, message
+
+
+# --------------------------------------------------------------------------- the command line
+
+
+def test_cli_inspect_plan_and_check_a_pose_goal_scene(tmp_path, capsys, panda):
+    from scopt.cli import main
+
+    scene = SCENES / "panda_pose_shelf.yaml"
+    assert main(["inspect", str(scene)]) == 0
+    out = capsys.readouterr().out
+    assert "goal: pose of panda_hand" in out and "collision-free IK solution(s)" in out
+    unreachable = tmp_path / "far.yaml"
+    unreachable.write_text(scene.read_text().replace("position: [0.7159, 0.0999, 0.5726]", "position: [2.0, 0.0, 0.5]"))
+    assert main(["inspect", str(unreachable)]) == 1
+    assert "no collision-free IK solution" in capsys.readouterr().out
+    traj = tmp_path / "out.json"
+    assert main(["plan", str(scene), "--out", str(traj)]) == 0
+    assert "final pose off by" in capsys.readouterr().out
+    assert main(["check", str(scene), str(traj)]) == 0
