@@ -242,27 +242,88 @@ def pose_errors(goal: PoseGoal, frames, with_jacobian: bool = False, angular=Non
     jac = [positional] if with_jacobian else None
     Rg = goal.rotation
     if Rg is not None:
-        rel = Rg.T @ R  # (M, 3, 3), goal frame -> link frame, in the goal frame
-        if goal.free_axis is None:
-            phi = rotation_log(rel)
-            rows.append(phi)
-            if with_jacobian:
-                # R' = Exp(w dt) R  =>  R_g^T R' = Exp(R_g^T w dt) R_g^T R  =>  d phi = J_l^{-1}(phi) R_g^T w
-                jac.append(np.einsum("mij,jk,mkn->min", left_jacobian_inverse(phi), Rg.T, angular))
-        else:
-            k = AXES[goal.free_axis]
-            a = rel[:, :, k]  # the link's axis k in the goal frame
-            f, df = _tilt(a, k)
-            keep = [i for i in range(3) if i != k]
-            rows.append(f[:, keep])
-            if with_jacobian:
-                # d a = R_g^T (w x R e_k) = -R_g^T [R e_k]x w
-                da = -np.einsum("ij,mjk,mkn->min", Rg.T, skew(R[:, :, k]), angular)
-                jac.append(np.einsum("mij,mjn->min", df, da)[:, keep])
+        out = orientation_errors(Rg, goal.free_axis, R, with_jacobian, angular)
+        rows.append(out[0] if with_jacobian else out)
+        if with_jacobian:
+            jac.append(out[1])
     e = np.concatenate(rows, axis=1)
     if not with_jacobian:
         return e
     return e, np.concatenate(jac, axis=1)
+
+
+def orientation_errors(Rg, free_axis, R, with_jacobian: bool = False, angular=None):
+    """Orientation errors (M, 3) (or (M, 2) with `free_axis`), rad, of rotations R (M, 3, 3)
+    against R_g (3, 3) (see the module doc) and, with `with_jacobian`, d error / d q from the
+    angular Jacobians `angular` (M, 3, n)."""
+    R = np.asarray(R, float).reshape(-1, 3, 3)
+    rel = Rg.T @ R  # (M, 3, 3), goal frame -> link frame, in the goal frame
+    if free_axis is None:
+        phi = rotation_log(rel)
+        if not with_jacobian:
+            return phi
+        # R' = Exp(w dt) R  =>  R_g^T R' = Exp(R_g^T w dt) R_g^T R  =>  d phi = J_l^{-1}(phi) R_g^T w
+        return phi, np.einsum("mij,jk,mkn->min", left_jacobian_inverse(phi), Rg.T, angular)
+    k = AXES[free_axis]
+    a = rel[:, :, k]  # the link's axis k in the goal frame
+    f, df = _tilt(a, k)
+    keep = [i for i in range(3) if i != k]
+    if not with_jacobian:
+        return f[:, keep]
+    # d a = R_g^T (w x R e_k) = -R_g^T [R e_k]x w
+    da = -np.einsum("ij,mjk,mkn->min", Rg.T, skew(R[:, :, k]), angular)
+    return f[:, keep], np.einsum("mij,mjn->min", df, da)[:, keep]
+
+
+@dataclass(frozen=True, init=False)
+class OrientationConstraint:
+    """A path constraint: at every state of the trajectory `link`'s orientation within
+    `tolerance` (rad) of `quaternion_xyzw` (x, y, z, w; normalized here). With `axis`
+    ('x', 'y' or 'z' of the link frame) only the tilt of that axis from the target's same
+    axis counts, rotation about it is free: `OrientationConstraint("cup", (0, 0, 0, 1),
+    0.1, axis="z")` keeps the cup's z axis within 0.1 rad of the vertical ("keep it upright").
+    """
+
+    link: str
+    quaternion_xyzw: np.ndarray
+    tolerance: float
+    axis: str | None
+
+    def __init__(self, link, quaternion_xyzw=(0.0, 0.0, 0.0, 1.0), tolerance=0.1, axis=None):
+        if not isinstance(link, str) or not link:
+            raise ModelError(f"OrientationConstraint link: expected a link name, got {link!r}")
+        q = _finite_vector(quaternion_xyzw, 4, "quaternion_xyzw").copy()
+        if np.linalg.norm(q) < 1e-9:
+            raise ModelError(f"OrientationConstraint quaternion_xyzw: (x, y, z, w) must be non-zero, got {q.tolist()}")
+        if axis is not None and axis not in AXES:
+            raise ModelError(f"OrientationConstraint axis: expected None, 'x', 'y' or 'z', got {axis!r}")
+        set_ = object.__setattr__
+        set_(self, "link", link)
+        set_(self, "quaternion_xyzw", q / np.linalg.norm(q))
+        set_(self, "tolerance", _tolerance(tolerance, "tolerance"))
+        set_(self, "axis", axis)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quaternion_to_matrix(self.quaternion_xyzw)
+
+    @property
+    def rows(self) -> int:
+        return 2 if self.axis is not None else 3
+
+    def check(self, robot) -> None:
+        """Refuse a link the robot does not have (UnknownNameError)."""
+        robot.link_index(self.link)
+
+    def errors(self, robot, positions) -> np.ndarray:
+        """Angle (M,), rad, of the orientation error (the tilt angle with `axis`) at configurations (M, n)."""
+        frames = robot.kinematics(np.atleast_2d(np.asarray(positions, float))).frames[:, robot.link_index(self.link)]
+        return np.linalg.norm(orientation_errors(self.rotation, self.axis, frames[:, :3, :3]), axis=1)
+
+    def describe(self) -> str:
+        q = ", ".join(f"{v:.4f}" for v in self.quaternion_xyzw)
+        what = f"the tilt of its {self.axis} axis" if self.axis else "its orientation"
+        return f"{self.link}: {what} within {self.tolerance:g} rad of quaternion (x, y, z, w) ({q})"
 
 
 def pose_of(robot, q, link: str, offset=(0.0, 0.0, 0.0)) -> tuple:

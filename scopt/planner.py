@@ -194,6 +194,8 @@ def _result(problem, positions, status, success, message, opts, optimizer, t0, o
         "states_checked": report.states_checked if report is not None else 0,
         **_goal_metrics(problem, positions),
     }
+    if report is not None and report.path_violation is not None:
+        metrics["path_constraint_violation_rad"] = report.path_violation
     log = []
     if outcome is not None:
         metrics.update({

@@ -8,7 +8,7 @@ import numpy as np
 
 from .collision import CollisionWorld
 from .errors import PlanningError
-from .goals import PoseGoal
+from .goals import OrientationConstraint, PoseGoal
 from .robot import Robot
 
 
@@ -18,7 +18,8 @@ class Problem:
 
     start, goal: (n,) joint positions (rad or m) in the order of `robot.joint_names`; goal
     may instead be a `scopt.PoseGoal` (a link pose, m and quaternion (x, y, z, w)), and the
-    final configuration is then chosen by the optimizer (`pose_goal`); options: planner options from the scene file (names of `PlannerOptions` fields), which
+    final configuration is then chosen by the optimizer (`pose_goal`); path_constraints:
+    `scopt.OrientationConstraint`s to hold at every state (checked densely); options: planner options from the scene file (names of `PlannerOptions` fields), which
     keyword arguments to `scopt.plan` override.
     """
 
@@ -29,6 +30,8 @@ class Problem:
     options: dict = field(default_factory=dict)
     name: str = ""
     source: str = ""
+    #: `scopt.goals.OrientationConstraint`s that hold at every state of the trajectory
+    path_constraints: list = field(default_factory=list)
 
     def __post_init__(self):
         n = self.robot.dof
@@ -45,6 +48,12 @@ class Problem:
             if not np.all(np.isfinite(value)):
                 raise PlanningError(f"{label} must be finite, got {value.tolist()}")
             setattr(self, label, value)
+        self.path_constraints = list(self.path_constraints or [])
+        for c in self.path_constraints:
+            if not isinstance(c, OrientationConstraint):
+                raise PlanningError(f"path_constraints: expected scopt.OrientationConstraint objects, got "
+                                    f"{type(c).__name__}")
+            c.check(self.robot)
         if self.world.robot is not self.robot:
             raise PlanningError("the collision world was built for another robot object")
 
@@ -55,7 +64,8 @@ class Problem:
 
     def with_goal(self, goal) -> "Problem":
         """The same robot, world, start and options with another goal (joint values or a PoseGoal)."""
-        return Problem(self.robot, self.world, self.start, goal, dict(self.options), self.name, self.source)
+        return Problem(self.robot, self.world, self.start, goal, dict(self.options), self.name, self.source,
+                       list(self.path_constraints))
 
     @property
     def joint_names(self) -> list:

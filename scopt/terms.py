@@ -639,6 +639,56 @@ class PoseGoalTerm(HingePenalty):
         return Linearization(A, h - A_last @ q)
 
 
+class PathOrientationTerm(HingePenalty):
+    """A `scopt.goals.OrientationConstraint` at every free waypoint: the orientation error
+    (rad; the 2 tilt components with an axis) in a box deadband of hinge rows, as
+    `PoseGoalTerm` does, aiming at POSE_TARGET_FRACTION of the tolerance. The dense check
+    (`scopt.validate`) checks the constraint at every interpolated state."""
+
+    name = "path_orientation"
+
+    def __init__(self, robot, constraint, fraction: float = POSE_TARGET_FRACTION):
+        constraint.check(robot)
+        self.robot, self.constraint = robot, constraint
+        self.link_index = robot.link_index(constraint.link)
+        self.deadband = fraction * constraint.tolerance / np.sqrt(constraint.rows)
+
+    def _waypoints(self, trajectory):
+        layout = getattr(self, "layout", None)
+        last = layout.last_free if layout is not None else len(trajectory) - 2
+        return np.arange(1, last + 1)
+
+    def _errors(self, trajectory, with_jacobian):
+        from .goals import orientation_errors
+
+        k = self._waypoints(trajectory)
+        kin = self.robot.kinematics(np.asarray(trajectory, float)[k])
+        R = kin.frames[:, self.link_index, :3, :3]
+        c = self.constraint
+        if not with_jacobian:
+            return k, orientation_errors(c.rotation, c.axis, R)
+        J = kin.angular_jacobians(np.arange(len(k)), np.full(len(k), self.link_index))
+        e, dE = orientation_errors(c.rotation, c.axis, R, True, J)
+        return k, (e, dE)
+
+    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        _, e = self._errors(trajectory, False)
+        e = e.ravel()
+        return np.concatenate([e - self.deadband, -e - self.deadband])
+
+    def linearize(self, trajectory: np.ndarray) -> Linearization:
+        k, (e, dE) = self._errors(trajectory, True)
+        n, r = self.layout.dof, e.shape[1]
+        P = len(k)
+        rows = np.repeat(np.arange(P * r), n)
+        cols = (np.repeat(k - 1, r * n) * n + np.tile(np.arange(n), P * r))
+        D = sp.csr_matrix((dE.ravel(), (rows, cols)), shape=(P * r, self.layout.size))
+        A = sp.vstack([D, -D], format="csr")
+        x0 = self.layout.vector(trajectory)
+        h = np.concatenate([e.ravel() - self.deadband, -e.ravel() - self.deadband])
+        return Linearization(A, h - A @ x0)
+
+
 # --------------------------------------------------------------------------- the default list
 
 
@@ -649,7 +699,8 @@ def default_terms(problem, options, goal_configurations=None) -> list:
     With a pose goal (`problem.pose_goal`) the last waypoint is free: the terms are built for
     `TrajectoryLayout(..., free_goal=True)`, a `PoseGoalTerm` is added, and
     `goal_configurations` (K, n) (the IK solutions the initializations end at) are the
-    references of the collision term's endpoint rule."""
+    references of the collision term's endpoint rule. Each of `problem.path_constraints`
+    adds a `PathOrientationTerm`."""
     M, robot = options.waypoints, problem.robot
     pose = getattr(problem, "pose_goal", None)
     goal = None if pose is not None else problem.goal
@@ -664,4 +715,6 @@ def default_terms(problem, options, goal_configurations=None) -> list:
         terms.append(VelocityLimits(M, robot.dof, problem.start, goal, robot.velocity_limits * dt))
     if pose is not None:
         terms.append(PoseGoalTerm(robot, pose))
+    for constraint in getattr(problem, "path_constraints", ()) or ():
+        terms.append(PathOrientationTerm(robot, constraint))
     return terms

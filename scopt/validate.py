@@ -18,7 +18,7 @@ class ValidationReport:
     """What the dense check found along a trajectory.
 
     valid: collision-free (distance > 0 for every checked pair at every checked state), inside
-    the joint limits, and starting and ending at the problem's start and goal (for a pose
+    the joint limits, every path constraint holding at every checked state, and starting and ending at the problem's start and goal (for a pose
     goal: the start exact and the final pose within the goal's tolerances).
     min_distance: smallest signed distance along the path, m (exact when below
     `query_distance`; otherwise a lower bound from the bounding volumes, never an overestimate).
@@ -39,6 +39,10 @@ class ValidationReport:
     state_time: np.ndarray = field(repr=False)
     #: pose goals: (position error m, orientation error rad) of the last waypoint; None otherwise
     goal_error: tuple | None = None
+    #: path constraints: the largest violation (error beyond the tolerance, rad, 0 when all
+    #: hold) over the checked states, and where (state time, constraint index); None without any
+    path_violation: float | None = None
+    path_violation_at: tuple | None = None
 
     def summary(self) -> str:
         """One line: valid or why not, and the clearance."""
@@ -52,6 +56,9 @@ class ValidationReport:
         if not self.within_limits:
             v = self.limit_violations[0]
             why.append(f"joint {v['joint']} outside its limits at waypoint {v['time']:.2f} ({v['value']:.4f})")
+        if self.path_violation:
+            t, i = self.path_violation_at
+            why.append(f"path constraint {i} violated by {self.path_violation:.4f} rad at waypoint {t:.2f}")
         if self.first_collision is not None:
             c = self.first_collision
             why.append(f"collision {c['pair']} first at waypoint {c['time']:.2f}; deepest penetration "
@@ -117,12 +124,29 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
         best_pair = f"nothing within {query_distance * 1000:.0f} mm"
     within = not violations
     free = first is None
+    path_violation, path_at = _path_check(problem, states, times)
     return ValidationReport(
-        valid=bool(endpoints and within and free), collision_free=free, within_limits=within,
+        valid=bool(endpoints and within and free and not path_violation), collision_free=free, within_limits=within,
         endpoints_match=endpoints, min_distance=min_d, min_distance_pair=best_pair,
         first_collision=first, limit_violations=violations, states_checked=len(states),
         clearance=clearance, state_time=times, goal_error=goal_pose_error(problem, q[-1]),
+        path_violation=path_violation, path_violation_at=path_at,
     )
+
+
+def _path_check(problem, states, times) -> tuple:
+    """(largest violation rad, (state time, constraint index)) of the problem's path
+    constraints over the states (S, n); (None, None) without constraints."""
+    constraints = getattr(problem, "path_constraints", None) or []
+    if not constraints:
+        return None, None
+    worst, where = 0.0, None
+    for i, c in enumerate(constraints):
+        excess = c.errors(problem.robot, states) - c.tolerance
+        s = int(np.argmax(excess))
+        if excess[s] > worst:
+            worst, where = float(excess[s]), (float(times[s]), i)
+    return worst, where
 
 
 def _trajectory(problem, positions) -> np.ndarray:
