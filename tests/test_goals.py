@@ -297,3 +297,78 @@ def test_cli_inspect_plan_and_check_a_pose_goal_scene(tmp_path, capsys, panda):
     assert main(["plan", str(scene), "--out", str(traj)]) == 0
     assert "final pose off by" in capsys.readouterr().out
     assert main(["check", str(scene), str(traj)]) == 0
+
+
+# --------------------------------------------------------------------------- path constraints
+
+
+def test_path_orientation_linearization_matches_finite_differences(panda):
+    from scopt.terms import PathOrientationTerm
+
+    rng = np.random.default_rng(8)
+    for axis, free_goal in ((None, False), ("z", True)):
+        c = scopt.OrientationConstraint("panda_hand", matrix_to_quaternion(exp_rotation(rng.normal(size=3))), 0.1, axis)
+        term = PathOrientationTerm(panda, c)
+        M = 5
+        traj = rng.uniform(panda.lower, panda.upper, size=(M, 7)) * 0.8
+        term.setup(TrajectoryLayout(M, 7, traj[0], None if free_goal else traj[-1], free_goal=free_goal))
+        lin = term.linearize(traj)
+        x0 = term.layout.vector(traj)
+        np.testing.assert_allclose(lin.A @ x0 + lin.b, term.residuals(traj), atol=1e-12)
+        h = 1e-6
+        A = lin.A.toarray()
+        for col in range(0, len(x0), 3):
+            xp, xm = x0.copy(), x0.copy()
+            xp[col] += h
+            xm[col] -= h
+            fd = (term.residuals(term.layout.trajectory(xp)) - term.residuals(term.layout.trajectory(xm))) / (2 * h)
+            np.testing.assert_allclose(A[:, col], fd, atol=1e-6)
+
+
+def test_upright_cup_scene_keeps_the_hand_vertical(panda):
+    from scopt.validate import interpolate
+
+    problem = scopt.load_scene(SCENES / "panda_upright_cup.yaml")
+    (c,) = problem.path_constraints
+    assert c.link == "panda_hand" and c.axis == "z" and c.tolerance == 0.1
+    result = scopt.plan(problem)
+    assert result.success, result.message
+    assert result.metrics["path_constraint_violation_rad"] == 0.0
+    assert c.errors(panda, interpolate(result.positions, 0.005)[0]).max() <= 0.1
+    # the same trajectory without the hand held upright is not valid for the problem
+    free = scopt.Problem(problem.robot, problem.world, problem.start, problem.goal)
+    tilted = scopt.plan(free)
+    report = scopt.validate(problem, tilted.positions)
+    assert tilted.success and not report.valid and "path constraint 0 violated" in report.summary()
+
+
+def test_path_constraints_in_scene_files(tmp_path):
+    base = (SCENES / "panda_upright_cup.yaml").read_text()
+    bad = {
+        "type: orientation,": ("type: position,", "path_constraints[0].type", "expected orientation"),
+        "link: panda_hand, orientation": ("link: hand, orientation", "path_constraints[0].link", "unknown link"),
+        "tolerance: 0.1,": ("tolerance: 0,", "path_constraints[0].tolerance", "positive"),
+        "axis: z}": ("axis: q}", "path_constraints[0].axis", "x, y, z"),
+    }
+    for old, (new, field, words) in bad.items():
+        path = tmp_path / "bad.yaml"
+        path.write_text(base.replace(old, new))
+        with pytest.raises(scopt.SceneError) as err:
+            scopt.load_scene(path)
+        assert f"{field}: " in str(err.value) and words in str(err.value), str(err.value)
+
+
+def test_moveit_path_orientation_constraints(tmp_path):
+    folder = shared_data("mbm-dev", "box_panda")
+    data = yaml.safe_load((folder / "request0001.yaml").read_text())
+    data["path_constraints"] = {"orientation_constraints": [{
+        "link_name": "panda_hand", "orientation": {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0},
+        "absolute_x_axis_tolerance": 0.2, "absolute_y_axis_tolerance": 0.1, "absolute_z_axis_tolerance": 6.3}]}
+    path = tmp_path / "request.yaml"
+    path.write_text(yaml.safe_dump(data))
+    (c,) = scopt.load_scene(folder / "scene0001.yaml", request=path).path_constraints
+    assert c.axis == "z" and c.tolerance == pytest.approx(0.1)
+    data["path_constraints"] = {"position_constraints": [{"link_name": "panda_hand"}]}
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(scopt.SceneError, match="path_constraints.position_constraints: only orientation"):
+        scopt.load_scene(folder / "scene0001.yaml", request=path)

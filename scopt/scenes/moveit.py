@@ -14,7 +14,7 @@ import numpy as np
 from ..collision import Obstacle
 from ..errors import SceneError, ScoptError
 from ..geometry import Box, ConvexMesh, Cylinder, Sphere, pose_matrix
-from ..goals import PoseGoal
+from ..goals import OrientationConstraint, PoseGoal
 from ..problem import Problem
 from ..urdf import shipped_robots
 from .fields import LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, make_world, read_yaml, robot_for_group
@@ -61,8 +61,9 @@ class _MoveItScene:
         allowed = self.allowed(robot, scene, groups)
         world = make_world(self.fs, robot, obstacles, None, True, allowed, "world.collision_objects")
         name = f"{self.scene_path.resolve().parent.name}/{self.scene_path.stem}"
+        path = self.path_constraints(robot, request, frames)
         return Problem(robot, world, start, goal, options={}, name=name,
-                       source=f"{self.scene_path} + {self.request_path}")
+                       source=f"{self.scene_path} + {self.request_path}", path_constraints=path)
 
     # ----------------------------------------------------------------- robot
 
@@ -240,6 +241,43 @@ class _MoveItScene:
             raise fr.error(f"{field}.header.frame_id", f"frame {frame!r} is not the planning frame; expected one of "
                                                        f"{', '.join(repr(f) for f in sorted(frames))}")
 
+    def _orientation(self, oc: dict, of: str, frames):
+        """(link, quaternion x, y, z, w, tolerance rad, free axis or None) of an OrientationConstraint."""
+        fr = self.fr
+        fr.mapping(oc, of)
+        self._frame(oc, of, frames)
+        link = fr.string(fr.require(oc, "link_name", of), f"{of}.link_name")
+        quaternion = fr.quaternion(fr.require(oc, "orientation", of), f"{of}.orientation")
+        tols = {}
+        for axis in "xyz":
+            key = f"absolute_{axis}_axis_tolerance"
+            tols[axis] = fr.number(oc[key], f"{of}.{key}", positive=True) if key in oc else 1e-2
+        free = [a for a in "xyz" if tols[a] >= np.pi]
+        if len(free) > 1:
+            raise fr.error(of, "at most one free axis (tolerance >= pi) is supported; drop the orientation "
+                               "constraint for a free orientation")
+        free_axis = free[0] if free else None
+        return link, quaternion, min(tols[a] for a in "xyz" if a not in free), free_axis
+
+    def path_constraints(self, robot, request, frames) -> list:
+        """path_constraints.orientation_constraints -> OrientationConstraints (other kinds: an error)."""
+        fr = self.fr
+        pc = request.get("path_constraints")
+        if not pc:
+            return []
+        fr.mapping(pc, "path_constraints")
+        for key in ("position_constraints", "joint_constraints", "visibility_constraints"):
+            if pc.get(key):
+                raise fr.error(f"path_constraints.{key}", "only orientation path constraints are supported")
+        out = []
+        for i, oc in enumerate(fr.list(pc.get("orientation_constraints") or [], "path_constraints.orientation_constraints")):
+            of = f"path_constraints.orientation_constraints[{i}]"
+            link, q, tol, axis = self._orientation(oc, of, frames)
+            if link not in robot.link_names:
+                raise fr.error(f"{of}.link_name", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+            out.append(OrientationConstraint(link, q, tol, axis))
+        return out
+
     def pose_goal(self, robot, c: dict, field: str, frames) -> PoseGoal:
         """position_constraints[0] (link_name, target_point_offset, constraint_region: one box or
         sphere primitive with its pose; the region's centre is the target and its inscribed
@@ -286,22 +324,9 @@ class _MoveItScene:
         quaternion, orientation_tolerance, free_axis = None, 1e-2, None
         if ocs:
             of = f"{field}.orientation_constraints[0]"
-            oc = fr.mapping(ocs[0], of)
-            self._frame(oc, of, frames)
-            olink = fr.string(fr.require(oc, "link_name", of), f"{of}.link_name")
+            olink, quaternion, orientation_tolerance, free_axis = self._orientation(ocs[0], of, frames)
             if olink != link:
                 raise fr.error(f"{of}.link_name", f"expected the position constraint's link {link!r}, got {olink!r}")
-            quaternion = fr.quaternion(fr.require(oc, "orientation", of), f"{of}.orientation")
-            tols = {}
-            for axis in "xyz":
-                key = f"absolute_{axis}_axis_tolerance"
-                tols[axis] = fr.number(oc[key], f"{of}.{key}", positive=True) if key in oc else 1e-2
-            free = [a for a in "xyz" if tols[a] >= np.pi]
-            if len(free) > 1:
-                raise fr.error(of, "at most one free axis (tolerance >= pi) is supported; drop the orientation "
-                                   "constraint for a free orientation")
-            free_axis = free[0] if free else None
-            orientation_tolerance = min(tols[a] for a in "xyz" if a not in free)
         try:
             goal = PoseGoal(link, target, quaternion, tolerance, orientation_tolerance, offset, free_axis)
             goal.check(robot)

@@ -13,7 +13,7 @@ import numpy as np
 from ..collision import Obstacle
 from ..errors import OptionError, ScoptError
 from ..geometry import SHAPE_TYPES, pose_matrix
-from ..goals import AXES, PoseGoal
+from ..goals import AXES, OrientationConstraint, PoseGoal
 from ..options import check_option, option_names
 from ..problem import Problem
 from ..urdf import shipped_robots
@@ -25,7 +25,7 @@ __all__ = ["NATIVE_KEYS", "load_native_scene", "obstacle_types"]
 #: Top-level keys of the native format, in documentation order.
 NATIVE_KEYS = (
     "name", "description", "robot", "fixed_joints", "collision_links", "self_collision",
-    "allowed_collisions", "start", "goal", "obstacles", "planner",
+    "allowed_collisions", "start", "goal", "path_constraints", "obstacles", "planner",
 )
 _REQUIRED_KEYS = ("robot", "start", "goal")
 
@@ -79,8 +79,10 @@ class _NativeScene:
         else:
             goal = self.configuration(robot, data["goal"], "goal")
         options = self.planner(data["planner"]) if "planner" in data else {}
+        path = self.path_constraints(robot, data["path_constraints"]) if "path_constraints" in data else []
         world = make_world(f, robot, obstacles, links, self_collision, allowed, "collision_links")
-        return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path))
+        return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path),
+                       path_constraints=path)
 
     # ----------------------------------------------------------------- robot
 
@@ -249,6 +251,31 @@ class _NativeScene:
         except ScoptError as exc:
             raise f.error(pf, str(exc)) from None
         return goal
+
+    def path_constraints(self, robot, value) -> list:
+        """path_constraints: [{type: orientation, link, orientation (x, y, z, w), tolerance (rad), axis}]."""
+        f = self.f
+        out = []
+        for i, item in enumerate(f.list(value, "path_constraints")):
+            field = f"path_constraints[{i}]"
+            f.mapping(item, field)
+            f.check_keys(item, field, ("type", "link", "orientation", "tolerance", "axis"),
+                         required=("type", "link", "orientation"))
+            kind = f.string(item["type"], f"{field}.type")
+            if kind != "orientation":
+                raise f.error(f"{field}.type", f"unknown path constraint type {kind!r}; expected orientation")
+            link = f.string(item["link"], f"{field}.link")
+            if link not in robot.link_names:
+                raise f.error(f"{field}.link", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+            q = f.quaternion(item["orientation"], f"{field}.orientation")
+            tol = f.number(item["tolerance"], f"{field}.tolerance", positive=True) if "tolerance" in item else 0.1
+            axis = None
+            if "axis" in item:
+                axis = f.string(item["axis"], f"{field}.axis")
+                if axis not in AXES:
+                    raise f.error(f"{field}.axis", f"expected one of x, y, z (an axis of the link frame), got {axis!r}")
+            out.append(OrientationConstraint(link, q, tol, axis))
+        return out
 
     # ----------------------------------------------------------------- obstacles
 
