@@ -6,7 +6,7 @@ The public surface: load a robot or a scene, plan, validate.
 from .collision import CollisionWorld, ContactSet, Obstacle
 from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotModelError, SceneError, ScoptError,
                      SolverNotFound)
-from .goals import OrientationConstraint, PoseGoal
+from .goals import OrientationConstraint, PoseGoal, PositionConstraint
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
 from .options import PlannerOptions
 from .planner import plan
@@ -21,7 +21,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OptionError", "OrientationConstraint",
-    "OutputError", "PlannerOptions", "PlanningError", "PoseGoal", "Problem", "Result", "Robot", "RobotModelError", "SceneError",
+    "OutputError", "PlannerOptions", "PlanningError", "PoseGoal", "PositionConstraint", "Problem", "Result", "Robot", "RobotModelError", "SceneError",
     "ScoptError", "SolverNotFound", "Sphere", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene",
     "plan", "pose_matrix", "shipped_robots", "validate",
 ]

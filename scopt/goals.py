@@ -350,3 +350,99 @@ def matrix_to_quaternion(R) -> np.ndarray:
         q[3] = (R[k, j] - R[j, k]) / s
     q /= np.linalg.norm(q)
     return q if q[3] >= 0 else -q
+
+
+def _orthonormal_complement(d) -> np.ndarray:
+    """Two unit rows (2, 3) orthogonal to the unit vector d and to each other."""
+    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
+    u = np.cross(d, helper)
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(d, u)])
+
+
+@dataclass(frozen=True, init=False)
+class PositionConstraint:
+    """A path constraint: the point `offset` (m, link frame) of `link` stays, at every state,
+
+    - kind 'box': inside a box of full side lengths `size` (3,), m, centred at `position`
+      and turned by `quaternion_xyzw` (x, y, z, w);
+    - kind 'line': within `tolerance` (m) of the line through `position` along `direction`;
+    - kind 'plane': within `tolerance` (m) of the plane through `position` with normal `direction`.
+
+    Build one with `PositionConstraint.box(...)`, `.line(...)` or `.plane(...)`. Internally
+    an affine band: rows N (R, 3) and half-widths t (R,) with |N (p - position)| <= t
+    (for a line the band is the square around the cylinder of radius `tolerance`; the
+    dense check tests the cylinder itself).
+    """
+
+    link: str
+    kind: str
+    position: np.ndarray
+    offset: np.ndarray
+    normals: np.ndarray
+    half_widths: np.ndarray
+    tolerance: float
+
+    def __init__(self, link, kind, position, normals, half_widths, tolerance, offset=(0.0, 0.0, 0.0)):
+        if not isinstance(link, str) or not link:
+            raise ModelError(f"PositionConstraint link: expected a link name, got {link!r}")
+        set_ = object.__setattr__
+        set_(self, "link", link)
+        set_(self, "kind", kind)
+        set_(self, "position", _finite_vector(position, 3, "position"))
+        set_(self, "offset", _finite_vector(offset, 3, "offset"))
+        set_(self, "normals", np.asarray(normals, float).reshape(-1, 3))
+        set_(self, "half_widths", np.asarray(half_widths, float).reshape(-1))
+        set_(self, "tolerance", float(tolerance))
+
+    @classmethod
+    def box(cls, link, position, size, quaternion_xyzw=(0.0, 0.0, 0.0, 1.0), offset=(0.0, 0.0, 0.0)):
+        size = _finite_vector(size, 3, "size")
+        if np.any(size <= 0):
+            raise ModelError(f"PositionConstraint size: expected 3 positive lengths, got {size.tolist()}")
+        q = _finite_vector(quaternion_xyzw, 4, "quaternion_xyzw")
+        if np.linalg.norm(q) < 1e-9:
+            raise ModelError("PositionConstraint quaternion_xyzw: (x, y, z, w) must be non-zero")
+        R = quaternion_to_matrix(q)
+        return cls(link, "box", position, R.T, 0.5 * size, 0.0, offset)
+
+    @classmethod
+    def line(cls, link, position, direction, tolerance=1e-3, offset=(0.0, 0.0, 0.0)):
+        d = cls._unit(direction)
+        tol = _tolerance(tolerance, "tolerance")
+        return cls(link, "line", position, _orthonormal_complement(d), np.full(2, tol / np.sqrt(2.0)), tol, offset)
+
+    @classmethod
+    def plane(cls, link, position, normal, tolerance=1e-3, offset=(0.0, 0.0, 0.0)):
+        n = cls._unit(normal)
+        tol = _tolerance(tolerance, "tolerance")
+        return cls(link, "plane", position, n[None], np.full(1, tol), tol, offset)
+
+    @staticmethod
+    def _unit(v) -> np.ndarray:
+        v = _finite_vector(v, 3, "direction")
+        norm = float(np.linalg.norm(v))
+        if norm < 1e-9:
+            raise ModelError("PositionConstraint direction: expected a non-zero vector")
+        return v / norm
+
+    def check(self, robot) -> None:
+        robot.link_index(self.link)
+
+    def points(self, robot, positions) -> np.ndarray:
+        """World positions (M, 3) of the constrained point at configurations (M, n)."""
+        T = robot.kinematics(np.atleast_2d(np.asarray(positions, float))).frames[:, robot.link_index(self.link)]
+        return T[:, :3, :3] @ self.offset + T[:, :3, 3]
+
+    def excess(self, robot, positions) -> np.ndarray:
+        """How far (M,), m, the point is outside the allowed set (<= 0 inside)."""
+        d = (self.points(robot, positions) - self.position) @ self.normals.T  # (M, R)
+        if self.kind == "line":
+            return np.linalg.norm(d, axis=1) - self.tolerance
+        return np.max(np.abs(d) - self.half_widths, axis=1)
+
+    def describe(self) -> str:
+        c = ", ".join(f"{v:.3f}" for v in self.position)
+        if self.kind == "box":
+            return f"{self.link}: inside a box of {2 * self.half_widths} m at ({c})"
+        return f"{self.link}: within {self.tolerance * 1000:g} mm of a {self.kind} through ({c})"

@@ -195,7 +195,7 @@ def _result(problem, positions, status, success, message, opts, optimizer, t0, o
         **_goal_metrics(problem, positions),
     }
     if report is not None and report.path_violation is not None:
-        metrics["path_constraint_violation_rad"] = report.path_violation
+        metrics["path_constraint_violation"] = report.path_violation  # rad or m, by constraint kind
     log = []
     if outcome is not None:
         metrics.update({

@@ -8,7 +8,7 @@ import numpy as np
 
 from .collision import CollisionWorld
 from .errors import PlanningError
-from .goals import OrientationConstraint, PoseGoal
+from .goals import OrientationConstraint, PoseGoal, PositionConstraint
 from .robot import Robot
 
 
@@ -19,7 +19,8 @@ class Problem:
     start, goal: (n,) joint positions (rad or m) in the order of `robot.joint_names`; goal
     may instead be a `scopt.PoseGoal` (a link pose, m and quaternion (x, y, z, w)), and the
     final configuration is then chosen by the optimizer (`pose_goal`); path_constraints:
-    `scopt.OrientationConstraint`s to hold at every state (checked densely); options: planner options from the scene file (names of `PlannerOptions` fields), which
+    `scopt.OrientationConstraint`s and `scopt.PositionConstraint`s to hold at every state
+    (checked densely); options: planner options from the scene file (names of `PlannerOptions` fields), which
     keyword arguments to `scopt.plan` override.
     """
 
@@ -30,7 +31,7 @@ class Problem:
     options: dict = field(default_factory=dict)
     name: str = ""
     source: str = ""
-    #: `scopt.goals.OrientationConstraint`s that hold at every state of the trajectory
+    #: `scopt.OrientationConstraint`s / `scopt.PositionConstraint`s that hold at every state
     path_constraints: list = field(default_factory=list)
 
     def __post_init__(self):
@@ -50,9 +51,9 @@ class Problem:
             setattr(self, label, value)
         self.path_constraints = list(self.path_constraints or [])
         for c in self.path_constraints:
-            if not isinstance(c, OrientationConstraint):
-                raise PlanningError(f"path_constraints: expected scopt.OrientationConstraint objects, got "
-                                    f"{type(c).__name__}")
+            if not isinstance(c, (OrientationConstraint, PositionConstraint)):
+                raise PlanningError(f"path_constraints: expected scopt.OrientationConstraint or PositionConstraint "
+                                    f"objects, got {type(c).__name__}")
             c.check(self.robot)
         if self.world.robot is not self.robot:
             raise PlanningError("the collision world was built for another robot object")

@@ -689,6 +689,54 @@ class PathOrientationTerm(HingePenalty):
         return Linearization(A, h - A @ x0)
 
 
+class PathPositionTerm(HingePenalty):
+    """A `scopt.goals.PositionConstraint` at every free waypoint: |N (p - c)| <= t as two
+    hinge rows per band row, aiming at POSE_TARGET_FRACTION of the half-widths of a line or
+    plane band, 1 mm inside a box's walls, linearized with the point's positional Jacobian."""
+
+    name = "path_position"
+
+    def __init__(self, robot, constraint, fraction: float = POSE_TARGET_FRACTION):
+        constraint.check(robot)
+        self.robot, self.constraint = robot, constraint
+        self.link_index = robot.link_index(constraint.link)
+        half = constraint.half_widths
+        if constraint.kind == "box":  # 1 mm inside the walls (at most half the box)
+            self.deadband = np.maximum(half - 1e-3, 0.5 * half)
+        else:
+            self.deadband = fraction * half
+
+    def _rows(self, trajectory, with_jacobian):
+        layout = getattr(self, "layout", None)
+        last = layout.last_free if layout is not None else len(trajectory) - 2
+        k = np.arange(1, last + 1)
+        kin = self.robot.kinematics(np.asarray(trajectory, float)[k])
+        T = kin.frames[:, self.link_index]
+        p = T[:, :3, :3] @ self.constraint.offset + T[:, :3, 3]
+        N = self.constraint.normals
+        d = (p - self.constraint.position) @ N.T  # (P, R)
+        if not with_jacobian:
+            return k, d, None
+        J = kin.point_jacobians(np.arange(len(k)), np.full(len(k), self.link_index), p)  # (P, 3, n)
+        return k, d, np.einsum("rc,pcn->prn", N, J)
+
+    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        _, d, _ = self._rows(trajectory, False)
+        t = np.tile(self.deadband, len(d))
+        return np.concatenate([d.ravel() - t, -d.ravel() - t])
+
+    def linearize(self, trajectory: np.ndarray) -> Linearization:
+        k, d, dD = self._rows(trajectory, True)
+        n, r, P = self.layout.dof, d.shape[1], len(k)
+        rows = np.repeat(np.arange(P * r), n)
+        cols = np.repeat(k - 1, r * n) * n + np.tile(np.arange(n), P * r)
+        D = sp.csr_matrix((dD.ravel(), (rows, cols)), shape=(P * r, self.layout.size))
+        A = sp.vstack([D, -D], format="csr")
+        t = np.tile(self.deadband, P)
+        h = np.concatenate([d.ravel() - t, -d.ravel() - t])
+        return Linearization(A, h - A @ self.layout.vector(trajectory))
+
+
 # --------------------------------------------------------------------------- the default list
 
 
@@ -700,7 +748,7 @@ def default_terms(problem, options, goal_configurations=None) -> list:
     `TrajectoryLayout(..., free_goal=True)`, a `PoseGoalTerm` is added, and
     `goal_configurations` (K, n) (the IK solutions the initializations end at) are the
     references of the collision term's endpoint rule. Each of `problem.path_constraints`
-    adds a `PathOrientationTerm`."""
+    adds a `PathOrientationTerm` or a `PathPositionTerm`."""
     M, robot = options.waypoints, problem.robot
     pose = getattr(problem, "pose_goal", None)
     goal = None if pose is not None else problem.goal
@@ -715,6 +763,9 @@ def default_terms(problem, options, goal_configurations=None) -> list:
         terms.append(VelocityLimits(M, robot.dof, problem.start, goal, robot.velocity_limits * dt))
     if pose is not None:
         terms.append(PoseGoalTerm(robot, pose))
+    from .goals import PositionConstraint
+
     for constraint in getattr(problem, "path_constraints", ()) or ():
-        terms.append(PathOrientationTerm(robot, constraint))
+        kind = PathPositionTerm if isinstance(constraint, PositionConstraint) else PathOrientationTerm
+        terms.append(kind(robot, constraint))
     return terms

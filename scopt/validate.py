@@ -39,8 +39,8 @@ class ValidationReport:
     state_time: np.ndarray = field(repr=False)
     #: pose goals: (position error m, orientation error rad) of the last waypoint; None otherwise
     goal_error: tuple | None = None
-    #: path constraints: the largest violation (error beyond the tolerance, rad, 0 when all
-    #: hold) over the checked states, and where (state time, constraint index); None without any
+    #: path constraints: the largest violation (error beyond the tolerance, rad for an
+    #: orientation, m for a position constraint, 0 when all hold) over the checked states, and where (state time, constraint index); None without any
     path_violation: float | None = None
     path_violation_at: tuple | None = None
 
@@ -58,7 +58,7 @@ class ValidationReport:
             why.append(f"joint {v['joint']} outside its limits at waypoint {v['time']:.2f} ({v['value']:.4f})")
         if self.path_violation:
             t, i = self.path_violation_at
-            why.append(f"path constraint {i} violated by {self.path_violation:.4f} rad at waypoint {t:.2f}")
+            why.append(f"path constraint {i} violated by {self.path_violation:.4f} (rad or m) at waypoint {t:.2f}")
         if self.first_collision is not None:
             c = self.first_collision
             why.append(f"collision {c['pair']} first at waypoint {c['time']:.2f}; deepest penetration "
@@ -142,7 +142,10 @@ def _path_check(problem, states, times) -> tuple:
         return None, None
     worst, where = 0.0, None
     for i, c in enumerate(constraints):
-        excess = c.errors(problem.robot, states) - c.tolerance
+        if hasattr(c, "excess"):  # a PositionConstraint, m
+            excess = c.excess(problem.robot, states)
+        else:  # an OrientationConstraint, rad
+            excess = c.errors(problem.robot, states) - c.tolerance
         s = int(np.argmax(excess))
         if excess[s] > worst:
             worst, where = float(excess[s]), (float(times[s]), i)

@@ -333,7 +333,7 @@ def test_upright_cup_scene_keeps_the_hand_vertical(panda):
     assert c.link == "panda_hand" and c.axis == "z" and c.tolerance == 0.1
     result = scopt.plan(problem)
     assert result.success, result.message
-    assert result.metrics["path_constraint_violation_rad"] == 0.0
+    assert result.metrics["path_constraint_violation"] == 0.0
     assert c.errors(panda, interpolate(result.positions, 0.005)[0]).max() <= 0.1
     # the same trajectory without the hand held upright is not valid for the problem
     free = scopt.Problem(problem.robot, problem.world, problem.start, problem.goal)
@@ -345,7 +345,7 @@ def test_upright_cup_scene_keeps_the_hand_vertical(panda):
 def test_path_constraints_in_scene_files(tmp_path):
     base = (SCENES / "panda_upright_cup.yaml").read_text()
     bad = {
-        "type: orientation,": ("type: position,", "path_constraints[0].type", "expected orientation"),
+        "type: orientation,": ("type: position,", "path_constraints[0].type", "expected one of orientation, box"),
         "link: panda_hand, orientation": ("link: hand, orientation", "path_constraints[0].link", "unknown link"),
         "tolerance: 0.1,": ("tolerance: 0,", "path_constraints[0].tolerance", "positive"),
         "axis: z}": ("axis: q}", "path_constraints[0].axis", "x, y, z"),
@@ -372,3 +372,62 @@ def test_moveit_path_orientation_constraints(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(scopt.SceneError, match="path_constraints.position_constraints: only orientation"):
         scopt.load_scene(folder / "scene0001.yaml", request=path)
+
+
+def test_path_position_linearization_matches_finite_differences(panda):
+    from scopt.terms import PathPositionTerm
+
+    rng = np.random.default_rng(9)
+    M = 5
+    traj = rng.uniform(panda.lower, panda.upper, size=(M, 7)) * 0.8
+    for c in (scopt.PositionConstraint.box("panda_hand", [0.4, 0, 0.5], [0.2, 0.3, 0.4], [0.1, 0.2, 0.0, 1.0]),
+              scopt.PositionConstraint.line("panda_hand", [0.4, 0, 0.5], [1, 1, 0], 0.01, offset=(0, 0, 0.1)),
+              scopt.PositionConstraint.plane("panda_link7", [0, 0, 0.3], [0, 0, 1], 0.002)):
+        term = PathPositionTerm(panda, c)
+        term.setup(TrajectoryLayout(M, 7, traj[0], traj[-1]))
+        lin = term.linearize(traj)
+        x0 = term.layout.vector(traj)
+        np.testing.assert_allclose(lin.A @ x0 + lin.b, term.residuals(traj), atol=1e-12)
+        h = 1e-6
+        A = lin.A.toarray()
+        for col in range(0, len(x0), 2):
+            xp, xm = x0.copy(), x0.copy()
+            xp[col] += h
+            xm[col] -= h
+            fd = (term.residuals(term.layout.trajectory(xp)) - term.residuals(term.layout.trajectory(xm))) / (2 * h)
+            np.testing.assert_allclose(A[:, col], fd, atol=1e-6)
+
+
+def test_hand_kept_on_a_line_and_in_a_box(panda):
+    from scopt.validate import interpolate
+
+    world = scopt.CollisionWorld(panda, [])
+    start = np.array([panda.group_states["ready"][j] for j in panda.joint_names])
+    goal = np.array([0.256, -0.233, 0.579, -2.4, 0.157, 2.197, 1.516])  # hand 0.35 m along y, 0.2 m down
+    p0 = panda.link_position(start, "panda_hand")
+    p1 = panda.link_position(goal, "panda_hand")
+    line = scopt.PositionConstraint.line("panda_hand", p0, p1 - p0, tolerance=0.005)
+    problem = scopt.Problem(panda, world, start, goal, path_constraints=[line])
+    assert not scopt.validate(problem, np.linspace(start, goal, 30)).valid  # the joint-space line bends away
+    result = scopt.plan(problem)
+    assert result.success, result.message
+    assert line.excess(panda, interpolate(result.positions, 0.005)[0]).max() <= 0
+    box = scopt.PositionConstraint.box("panda_hand", 0.5 * (p0 + p1), np.abs(p1 - p0) + 0.05)
+    result = scopt.plan(scopt.Problem(panda, world, start, goal, path_constraints=[box]))
+    assert result.success and box.excess(panda, interpolate(result.positions, 0.005)[0]).max() <= 0
+
+
+def test_position_path_constraints_in_native_scenes(tmp_path):
+    base = (SCENES / "panda_upright_cup.yaml").read_text()
+    extra = ("  - {type: plane, link: panda_hand, position: [0, 0, 0.3], normal: [0, 0, 1], tolerance: 0.01}\n"
+             "  - {type: box, link: panda_hand, position: [0.5, 0, 0.3], size: [0.4, 1.0, 0.3]}\n")
+    path = tmp_path / "s.yaml"
+    path.write_text(base.replace("axis: z}\n", "axis: z}\n" + extra))
+    kinds = [getattr(c, "kind", "orientation") for c in scopt.load_scene(path).path_constraints]
+    assert kinds == ["orientation", "plane", "box"]
+    path.write_text(base.replace("axis: z}\n", "axis: z}\n  - {type: line, link: panda_hand, position: [0, 0, 0]}\n"))
+    with pytest.raises(scopt.SceneError, match=r"path_constraints\[1\].direction: missing"):
+        scopt.load_scene(path)
+    path.write_text(base.replace("axis: z}\n", "axis: z}\n  - {type: cone, link: panda_hand}\n"))
+    with pytest.raises(scopt.SceneError, match="expected one of orientation, box, line, plane"):
+        scopt.load_scene(path)

@@ -13,7 +13,7 @@ import numpy as np
 from ..collision import Obstacle
 from ..errors import OptionError, ScoptError
 from ..geometry import SHAPE_TYPES, pose_matrix
-from ..goals import AXES, OrientationConstraint, PoseGoal
+from ..goals import AXES, OrientationConstraint, PoseGoal, PositionConstraint
 from ..options import check_option, option_names
 from ..problem import Problem
 from ..urdf import shipped_robots
@@ -252,21 +252,34 @@ class _NativeScene:
             raise f.error(pf, str(exc)) from None
         return goal
 
+    #: path constraint type -> (required keys, optional keys) besides type and link
+    _PATH_KEYS = {"orientation": (("orientation",), ("tolerance", "axis")),
+                  "box": (("position", "size"), ("orientation", "offset")),
+                  "line": (("position", "direction"), ("tolerance", "offset")),
+                  "plane": (("position", "normal"), ("tolerance", "offset"))}
+
     def path_constraints(self, robot, value) -> list:
-        """path_constraints: [{type: orientation, link, orientation (x, y, z, w), tolerance (rad), axis}]."""
+        """path_constraints: [{type: orientation, link, orientation (x, y, z, w), tolerance (rad), axis}
+        or {type: box, link, position, size, orientation, offset} or {type: line | plane, link,
+        position, direction | normal, tolerance (m), offset}]."""
         f = self.f
         out = []
         for i, item in enumerate(f.list(value, "path_constraints")):
             field = f"path_constraints[{i}]"
             f.mapping(item, field)
-            f.check_keys(item, field, ("type", "link", "orientation", "tolerance", "axis"),
-                         required=("type", "link", "orientation"))
-            kind = f.string(item["type"], f"{field}.type")
-            if kind != "orientation":
-                raise f.error(f"{field}.type", f"unknown path constraint type {kind!r}; expected orientation")
+            kind = f.string(f.require(item, "type", field), f"{field}.type")
+            if kind not in self._PATH_KEYS:
+                raise f.error(f"{field}.type", f"unknown path constraint type {kind!r}; expected one of "
+                                               f"{', '.join(self._PATH_KEYS)}")
+            required, optional = self._PATH_KEYS[kind]
+            f.check_keys(item, field, ("type", "link") + required + optional, required=("link",) + required,
+                         context=f" for a {kind} path constraint")
             link = f.string(item["link"], f"{field}.link")
             if link not in robot.link_names:
                 raise f.error(f"{field}.link", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+            if kind != "orientation":
+                out.append(self._position_constraint(item, field, kind, link))
+                continue
             q = f.quaternion(item["orientation"], f"{field}.orientation")
             tol = f.number(item["tolerance"], f"{field}.tolerance", positive=True) if "tolerance" in item else 0.1
             axis = None
@@ -276,6 +289,22 @@ class _NativeScene:
                     raise f.error(f"{field}.axis", f"expected one of x, y, z (an axis of the link frame), got {axis!r}")
             out.append(OrientationConstraint(link, q, tol, axis))
         return out
+
+    def _position_constraint(self, item, field, kind, link) -> PositionConstraint:
+        f = self.f
+        position = f.vector(item["position"], f"{field}.position", 3)
+        offset = f.vector(item["offset"], f"{field}.offset", 3) if "offset" in item else np.zeros(3)
+        if kind == "box":
+            size = f.vector(item["size"], f"{field}.size", 3, positive=True)
+            q = f.quaternion(item["orientation"], f"{field}.orientation") if "orientation" in item else np.array([0, 0, 0, 1.0])
+            return PositionConstraint.box(link, position, size, q, offset)
+        key = "direction" if kind == "line" else "normal"
+        d = f.vector(item[key], f"{field}.{key}", 3)
+        if np.linalg.norm(d) < 1e-9:
+            raise f.error(f"{field}.{key}", "expected a non-zero vector")
+        tol = f.number(item["tolerance"], f"{field}.tolerance", positive=True) if "tolerance" in item else 1e-3
+        make = PositionConstraint.line if kind == "line" else PositionConstraint.plane
+        return make(link, position, d, tol, offset)
 
     # ----------------------------------------------------------------- obstacles
 
