@@ -55,6 +55,12 @@ amplitude `init_perturbation` (rad or m) along a unit direction drawn from
 (`scopt.initialization.with_tie_break`); the saddle is unstable, so the descent grows this
 bump into a detour on one side.
 
+Pose goals (`scopt.PoseGoal`): CHOMP keeps both endpoints fixed (`free_goal` is False), so
+`scopt.plan` fixes the last waypoint at the first IK solution of the pose (collision-free,
+in limits, nearest the start; `scopt.ik`) and plans to it as a joint goal; the Result is
+validated against the pose and says so in metrics["pose_goal_mode"] ("last waypoint fixed
+at IK solution 1"). Path constraints reach CHOMP like any other row term (squared hinge).
+
 Stopping: 'converged' when U fell by less than `chomp_tolerance` (relative) over the last
 `chomp_window` iterations, or no step lowers it, and every checked state clears the
 safety margin (relaxed next to an endpoint that is itself closer, as the SCP optimizer
