@@ -431,3 +431,15 @@ def test_position_path_constraints_in_native_scenes(tmp_path):
     path.write_text(base.replace("axis: z}\n", "axis: z}\n  - {type: cone, link: panda_hand}\n"))
     with pytest.raises(scopt.SceneError, match="expected one of orientation, box, line, plane"):
         scopt.load_scene(path)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-4, 1.0, 3.0, np.pi - 1e-7, np.pi])
+def test_rotation_log_inverts_exp_up_to_pi(angle):
+    from scopt.goals import rotation_log
+
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    R = exp_rotation(axis * angle)
+    w = rotation_log(R)
+    np.testing.assert_allclose(exp_rotation(w), R, atol=1e-7)
+    np.testing.assert_allclose(rotation_log(R[None])[0], w)
+    assert np.linalg.norm(w) == pytest.approx(angle, abs=1e-7)
