@@ -41,17 +41,30 @@ IK_SEEDS = 48
 IK_SOLUTIONS = 4
 
 
-def goal_configurations(problem, opts: PlannerOptions) -> list:
+def goal_configurations(problem, opts: PlannerOptions, allow_colliding: bool = False) -> list:
     """Collision-free, in-limit IK solutions (n,) of the problem's pose goal, nearest to the
     start (joint-space distance) first; at most IK_SOLUTIONS, from IK_SEEDS deterministic
-    seeds (`scopt.ik.ik_seeds` with `opts.seed`). Empty when none is found."""
+    seeds (`scopt.ik.ik_seeds` with `opts.seed`). Empty when none is found.
+
+    allow_colliding: when no solution is collision-free, return in-limit solutions that are
+    in collision instead, the shallowest penetration first: the SCP optimizer keeps the last
+    waypoint free, so its collision rows can move the arm off the obstacle along the pose's
+    self-motion (a grasp whose every IK solution from the seeds has the forearm in a shelf)."""
     from .ik import ik_seeds, solve_ik
 
     pose = problem.pose_goal
     seeds = ik_seeds(problem.robot, problem.start, IK_SEEDS, opts.seed)
     found = solve_ik(problem.robot, pose, seeds, world=problem.world, margin=0.0)
     found.sort(key=lambda q: float(np.linalg.norm(q - problem.start)))
-    return found[:IK_SOLUTIONS]
+    if found or not allow_colliding:
+        return found[:IK_SOLUTIONS]
+    found = solve_ik(problem.robot, pose, seeds)
+    depth = []
+    for q in found:
+        c = problem.world.distances(q, query_distance=0.0)
+        depth.append(float(-c.distance.min()) if len(c) else 0.0)
+    order = np.argsort(depth, kind="stable")
+    return [found[i] for i in order[:IK_SOLUTIONS]]
 
 
 def initializations(problem, opts: PlannerOptions, goal_configurations=None):

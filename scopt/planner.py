@@ -56,11 +56,11 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     targets = None
     if blocked is None and pose is not None:
         t_ik = time.perf_counter()
-        targets = goal_configurations(problem, opts)
+        targets = goal_configurations(problem, opts, allow_colliding=optimizer_class.free_goal)
         ik_time = time.perf_counter() - t_ik
         if not targets:
-            blocked = (f"no collision-free IK solution inside the joint limits found for the goal "
-                       f"({pose.describe()})")
+            kind = "" if optimizer_class.free_goal else "collision-free "
+            blocked = f"no {kind}IK solution inside the joint limits found for the goal ({pose.describe()})"
         elif not optimizer_class.free_goal:
             return _plan_fixed_at_ik(problem, targets[0], solver, optimizer, terms, options, t0, ik_time)
     if blocked is not None:
@@ -70,7 +70,10 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
         return _result(problem, positions, "infeasible", False, blocked, opts, optimizer, t0, None, report,
                        "straight line", 0, None)
 
-    term_set = TermSet.of([*default_terms(problem, opts, targets), *terms])
+    # Only collision-free IK solutions are references of the endpoint rule: a pair that
+    # penetrates at the reference would be allowed to end at zero clearance.
+    references = None if targets is None else [q for q in targets if problem.world.is_collision_free(q)[0]]
+    term_set = TermSet.of([*default_terms(problem, opts, references or None), *terms])
     term_set.setup(TrajectoryLayout(opts.waypoints, problem.robot.dof, problem.start,
                                     problem.goal if pose is None else None, free_goal=pose is not None))
     runner = optimizer_class(problem, term_set, opts)

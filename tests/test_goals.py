@@ -210,7 +210,7 @@ def test_unreachable_pose_is_refused_before_optimizing():
     problem = scopt.load_scene(SCENES / "planar2r_links.yaml")
     result = scopt.plan(problem.with_goal(PoseGoal("tool", [3.0, 0.0, 0.0])))
     assert not result.success and result.status == "infeasible"
-    assert "no collision-free IK solution" in result.message
+    assert "no IK solution inside the joint limits" in result.message
 
 
 # --------------------------------------------------------------------------- MoveIt requests
