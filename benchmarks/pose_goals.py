@@ -12,6 +12,12 @@ validation resolution. Prints one line per problem, then per scenario and overal
 counts, median planning times and their ratio (pose / joint), and how often the reached
 configuration differs from the problem's joint goal (max joint difference > 0.05 rad:
 another IK branch or another point of the redundant arm's self-motion).
+
+Measured (mbm-dev, all 70, defaults, 2 shared cores, 2026-12-16, commit after 266df6f):
+pose goals 70/70 valid (joint goals 70/70), median 5.14 s against 3.79 s (ratio 1.36),
+final errors <= 0.502 mm and 0.0050 rad (the deadband's aim is half the tolerances), 64/70
+reached configurations differ from the joint goal by more than 0.05 rad; none disputed by
+the recheck at 0.005 rad.
 """
 
 from __future__ import annotations
