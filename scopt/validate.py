@@ -46,7 +46,8 @@ class ValidationReport:
     """What the dense check found along a trajectory.
 
     valid: collision-free (distance > 0 for every checked pair at every checked state), inside
-    the joint limits, and starting and ending at the problem's start and goal.
+    the joint limits, every path constraint holding at every checked state, and starting and ending at the problem's start and goal (for a pose
+    goal: the start exact and the final pose within the goal's tolerances).
     min_distance: smallest signed distance along the path, m (exact when below
     `query_distance`; otherwise a lower bound from the bounding volumes, never an overestimate).
     clearance: (S,) smallest distance at each checked state (capped at `query_distance`);
@@ -64,6 +65,12 @@ class ValidationReport:
     states_checked: int
     clearance: np.ndarray = field(repr=False)
     state_time: np.ndarray = field(repr=False)
+    #: pose goals: (position error m, orientation error rad) of the last waypoint; None otherwise
+    goal_error: tuple | None = None
+    #: path constraints: the largest violation (error beyond the tolerance, rad for an
+    #: orientation, m for a position constraint, 0 when all hold) over the checked states, and where (state time, constraint index); None without any
+    path_violation: float | None = None
+    path_violation_at: tuple | None = None
 
     def summary(self) -> str:
         """One line: valid or why not, and the clearance."""
@@ -71,10 +78,15 @@ class ValidationReport:
             return f"valid: {self.states_checked} states checked, min clearance {self.min_distance * 1000:.1f} mm ({self.min_distance_pair})"
         why = []
         if not self.endpoints_match:
-            why.append("endpoints differ from start/goal")
+            why.append("endpoints differ from start/goal" if self.goal_error is None else
+                       f"endpoints differ from start/goal pose (final pose off by {self.goal_error[0] * 1000:.2f} mm, "
+                       f"{self.goal_error[1]:.4f} rad)")
         if not self.within_limits:
             v = self.limit_violations[0]
             why.append(f"joint {v['joint']} outside its limits at waypoint {v['time']:.2f} ({v['value']:.4f})")
+        if self.path_violation:
+            t, i = self.path_violation_at
+            why.append(f"path constraint {i} violated by {self.path_violation:.4f} (rad or m) at waypoint {t:.2f}")
         if self.first_collision is not None:
             c = self.first_collision
             why.append(f"collision {c['pair']} first at waypoint {c['time']:.2f}; deepest penetration "
@@ -145,12 +157,32 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
         best_pair = f"nothing within {query_distance * 1000:.0f} mm"
     within = not violations
     free = first is None
+    path_violation, path_at = _path_check(problem, states, times)
     return ValidationReport(
-        valid=bool(endpoints and within and free), collision_free=free, within_limits=within,
+        valid=bool(endpoints and within and free and not path_violation), collision_free=free, within_limits=within,
         endpoints_match=endpoints, min_distance=min_d, min_distance_pair=best_pair,
         first_collision=first, limit_violations=violations, states_checked=len(states),
-        clearance=clearance, state_time=times,
+        clearance=clearance, state_time=times, goal_error=goal_pose_error(problem, q[-1]),
+        path_violation=path_violation, path_violation_at=path_at,
     )
+
+
+def _path_check(problem, states, times) -> tuple:
+    """(largest violation rad, (state time, constraint index)) of the problem's path
+    constraints over the states (S, n); (None, None) without constraints."""
+    constraints = getattr(problem, "path_constraints", None) or []
+    if not constraints:
+        return None, None
+    worst, where = 0.0, None
+    for i, c in enumerate(constraints):
+        if hasattr(c, "excess"):  # a PositionConstraint, m
+            excess = c.excess(problem.robot, states)
+        else:  # an OrientationConstraint, rad
+            excess = c.errors(problem.robot, states) - c.tolerance
+        s = int(np.argmax(excess))
+        if excess[s] > worst:
+            worst, where = float(excess[s]), (float(times[s]), i)
+    return worst, where
 
 
 def _trajectory(problem, positions) -> np.ndarray:
@@ -163,22 +195,47 @@ def _trajectory(problem, positions) -> np.ndarray:
     return q
 
 
+def goal_pose_error(problem, q) -> tuple | None:
+    """(position error m, orientation error rad) of configuration q (n,) against the problem's
+    pose goal, None for a joint goal."""
+    pose = getattr(problem, "pose_goal", None)
+    if pose is None:
+        return None
+    pos, rot = pose.errors(problem.robot, q)
+    return float(pos[0]), float(rot[0])
+
+
 def endpoint_errors(problem, positions, tolerance: float = 1e-6) -> list:
     """How a trajectory's first and last waypoints miss the problem's start and goal.
 
     positions: (M, n) joint positions. One dict per endpoint off by more than `tolerance`
     (rad or m) in some joint: {"endpoint": "start" or "goal", "waypoint": "first" or "last",
     "joint": the joint that is off most, "error": by how much}; empty when both match.
+    For a pose goal the last waypoint is checked against the pose instead: a dict
+    {"endpoint": "goal", "waypoint": "last", "joint": None, "error": position error (m),
+    "orientation_error": rad} when either is beyond the goal's tolerance.
     """
     q = _trajectory(problem, positions)
     out = []
-    ends = (("start", "first", q[0], problem.start), ("goal", "last", q[-1], problem.goal))
+    ends = [("start", "first", q[0], problem.start)]
+    pose = getattr(problem, "pose_goal", None)
+    if pose is None:
+        ends.append(("goal", "last", q[-1], problem.goal))
+    else:
+        pos, rot = goal_pose_error(problem, q[-1])
+        if pos > pose.position_tolerance or rot > pose.orientation_tolerance:
+            out_goal = {"endpoint": "goal", "waypoint": "last", "joint": None, "error": pos,
+                        "orientation_error": rot}
+        else:
+            out_goal = None
     for endpoint, waypoint, row, want in ends:
         err = np.abs(row - want)
         if err.max() > tolerance:
             j = int(np.argmax(err))
             out.append({"endpoint": endpoint, "waypoint": waypoint, "joint": problem.joint_names[j],
                         "error": float(err[j])})
+    if pose is not None and out_goal is not None:
+        out.append(out_goal)
     return out
 
 
@@ -252,9 +309,12 @@ def state_report(problem, positions, label: str = "state", pairs: int = 3,
 
 
 def endpoint_report(problem, pairs: int = 3, query_distance: float = np.inf) -> tuple:
-    """(start, goal) `StateReport`s of `problem`; see `state_report`."""
-    return tuple(state_report(problem, q, label, pairs, query_distance)
-                 for label, q in (("start", problem.start), ("goal", problem.goal)))
+    """(start, goal) `StateReport`s of `problem`; see `state_report`. For a pose goal only
+    (start,): the final configuration is the optimizer's choice."""
+    ends = [("start", problem.start)]
+    if getattr(problem, "pose_goal", None) is None:
+        ends.append(("goal", problem.goal))
+    return tuple(state_report(problem, q, label, pairs, query_distance) for label, q in ends)
 
 
 def endpoint_problem(problem) -> str | None:

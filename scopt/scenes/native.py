@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from ..collision import Obstacle
-from ..errors import OptionError
+from ..errors import OptionError, ScoptError
 from ..geometry import SHAPE_TYPES, pose_matrix
+from ..goals import AXES, OrientationConstraint, PoseGoal, PositionConstraint
 from ..options import check_option, option_names, option_spec
 from ..problem import Problem
 from ..urdf import shipped_robots
@@ -24,7 +25,7 @@ __all__ = ["NATIVE_KEYS", "load_native_scene", "obstacle_types"]
 #: Top-level keys of the native format, in documentation order.
 NATIVE_KEYS = (
     "name", "description", "robot", "fixed_joints", "collision_links", "self_collision",
-    "allowed_collisions", "start", "goal", "obstacles", "acceleration_limits", "planner",
+    "allowed_collisions", "start", "goal", "path_constraints", "obstacles", "acceleration_limits", "planner",
 )
 _REQUIRED_KEYS = ("robot", "start", "goal")
 
@@ -73,12 +74,16 @@ class _NativeScene:
         obstacles = self.obstacles(robot, data.get("obstacles", []))
         allowed = self.allowed(robot, obstacles, data["allowed_collisions"]) if "allowed_collisions" in data else []
         start = self.configuration(robot, data["start"], "start")
-        goal = self.configuration(robot, data["goal"], "goal")
+        if isinstance(data["goal"], dict) and "pose" in data["goal"]:
+            goal = self.pose_goal(robot, data["goal"], "goal")
+        else:
+            goal = self.configuration(robot, data["goal"], "goal")
         options = self.planner(data["planner"]) if "planner" in data else {}
         accel = self.acceleration_limits(robot, data["acceleration_limits"]) if "acceleration_limits" in data else None
+        path = self.path_constraints(robot, data["path_constraints"]) if "path_constraints" in data else []
         world = make_world(f, robot, obstacles, links, self_collision, allowed, "collision_links")
         return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path),
-                       acceleration_limits=accel)
+                       acceleration_limits=accel, path_constraints=path)
 
     # ----------------------------------------------------------------- robot
 
@@ -188,7 +193,7 @@ class _NativeScene:
         elif isinstance(value, dict):
             f.mapping(value, field)
             if "pose" in value:
-                raise f.error(f"{field}.pose", "pose goals are not supported yet; give joint values")
+                raise f.error(f"{field}.pose", "a pose is only allowed for the goal; give joint values")
             for key in value:
                 if key not in joints:
                     raise f.error(f"{field}.{key}", f"not a joint of the planning group; joints: {', '.join(joints)}")
@@ -234,6 +239,97 @@ class _NativeScene:
             return np.array([f.number(value[j], f"{field}.{j}", positive=True) for j in joints])
         raise f.error(field, f"expected a list of {len(joints)} accelerations (rad/s^2) or a mapping joint -> rad/s^2, "
                              f"got {kind_of(value)}")
+
+    def pose_goal(self, robot, value, field: str) -> PoseGoal:
+        """goal: {pose: {link, position, orientation (x, y, z, w), offset, free_axis},
+        tolerance: {position (m), orientation (rad)}}."""
+        f = self.f
+        f.check_keys(value, field, ("pose", "tolerance"), required=("pose",))
+        pf = f"{field}.pose"
+        pose = f.mapping(value["pose"], pf)
+        f.check_keys(pose, pf, ("link", "position", "orientation", "offset", "free_axis"),
+                     required=("link", "position"))
+        link = f.string(pose["link"], f"{pf}.link")
+        if link not in robot.link_names:
+            raise f.error(f"{pf}.link", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+        position = f.vector(pose["position"], f"{pf}.position", 3)
+        quaternion = f.quaternion(pose["orientation"], f"{pf}.orientation") if "orientation" in pose else None
+        offset = f.vector(pose["offset"], f"{pf}.offset", 3) if "offset" in pose else np.zeros(3)
+        free_axis = None
+        if "free_axis" in pose:
+            free_axis = f.string(pose["free_axis"], f"{pf}.free_axis")
+            if free_axis not in AXES:
+                raise f.error(f"{pf}.free_axis", f"expected one of x, y, z (an axis of the link frame), got {free_axis!r}")
+            if quaternion is None:
+                raise f.error(f"{pf}.free_axis", "needs an orientation (without one the orientation is free)")
+        tolerances = {"position": 1e-3, "orientation": 1e-2}
+        if "tolerance" in value:
+            tf = f"{field}.tolerance"
+            tol = f.mapping(value["tolerance"], tf)
+            f.check_keys(tol, tf, ("position", "orientation"))
+            for key in tol:
+                tolerances[key] = f.number(tol[key], f"{tf}.{key}", positive=True)
+        try:
+            goal = PoseGoal(link, position, quaternion, tolerances["position"], tolerances["orientation"], offset,
+                            free_axis)
+            goal.check(robot)
+        except ScoptError as exc:
+            raise f.error(pf, str(exc)) from None
+        return goal
+
+    #: path constraint type -> (required keys, optional keys) besides type and link
+    _PATH_KEYS = {"orientation": (("orientation",), ("tolerance", "axis")),
+                  "box": (("position", "size"), ("orientation", "offset")),
+                  "line": (("position", "direction"), ("tolerance", "offset")),
+                  "plane": (("position", "normal"), ("tolerance", "offset"))}
+
+    def path_constraints(self, robot, value) -> list:
+        """path_constraints: [{type: orientation, link, orientation (x, y, z, w), tolerance (rad), axis}
+        or {type: box, link, position, size, orientation, offset} or {type: line | plane, link,
+        position, direction | normal, tolerance (m), offset}]."""
+        f = self.f
+        out = []
+        for i, item in enumerate(f.list(value, "path_constraints")):
+            field = f"path_constraints[{i}]"
+            f.mapping(item, field)
+            kind = f.string(f.require(item, "type", field), f"{field}.type")
+            if kind not in self._PATH_KEYS:
+                raise f.error(f"{field}.type", f"unknown path constraint type {kind!r}; expected one of "
+                                               f"{', '.join(self._PATH_KEYS)}")
+            required, optional = self._PATH_KEYS[kind]
+            f.check_keys(item, field, ("type", "link") + required + optional, required=("link",) + required,
+                         context=f" for a {kind} path constraint")
+            link = f.string(item["link"], f"{field}.link")
+            if link not in robot.link_names:
+                raise f.error(f"{field}.link", f"unknown link {link!r}; links of {robot.name}: {', '.join(robot.link_names)}")
+            if kind != "orientation":
+                out.append(self._position_constraint(item, field, kind, link))
+                continue
+            q = f.quaternion(item["orientation"], f"{field}.orientation")
+            tol = f.number(item["tolerance"], f"{field}.tolerance", positive=True) if "tolerance" in item else 0.1
+            axis = None
+            if "axis" in item:
+                axis = f.string(item["axis"], f"{field}.axis")
+                if axis not in AXES:
+                    raise f.error(f"{field}.axis", f"expected one of x, y, z (an axis of the link frame), got {axis!r}")
+            out.append(OrientationConstraint(link, q, tol, axis))
+        return out
+
+    def _position_constraint(self, item, field, kind, link) -> PositionConstraint:
+        f = self.f
+        position = f.vector(item["position"], f"{field}.position", 3)
+        offset = f.vector(item["offset"], f"{field}.offset", 3) if "offset" in item else np.zeros(3)
+        if kind == "box":
+            size = f.vector(item["size"], f"{field}.size", 3, positive=True)
+            q = f.quaternion(item["orientation"], f"{field}.orientation") if "orientation" in item else np.array([0, 0, 0, 1.0])
+            return PositionConstraint.box(link, position, size, q, offset)
+        key = "direction" if kind == "line" else "normal"
+        d = f.vector(item[key], f"{field}.{key}", 3)
+        if np.linalg.norm(d) < 1e-9:
+            raise f.error(f"{field}.{key}", "expected a non-zero vector")
+        tol = f.number(item["tolerance"], f"{field}.tolerance", positive=True) if "tolerance" in item else 1e-3
+        make = PositionConstraint.line if kind == "line" else PositionConstraint.plane
+        return make(link, position, d, tol, offset)
 
     # ----------------------------------------------------------------- obstacles
 
