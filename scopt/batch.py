@@ -233,15 +233,20 @@ def _hard_limit(job) -> float:
 # --------------------------------------------------------------------------- processes
 
 
-def _worker_loop(conn, runner):
-    """A worker process: receive jobs, send back (index, outcome) until told to stop (None)."""
+def _worker_loop(conn, runner, parent: int):
+    """A worker process: receive jobs, send back (index, outcome) until told to stop (None) or
+    the parent process is gone (a killed batch must not leave its workers behind: a forked
+    worker holds copies of the pipes, so it would never see end-of-file)."""
     import warnings
 
     warnings.simplefilter("ignore")
     while True:
         try:
+            while not conn.poll(1.0):
+                if os.getppid() != parent:
+                    return
             message = conn.recv()
-        except (EOFError, KeyboardInterrupt):
+        except (EOFError, OSError, KeyboardInterrupt):
             return
         if message is None:
             return
@@ -250,13 +255,16 @@ def _worker_loop(conn, runner):
             outcome = _run_object(job) if isinstance(job, _ObjectJob) else runner(job)
         except BaseException as exc:  # noqa: BLE001 - report, never die silently
             outcome = Failure(job.name, "error", f"{type(exc).__name__}: {_one_line(exc)}")
-        conn.send((index, outcome))
+        try:
+            conn.send((index, outcome))
+        except (BrokenPipeError, OSError):  # the parent is gone
+            return
 
 
 class _Worker:
     def __init__(self, context, runner):
         self.conn, child = context.Pipe()
-        self.process = context.Process(target=_worker_loop, args=(child, runner), daemon=True)
+        self.process = context.Process(target=_worker_loop, args=(child, runner, os.getpid()), daemon=True)
         self.process.start()
         child.close()
         self.job = None  # (index, job, started)

@@ -114,8 +114,18 @@ def test_killing_a_batch_midway_and_rerunning_completes_the_rest(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and len(list(out.glob("*.json"))) < 2:
         time.sleep(0.05)
+    workers = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    for pid in map(int, workers):  # the killed batch's workers end by themselves
+        for _ in range(100):
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail(f"worker {pid} outlived its killed batch")
     finished = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json") if p.name != "summary.json"}
     assert 1 <= len(finished) < 5
     assert subprocess.run(command, env=env, timeout=600).returncode == 0
