@@ -356,8 +356,9 @@ def _ray_map(jobs, workers, address, runner):
         else:
             ray.init(num_cpus=workers, **kwargs)
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-    # A sliding window of one task per CPU, so a task's clock starts when it can run.
-    window = max(1, int(ray.cluster_resources().get("CPU", workers)))
+    # A sliding window of two tasks per CPU: one running, one queued behind it, so no CPU
+    # waits for the driver's next submission; a task's clock starts at most one task late.
+    window = 2 * max(1, int(ray.cluster_resources().get("CPU", workers)))
     queue = list(jobs)[::-1]
     futures: dict = {}
     try:
