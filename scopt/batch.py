@@ -130,8 +130,6 @@ def find_jobs(inputs, urdf=None, srdf=None) -> list:
 
 def run_job(job) -> object:
     """Plan one job (a `Job`) in this process: its Result, or a Failure (never raises)."""
-    import scopt
-
     t0 = time.perf_counter()
     try:
         problem = job.load()

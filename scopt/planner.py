@@ -7,17 +7,13 @@ import time
 import numpy as np
 
 from .initialization import goal_configurations, initializations, straight_line, through_via  # noqa: F401
-from .optimizers import get_optimizer, optimizer_names
+from .optimizers import get_optimizer
 from .options import PlannerOptions, check_option_names
 from .options import resolve_options as _resolve
 from .qp import check_solver
 from .result import Result
 from .terms import TermSet, TrajectoryLayout, default_terms, smoothness_value
 from .validate import endpoint_problem, validate
-
-#: the registered optimizers (see `scopt.optimizers`)
-OPTIMIZERS = tuple(optimizer_names())
-
 
 def resolve_options(problem, overrides: dict) -> PlannerOptions:
     """Defaults, then the scene's `planner:` options, then keyword overrides (None: not given)."""
