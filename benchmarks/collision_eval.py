@@ -47,7 +47,7 @@ def problems(data: Path, per_scenario: int) -> list:
 
 def make_trajectories(args) -> int:
     import scopt
-    from scopt.scene import load_scene
+    from scopt.scenes import load_scene
 
     warnings.simplefilter("ignore")
     store = {}
@@ -127,9 +127,9 @@ def run(args) -> list:
     for name, scene, request in problems(args.data, args.per_scenario):
         setups = []
         for pkg in packages:
-            mod = {m: importlib.import_module(f"{pkg.__name__}.{m}") for m in ("options", "planner", "scene", "terms", "collision")}
+            mod = {m: importlib.import_module(f"{pkg.__name__}.{m}") for m in ("options", "planner", "terms", "collision")}
             opts = mod["options"].PlannerOptions()
-            problem = mod["scene"].load_scene(scene, request=request)
+            problem = pkg.load_scene(scene, request=request)
             world = problem.world
             term = mod["terms"].CollisionPenalty(world, problem.start, problem.goal, opts.waypoints, opts.safety_margin,
                                                  opts.collision_buffer, opts.swept_collision, opts.self_collision)

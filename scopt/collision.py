@@ -198,8 +198,8 @@ class CollisionWorld:
 
     def _set_pose(self, b, T):
         obj = self._body_fcl[b]
-        obj.setRotation(T[:3, :3])
-        obj.setTranslation(T[:3, 3])
+        obj.setRotation(np.ascontiguousarray(T[:3, :3]))
+        obj.setTranslation(np.ascontiguousarray(T[:3, 3]))
         return obj
 
     # ----------------------------------------------------------------- public queries
@@ -214,6 +214,8 @@ class CollisionWorld:
         """As `distances`, from precomputed link frames (M, L, 4, 4)."""
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
+        # python-fcl converts contiguous arrays three times faster than strided views.
+        rotations, translations = np.ascontiguousarray(poses[..., :3, :3]), np.ascontiguousarray(poses[..., :3, 3])
         # Per pair: waypoint, body, other body, obstacle, distance, witnesses, fallback normal.
         cfg, bod, oth, obs, dist, pa_l, pb_l = [], [], [], [], [], [], []
         normals = {}  # row -> exact normal (closed-form pairs)
@@ -222,7 +224,7 @@ class CollisionWorld:
         result = fcl.DistanceResult()
         exact = 0
         if world and len(self.world_pairs):
-            gap = self._world_gap(centres)  # (M, B, O), inf for unchecked pairs
+            gap, fits = self._world_gap(centres, inner=True)  # (M, B, O), inf for unchecked pairs
             for m, b, o in zip(*(x.tolist() for x in np.nonzero(gap < query_distance))):
                 exact += 1
                 if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
@@ -230,12 +232,13 @@ class CollisionWorld:
                                                         self.obstacles[o].shape, self._obs_pose[o])
                     if d < query_distance:
                         normals[len(dist)] = n
-                elif (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None:
+                elif fits[m, b, o] and (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None:
                     d, pa, pb, n = inside  # wholly inside the obstacle: no EPA on a deep penetration
                     normals[len(dist)] = n
                 else:
                     if posed[b] != m:
-                        self._set_pose(b, poses[m, b])
+                        self._body_fcl[b].setRotation(rotations[m, b])
+                        self._body_fcl[b].setTranslation(translations[m, b])
                         posed[b] = m
                     result.min_distance = _FAR
                     d = fcl.distance(self._body_fcl[b], self._obs_fcl[o], _REQUEST, result)
@@ -252,10 +255,12 @@ class CollisionWorld:
             for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
                 exact += 1
                 if posed[a] != m:
-                    self._set_pose(a, poses[m, a])
+                    self._body_fcl[a].setRotation(rotations[m, a])
+                    self._body_fcl[a].setTranslation(translations[m, a])
                     posed[a] = m
                 if posed[c] != m:
-                    self._set_pose(c, poses[m, c])
+                    self._body_fcl[c].setRotation(rotations[m, c])
+                    self._body_fcl[c].setTranslation(translations[m, c])
                     posed[c] = m
                 result.min_distance = _FAR
                 d = fcl.distance(self._body_fcl[a], self._body_fcl[c], _REQUEST, result)
@@ -291,10 +296,11 @@ class CollisionWorld:
         n = T[:3, :3] @ normal_local
         return -(depth - radius), np.array(centre, float), centre + depth * n, n
 
-    def _world_gap(self, centres, radius=None) -> np.ndarray:
+    def _world_gap(self, centres, radius=None, inner: bool = False):
         """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres
         (M, B, 3), radii (M, B), default the bodies' own) to every obstacle's box; inf where
-        the pair is not checked."""
+        the pair is not checked. With `inner`, also whether each sphere fits inside the box
+        (M, B, O) bool: only those can be engulfed by the obstacle."""
         M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
         R, t = self._obs_pose[:, :3, :3], self._obs_pose[:, :3, 3]
         # local_i = sum_j (c - t)_j R_ji for every obstacle at once: one (M B, 3) x (3, 3 O) product.
@@ -304,7 +310,11 @@ class CollisionWorld:
         outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=3)
         gap = outside - (self._body_radius[None, :, None] if radius is None else radius[:, :, None])
         gap[:, self._pair_id[:, :len(self.obstacles)] < 0] = np.inf
-        return gap
+        if not inner:
+            return gap
+        r = self._body_radius[None, :, None, None] if radius is None else radius[:, :, None, None]
+        fits = np.all((local - lo >= r) & (hi - local >= r), axis=3)
+        return gap, fits
 
     def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
