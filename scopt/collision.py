@@ -10,6 +10,7 @@ body, an oriented box around each obstacle) can be within the query distance.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import fcl
@@ -28,6 +29,31 @@ _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
 #: as fast per evaluation (59 against 61 ms under load) and needed 407 QPs against 517.
 _SWEPT_BAND = np.inf
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
+
+
+#: shape -> vertices of the hull of its hull points: one qhull run per shape and process,
+#: not per CollisionWorld (a robot's shapes outlive the worlds of many problems).
+_HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _hull_vertices(body) -> np.ndarray | tuple:
+    """Vertices (V, 3) of the hull of `body.hull_points` (shape frame); () for a sphere."""
+    if isinstance(body.shape, Sphere):
+        return ()
+    try:
+        return _HULL_VERTICES[body.shape]
+    except (KeyError, TypeError):
+        pass
+    try:
+        used = hull_triangles(body.hull_points)[0]
+    except ValueError:  # flat: every point may be a vertex
+        used = np.arange(len(body.hull_points))
+    model = np.ascontiguousarray(body.hull_points[used])
+    try:
+        _HULL_VERTICES[body.shape] = model
+    except TypeError:  # an unhashable shape: computed again next time
+        pass
+    return model
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,6 +191,10 @@ class CollisionWorld:
             [(a, b) for ai, a in enumerate(self.body_indices) for b in self.body_indices[ai + 1:]
              if frozenset((bodies[a].link, bodies[b].link)) in link_pairs], dtype=int).reshape(-1, 2)
         self._swept_models = {}
+        # Every body's hull vertices (hull points, for spheres) in the shape frame, for the
+        # separating-axis prefilters.
+        self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
+                             for b in bodies]
         self.exact_calls = 0  # running count of exact FCL distance calls
 
     # ----------------------------------------------------------------- poses
@@ -225,7 +255,14 @@ class CollisionWorld:
         exact = 0
         if world and len(self.world_pairs):
             gap, fits = self._world_gap(centres, inner=True)  # (M, B, O), inf for unchecked pairs
-            for m, b, o in zip(*(x.tolist() for x in np.nonzero(gap < query_distance))):
+            m_c, b_c, o_c = np.nonzero(gap < query_distance)
+            general = ~self._analytic[b_c, o_c]
+            if np.any(general):  # GJK pairs: a separating axis of the obstacle's box first
+                keep = np.ones(len(m_c), dtype=bool)
+                keep[general] = self._box_separation(rotations, translations, m_c[general], b_c[general],
+                                                     o_c[general]) < query_distance
+                m_c, b_c, o_c = m_c[keep], b_c[keep], o_c[keep]
+            for m, b, o in zip(m_c.tolist(), b_c.tolist(), o_c.tolist()):
                 exact += 1
                 if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
@@ -252,6 +289,10 @@ class CollisionWorld:
             gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
                    - self._body_radius[a_idx] - self._body_radius[c_idx])  # (M, pairs)
             m_sel, p_sel = np.nonzero(gap < query_distance)
+            if len(m_sel):  # a separating axis along the line between the bounding spheres' centres
+                keep = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
+                                               c_idx[p_sel]) < query_distance
+                m_sel, p_sel = m_sel[keep], p_sel[keep]
             for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
                 exact += 1
                 if posed[a] != m:
@@ -280,6 +321,46 @@ class CollisionWorld:
         return ContactSet(np.array(cfg), np.array(bod), np.array(oth), np.array(obs), d, pa, pb, n,
                           np.ones(len(d)), pa.copy(), False)
 
+    def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
+        """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)
+        rotations and (M, B, 3) translations) to obstacle o[k]: the gap between the body's hull
+        vertices and the obstacle's bounding box along the box's axes (a separating axis), m."""
+        Ro, to = self._obs_pose[o, :3, :3], self._obs_pose[o, :3, 3]
+        A = Ro.transpose(0, 2, 1) @ rotations[m, b]  # (K, 3, 3): body frame -> obstacle frame
+        c = np.einsum("kji,kj->ki", Ro, translations[m, b] - to)  # body origin in the obstacle frame
+        # Row i of A is obstacle axis i in the body frame: the body's extent along it is the
+        # range of vertices . A_i, one matrix product per body over all its candidates.
+        low, high = self._vertex_ranges(b, A.reshape(-1, 3))
+        low, high = low.reshape(-1, 3) + c, high.reshape(-1, 3) + c
+        lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
+        return np.maximum(lo - high, low - hi).max(axis=1)
+
+    def _centre_separation(self, rotations, translations, centres, m, a, c) -> np.ndarray:
+        """Lower bounds (K,) on the distance between bodies a[k] and c[k] at waypoint m[k]: the
+        gap between their hull vertices along the line joining their bounding spheres' centres."""
+        u = centres[m, c] - centres[m, a]
+        u /= np.maximum(np.linalg.norm(u, axis=1), 1e-12)[:, None]
+        ua = np.einsum("kji,kj->ki", rotations[m, a], u)  # u in each body's own frame
+        uc = np.einsum("kji,kj->ki", rotations[m, c], u)
+        top_a = self._vertex_ranges(a, ua)[1] + np.einsum("ki,ki->k", u, translations[m, a])
+        low_c = self._vertex_ranges(c, uc)[0] + np.einsum("ki,ki->k", u, translations[m, c])
+        return low_c - top_a
+
+    def _vertex_ranges(self, bodies, directions) -> tuple:
+        """(min, max) over body bodies[k // r]'s hull vertices of v . directions[k] (r = rows
+        per body: len(directions) // len(bodies)), in the body's frame; one product per body."""
+        r = len(directions) // max(1, len(bodies))
+        low, high = np.empty(len(directions)), np.empty(len(directions))
+        by_body = np.argsort(bodies, kind="stable")
+        order = (by_body[:, None] * r + np.arange(r)).ravel()  # rows grouped by body
+        owners, starts = np.unique(bodies[by_body], return_index=True)
+        bounds = np.append(starts * r, len(order))
+        for b, i, j in zip(owners.tolist(), bounds[:-1].tolist(), bounds[1:].tolist()):
+            rows = order[i:j]
+            heights = directions[rows] @ self._hull_models[b].T  # (rows, V)
+            low[rows], high[rows] = heights.min(axis=1), heights.max(axis=1)
+        return low, high
+
     def _engulfed(self, centre, radius, o):
         """(distance, robot point, obstacle point, normal) for a body whose bounding sphere
         (centre (3,) world, radius m) lies wholly inside obstacle o, else None.
@@ -307,14 +388,14 @@ class CollisionWorld:
         local = (centres.reshape(-1, 3) @ R.transpose(1, 0, 2).reshape(3, 3 * O)).reshape(M, B, O, 3)
         local -= np.einsum("oj,oji->oi", t, R)
         lo, hi = self._obs_bounds[:, 0], self._obs_bounds[:, 1]
-        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=3)
-        gap = outside - (self._body_radius[None, :, None] if radius is None else radius[:, :, None])
+        beyond = np.maximum(lo - local, local - hi)  # per axis: > 0 outside the box, -depth inside
+        out = np.maximum(beyond, 0.0)
+        r = self._body_radius[None, :, None] if radius is None else radius[:, :, None]
+        gap = np.sqrt(np.einsum("mboi,mboi->mbo", out, out)) - r
         gap[:, self._pair_id[:, :len(self.obstacles)] < 0] = np.inf
         if not inner:
             return gap
-        r = self._body_radius[None, :, None, None] if radius is None else radius[:, :, None, None]
-        fits = np.all((local - lo >= r) & (hi - local >= r), axis=3)
-        return gap, fits
+        return gap, beyond.max(axis=3) <= -r
 
     def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
@@ -524,16 +605,7 @@ class CollisionWorld:
         per body; () for a sphere (its swept hull is a capsule)."""
         model = self._swept_models.get(b)
         if model is None:
-            body = self.robot.collision_bodies[b]
-            if isinstance(body.shape, Sphere):
-                model = ()
-            else:
-                try:
-                    used = hull_triangles(body.hull_points)[0]
-                except ValueError:  # flat: every point may be a vertex
-                    used = np.arange(len(body.hull_points))
-                model = np.ascontiguousarray(body.hull_points[used])
-            self._swept_models[b] = model
+            model = self._swept_models[b] = _hull_vertices(self.robot.collision_bodies[b])
         return model
 
     def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
