@@ -145,7 +145,8 @@ def run(args) -> list:
             first = [None for _ in packages]
             for rep in range(-1, args.repeats):  # rep -1: a warm-up (one-time per-body setup), not recorded
                 for i, (world, term, stats) in enumerate(setups):
-                    term._cache_key = None
+                    term._cache_key = None  # older checkouts
+                    term._cache = {} if isinstance(getattr(term, "_cache", None), dict) else None
                     world.exact_calls = 0
                     for key in stats:
                         stats[key] = 0

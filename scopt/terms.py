@@ -444,6 +444,9 @@ def distance_gradients(kinematics, config_rows, contacts, link_of) -> np.ndarray
     return g
 
 
+_QUERY_CACHE_SIZE = 3  # trajectories whose collision queries CollisionPenalty keeps
+
+
 class CollisionPenalty(HingePenalty):
     """l1 hinge on d_required - sd for every near pair: discrete at waypoints, swept between them.
 
@@ -470,14 +473,15 @@ class CollisionPenalty(HingePenalty):
         self.goal = None if goal is None else np.asarray(goal, float)
         self.requirement = EndpointClearance(world, self.start, self.goal, num_waypoints, self.margin,
                                              self_collision, self.ramp)
-        self._cache_key = None
-        self._cache = None
+        # The last few queries by trajectory bytes: the SQP evaluates a candidate, may reject
+        # it, and then asks again about the iterate it kept (for the linearization, the result).
+        self._cache: dict = {}
 
     # -- queries
     def _query(self, trajectory: np.ndarray):
         key = trajectory.tobytes()
-        if key == self._cache_key:
-            return self._cache
+        if key in self._cache:
+            return self._cache[key]
         world = self.world
         N1 = len(trajectory)
         mids = 0.5 * (trajectory[:-1] + trajectory[1:])
@@ -500,8 +504,10 @@ class CollisionPenalty(HingePenalty):
             if self.self_collision and len(world.self_pairs):
                 m = world.distances_from_frames(kin.frames[N1:], query, world=False, self_collision=True)
                 parts.append(("midpoint", m))
-        self._cache_key, self._cache = key, (kin, parts)
-        return self._cache
+        if len(self._cache) >= _QUERY_CACHE_SIZE:
+            self._cache.pop(next(iter(self._cache)))  # the oldest
+        self._cache[key] = (kin, parts)
+        return kin, parts
 
     def _rows(self, trajectory):
         """Residuals h = d_required - sd and, lazily, their gradients."""

@@ -54,21 +54,39 @@ class ConvexSubproblem:
         self.nx, self.mh, self.me, self.x0 = nx, mh, me, x0
         self.hinge, self.equality = hinge, equality
         ns = mh + 2 * me
-        P = sp.block_diag([H + rho * sp.identity(nx, format="csc"), sp.csc_matrix((ns, ns))], format="csc")
+        # Assembled as one set of (row, column, value) triplets: scipy's hstack/vstack of the
+        # blocks cost more than the QP solve on small problems.
+        Hx = sp.csc_matrix(H + rho * sp.identity(nx, format="csc"))
+        P = sp.csc_matrix((Hx.data, Hx.indices, np.concatenate([Hx.indptr, np.full(ns, Hx.indptr[-1])])),
+                          shape=(nx + ns, nx + ns))
         q = np.concatenate([g - rho * x0, np.full(ns, mu)])
-        rows, rhs = [], []
+        r_parts, c_parts, v_parts, rhs = [], [], [], []
+        row0 = 0
+
+        def block(A, col0=0, sign=1.0):
+            A = sp.coo_matrix(A)
+            r_parts.append(A.row + row0), c_parts.append(A.col + col0), v_parts.append(sign * A.data)
+
+        def eye(n, col0, value):
+            r_parts.append(row0 + np.arange(n)), c_parts.append(col0 + np.arange(n)), v_parts.append(np.full(n, value))
+
         if mh:
-            rows.append(sp.hstack([hinge.A, -sp.identity(mh), sp.csr_matrix((mh, 2 * me))], format="csc"))
+            block(hinge.A), eye(mh, nx, -1.0)
             rhs.append(-hinge.b)
+            row0 += mh
         if me:
-            Ae = sp.hstack([equality.A, sp.csr_matrix((me, mh)), -sp.identity(me), sp.identity(me)], format="csc")
-            rows += [Ae, -Ae]
-            rhs += [-equality.b, equality.b]
+            for sign in (1.0, -1.0):  # A_e x - s_plus + s_minus <= -b_e and its negation
+                block(equality.A, 0, sign), eye(me, nx + mh, -sign), eye(me, nx + mh + me, sign)
+                rhs.append(-sign * equality.b)
+                row0 += me
         if G_hard is not None:
-            rows.append(sp.hstack([G_hard, sp.csr_matrix((G_hard.shape[0], ns))], format="csc"))
+            block(G_hard)
             rhs.append(h_hard)
+            row0 += G_hard.shape[0]
+        G = (sp.csc_matrix((np.concatenate(v_parts), (np.concatenate(r_parts), np.concatenate(c_parts))),
+                           shape=(row0, nx + ns)) if row0 else None)
         self.P, self.q = P, q
-        self.G = sp.vstack(rows, format="csc") if rows else None
+        self.G = G
         self.h = np.concatenate(rhs) if rhs else None
         self.lower, self.upper = lower, upper
         self.ns = ns
