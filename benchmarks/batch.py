@@ -1,10 +1,12 @@
 """Throughput of batch planning: the mbm-dev problems with 1 and 2 worker processes and with Ray.
 
-    python benchmarks/batch.py [--data ../shared/data/mbm-dev] [--limit N] [--no-ray]
+    python benchmarks/batch.py [--data ../shared/data/mbm-dev] [--limit N] [--no-ray] [--ray-address auto]
 
 Plans the same problems three times through `scopt.plan_many` (process x1, process x2,
 ray with 2 CPUs), prints problems per second and the ratios to one worker, and checks that
-the three runs give bit-identical trajectories. Ray's start-up is included in its time.
+the three runs give bit-identical trajectories. Ray's start-up is included in its time,
+unless `--ray-address` names a running cluster (`ray start --head --num-cpus 2` first: the
+cluster workflow, where start-up is paid once, not per batch).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
     parser.add_argument("--limit", type=int, default=None, help="first N problems of each scenario")
     parser.add_argument("--no-ray", action="store_true")
+    parser.add_argument("--ray-address", default=None, help="a running Ray cluster (e.g. auto) instead of a new local one")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
@@ -38,7 +41,7 @@ def main(argv=None) -> int:
     jobs = [j.with_settings("scp", {}) for j in jobs]
     runs = [("process x1", dict(workers=1)), ("process x2", dict(workers=2))]
     if not args.no_ray:
-        runs.append(("ray x2", dict(workers=2, executor="ray")))
+        runs.append(("ray x2", dict(workers=2, executor="ray", ray_address=args.ray_address)))
     results, rates = {}, {}
     for label, kwargs in runs:
         t0 = time.perf_counter()
