@@ -8,7 +8,7 @@ from __future__ import annotations
 import contextlib
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -73,6 +73,8 @@ class QP:
     h: np.ndarray | None
     lb: np.ndarray
     ub: np.ndarray
+    #: scratch shared by the QPs of one convexification (they differ only in lb, ub)
+    shared: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 @dataclass
@@ -145,7 +147,12 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
     if solver == "highs":
         _silence_highs_banner()
 
-    problem = qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
+    folded = solver in _BOX_AS_ROWS
+    if folded:
+        G, h, lower, upper = _box_as_rows(qp)
+        problem = qpsolvers.Problem(qp.P, qp.q, G, h)
+    else:
+        problem = qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
     settings = SOLVER_SETTINGS.get(solver, {})
     t0 = time.perf_counter()
     try:
@@ -170,4 +177,33 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
         message = f"inexact solution (primal residual {residual:.1e})"
     if not ok:
         message = message or "solver found no solution"
-    return QPSolution(sol.x if ok else None, sol.z, sol.z_box, ok, elapsed, message)
+    z, z_box = sol.z, sol.z_box
+    if folded and z is not None:  # back to qpsolvers' convention: z for G, z_box = z_upper - z_lower
+        m = 0 if qp.h is None else len(qp.h)
+        k = int(lower.sum())
+        z_box = np.zeros(len(qp.q))
+        z_box[upper] += z[m + k:]
+        z_box[lower] -= z[m:m + k]
+        z = z[:m] if m else None
+    return QPSolution(sol.x if ok else None, z, z_box, ok, elapsed, message)
+
+
+#: Solvers that qpsolvers hands box bounds as inequality rows, infinite ones included
+#: (Clarabel then presolves them away): for them the finite bounds go in as rows built once
+#: per convexification. Same problem, same solution; about a quarter less time in qpsolvers
+#: and Clarabel's setup on the Panda's QPs.
+_BOX_AS_ROWS = frozenset({"clarabel"})
+
+
+def _box_as_rows(qp: QP) -> tuple:
+    """(G', h', finite lower, finite upper): G' = [G; -I_l; I_u] over the finite bounds."""
+    lower, upper = np.isfinite(qp.lb), np.isfinite(qp.ub)
+    key = ("box_rows", lower.tobytes(), upper.tobytes())
+    G = qp.shared.get(key)
+    if G is None:
+        n = len(qp.q)
+        eye = sp.identity(n, format="csr")
+        blocks = ([] if qp.G is None else [sp.csr_matrix(qp.G)]) + [-eye[lower], eye[upper]]
+        G = qp.shared[key] = sp.vstack(blocks, format="csc")
+    h = np.concatenate(([] if qp.h is None else [qp.h]) + [-qp.lb[lower], qp.ub[upper]])
+    return G, h, lower, upper

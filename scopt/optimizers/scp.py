@@ -90,12 +90,13 @@ class ConvexSubproblem:
         self.h = np.concatenate(rhs) if rhs else None
         self.lower, self.upper = lower, upper
         self.ns = ns
+        self._qp_shared: dict = {}  # what the solver call builds once for all trust regions
 
     def qp(self, delta: float) -> QP:
         """The QP for trust region `delta` (rad): only the bounds depend on it."""
         lb = np.concatenate([np.maximum(self.lower, self.x0 - delta), np.zeros(self.ns)])
         ub = np.concatenate([np.minimum(self.upper, self.x0 + delta), np.full(self.ns, np.inf)])
-        return QP(self.P, self.q, self.G, self.h, lb, ub)
+        return QP(self.P, self.q, self.G, self.h, lb, ub, self._qp_shared)
 
     def warm_start(self) -> np.ndarray:
         """z at x0 with the smallest feasible slacks."""
