@@ -195,10 +195,16 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
 _BOX_AS_ROWS = frozenset({"clarabel"})
 
 
+def box_rows_key(lower: np.ndarray, upper: np.ndarray) -> tuple:
+    """Key in `QP.shared` of [G; -I_l; I_u] for the masks of finite lower and upper bounds
+    (a builder that knows them can store the matrix there ahead of the solve)."""
+    return ("box_rows", np.asarray(lower, bool).tobytes(), np.asarray(upper, bool).tobytes())
+
+
 def _box_as_rows(qp: QP) -> tuple:
     """(G', h', finite lower, finite upper): G' = [G; -I_l; I_u] over the finite bounds."""
     lower, upper = np.isfinite(qp.lb), np.isfinite(qp.ub)
-    key = ("box_rows", lower.tobytes(), upper.tobytes())
+    key = box_rows_key(lower, upper)
     G = qp.shared.get(key)
     if G is None:
         n = len(qp.q)
