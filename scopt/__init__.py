@@ -5,8 +5,8 @@ The public surface: load a robot or a scene, plan, validate, retime.
 
 from .batch import plan_many
 from .collision import CollisionWorld, ContactSet, Obstacle
-from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotModelError, SceneError, ScoptError,
-                     SolverNotFound, TimingError)
+from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotModelError, RobotModelWarning, SceneError,
+                     ScoptError, SolverNotFound, TimingError)
 from .goals import OrientationConstraint, PoseGoal, PositionConstraint
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
 from .options import PlannerOptions
@@ -24,7 +24,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OptionError",
     "OrientationConstraint", "OutputError", "PlannerOptions", "PlanningError", "PoseGoal", "PositionConstraint",
-    "Problem", "Result", "Robot", "RobotModelError", "SceneError", "ScoptError", "SolverNotFound", "Sphere",
+    "Problem", "Result", "Robot", "RobotModelError", "RobotModelWarning", "SceneError", "ScoptError", "SolverNotFound", "Sphere",
     "TimedTrajectory", "TimingError", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene", "plan",
     "plan_many", "pose_matrix", "retime", "shipped_robots", "validate",
 ]

@@ -97,3 +97,9 @@ class UsageError(ScoptError):
 
 class PlottingUnavailable(ScoptError):
     """matplotlib is not installed (the message says how to install it)."""
+
+
+class RobotModelWarning(UserWarning):
+    """A robot description scopt can use but not as written: an SRDF group naming a joint,
+    link or subgroup the URDF lacks (the message names them), a MoveIt request listing
+    joints the robot does not have. Filter it with `warnings.filterwarnings`."""

@@ -1,9 +1,11 @@
 """URDF and SRDF reading: robot descriptions -> `Robot`; planning groups; a cache of parsed robots.
 
 Collision meshes become convex hulls (FCL returns penetration depths only for convex
-bodies). `package://` and relative mesh paths resolve against the URDF's folder. The SRDF
-is parsed once per robot: its groups travel with the robot (`Robot.planning_groups`), so
-switching the planning group (`with_planning_group`) needs no second parse.
+bodies). `package://` and `file://` mesh URIs resolve through a package search path
+(`scopt.packages`: the caller's `package_path`, `ROS_PACKAGE_PATH`, then the folders above
+the URDF). The SRDF is parsed once per robot: its groups travel with the robot
+(`Robot.planning_groups`), so switching the planning group (`with_planning_group`) needs no
+second parse. Groups and held joints: `scopt.groups`.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import numpy as np
 from .errors import RobotModelError, SceneError
 from .files import check_input_file
 from .geometry import MAX_POSITION, SHAPE_TYPES, rpy_to_matrix
+from .groups import held_positions, planning_joints, srdf_groups
+from .packages import PackageResolver, package_search_path
 from .robot import MAX_JOINT_VALUE, Joint, Robot, make_collision_body
 
 ROBOTS_DIR = Path(__file__).parent / "robots"
@@ -30,22 +34,24 @@ def shipped_robots() -> list:
     return sorted(p.name for p in ROBOTS_DIR.iterdir() if (p / f"{p.name}.urdf").is_file())
 
 
-def load_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: str | None = None) -> Robot:
+def load_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: str | None = None, *,
+               package_path=None, base_link: str | None = None, tip_link: str | None = None, joints=None,
+               fixed_positions: dict | None = None, default_state: str | None = None) -> Robot:
     """A shipped robot by name ("panda", "planar2r", "point2d") or any robot from a URDF path.
 
-    `srdf` adds disabled collision pairs, planning groups and named states; `group` picks a
-    planning group by name (default: the SRDF's first chain group, else every movable joint).
+    srdf: adds disabled collision pairs, planning groups and named states.
+    package_path: folders (a list, or one string separated by os.pathsep) searched for the
+    packages of `package://` URIs before `ROS_PACKAGE_PATH` and the folders above the URDF.
+    The planning group, chosen at most one way: `group` (an SRDF group by name), `base_link`
+    and `tip_link` (the chain between two links), or `joints` (a list of joint names). Without
+    any: the SRDF's first group with movable joints, else every movable joint.
+    fixed_positions: {joint: rad or m} for joints outside the group; the others are held at the
+    SRDF's default state (`default_state`, else its "default"/"home"/"ready"/... state, see
+    `scopt.groups`), else 0. A held value outside its joint's limits raises RobotModelError.
     """
-    text = str(name_or_urdf)
     urdf_path, srdf = _description_files(name_or_urdf, srdf)
-    if text not in shipped_robots():
-        if not urdf_path.suffix and not urdf_path.exists():
-            raise RobotModelError(
-                f"unknown robot {text!r}; shipped robots: {', '.join(shipped_robots())}, or give a URDF path"
-            )
-        if not urdf_path.is_file():
-            raise RobotModelError("URDF file not found", path=str(urdf_path))
-    return parse_urdf(urdf_path, srdf_path=srdf, group=group)
+    return select_group(_parse(urdf_path, srdf, package_path), group, base_link=base_link, tip_link=tip_link,
+                        joints=joints, fixed_positions=fixed_positions, default_state=default_state)
 
 
 def _description_files(name_or_urdf, srdf) -> tuple:
@@ -57,7 +63,12 @@ def _description_files(name_or_urdf, srdf) -> tuple:
         if srdf is None and (folder / f"{text}.srdf").is_file():
             srdf = folder / f"{text}.srdf"
         return folder / f"{text}.urdf", srdf
-    return Path(text), srdf
+    urdf_path = Path(text)
+    if not urdf_path.suffix and not urdf_path.exists():
+        raise RobotModelError(f"unknown robot {text!r}; shipped robots: {', '.join(shipped_robots())}, or give a URDF path")
+    if not urdf_path.is_file():
+        raise RobotModelError("URDF file not found", path=str(urdf_path))
+    return urdf_path, srdf
 
 
 # --------------------------------------------------------------------------- cache and groups
@@ -77,17 +88,25 @@ def _file_key(p) -> tuple | None:
     return (str(p.resolve()), st.st_mtime_ns, st.st_size)
 
 
-def cached_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: str | None = None) -> Robot:
+def cached_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group: str | None = None, *,
+                 package_path=None, **selection) -> Robot:
     """`load_robot` through a small cache of parsed models (mesh hulls are the slow part).
 
     A file changed on disk is read again. Returns a fresh copy each time: callers may change
     its fixed positions. A description the reader cannot make sense of raises RobotModelError.
+    selection: base_link, tip_link, joints, fixed_positions, default_state of `load_robot`.
     """
+    return select_group(cached_description(name_or_urdf, srdf, package_path), group, **selection)
+
+
+def cached_description(name_or_urdf: str | Path, srdf: str | Path | None = None, package_path=None) -> Robot:
+    """A fresh copy of the robot as its files describe it (its default group, nothing held:
+    give it to `select_group`), parsed once and cached as `cached_robot` says."""
     urdf_file, srdf = _description_files(name_or_urdf, srdf)
-    key = (_file_key(urdf_file), _file_key(srdf))
+    key = (_file_key(urdf_file), _file_key(srdf), tuple(str(p) for p in package_search_path(package_path)))
     if key not in _ROBOT_CACHE:
         try:
-            robot = load_robot(name_or_urdf, srdf=srdf)
+            robot = _parse(urdf_file, srdf, package_path)
         except SceneError:
             raise
         except (ValueError, TypeError, KeyError) as exc:  # a malformed description the URDF reader let through
@@ -97,26 +116,31 @@ def cached_robot(name_or_urdf: str | Path, srdf: str | Path | None = None, group
         if len(_ROBOT_CACHE) >= _CACHE_SIZE:
             _ROBOT_CACHE.clear()
         _ROBOT_CACHE[key] = robot
-    return with_planning_group(copy.deepcopy(_ROBOT_CACHE[key]), group)
+    return copy.deepcopy(_ROBOT_CACHE[key])
 
 
-def with_planning_group(robot: Robot, group: str | None) -> Robot:
-    """`robot` planning the joints of its SRDF group `group` (None or its current group:
-    `robot` itself). RobotModelError listing the groups when there is no such group."""
-    groups = robot.planning_groups
-    if group is None or list(robot.joint_names) == groups.get(group):
+def with_planning_group(robot: Robot, group: str | None = None, *, base_link: str | None = None,
+                        tip_link: str | None = None, joints=None, fixed_positions: dict | None = None,
+                        default_state: str | None = None) -> Robot:
+    """`robot` planning another group: an SRDF `group`, the chain `base_link` -> `tip_link` or
+    the `joints` named, with the other joints held (`scopt.groups.held_positions`). Nothing
+    asked (or its current group and holds): `robot` itself. RobotModelError listing the choices
+    when there is no such group, or when a held joint would be outside its limits."""
+    names = planning_joints(robot, group, base_link=base_link, tip_link=tip_link, joints=joints)
+    if names == list(robot.joint_names) and fixed_positions is None and default_state is None:
         return robot
-    usable = [name for name, joints in groups.items() if joints]
-    if group not in groups:
-        if not groups:
-            raise RobotModelError(f"unknown planning group {group!r}: robot {robot.name} has no SRDF groups"
-                                  + ("" if robot.srdf_source else " (no SRDF given)"))
-        raise RobotModelError(f"unknown planning group {group!r}; groups of {robot.name}: {', '.join(groups)}")
-    if not groups[group]:
-        raise RobotModelError(f"planning group {group!r} of {robot.srdf_source or robot.name} has no movable joints to plan "
-                              "(its <joint> and <chain> entries are fixed, mimic or absent); groups with movable joints: "
-                              + (", ".join(usable) or "(none)"))
-    return dataclasses.replace(robot, joint_names=list(groups[group]), fixed_positions=dict(robot.fixed_positions))
+    return select_group(robot, group, base_link=base_link, tip_link=tip_link, joints=joints,
+                        fixed_positions=fixed_positions, default_state=default_state)
+
+
+def select_group(robot: Robot, group: str | None = None, *, base_link: str | None = None,
+                 tip_link: str | None = None, joints=None, fixed_positions: dict | None = None,
+                 default_state: str | None = None) -> Robot:
+    """A copy of `robot` (as parsed) planning the group chosen by the arguments (see
+    `load_robot`), every other movable joint held (`scopt.groups.held_positions`)."""
+    names = planning_joints(robot, group, base_link=base_link, tip_link=tip_link, joints=joints)
+    held = held_positions(robot, names, fixed_positions, default_state)
+    return dataclasses.replace(robot, joint_names=names, fixed_positions=held)
 
 
 def _floats(text: str | None, count: int, default, path, field, limit: float | None = None) -> np.ndarray:
@@ -142,32 +166,15 @@ def _origin(elem, path, field) -> np.ndarray:
     return T
 
 
-def resolve_mesh_path(filename: str, urdf_dir: Path) -> Path:
-    """File for a URDF mesh reference: `package://pkg/rest`, `file://...` or a relative path."""
-    if filename.startswith("file://"):
-        p = Path(filename[len("file://") :])
-        return p if p.is_absolute() else urdf_dir / p
-    if filename.startswith("package://"):
-        rest = filename[len("package://") :]
-        candidates = [urdf_dir / rest]
-        parts = Path(rest).parts
-        if len(parts) > 1:
-            package, tail = parts[0], Path(*parts[1:])
-            candidates.append(urdf_dir / tail)
-            for parent in [urdf_dir, *urdf_dir.parents]:
-                if parent.name == package:
-                    candidates.append(parent / tail)
-                if (parent / package).is_dir():
-                    candidates.append(parent / package / tail)
-        for c in candidates:
-            if c.is_file():
-                return c
-        return candidates[0]
-    p = Path(filename)
-    return p if p.is_absolute() else urdf_dir / p
+def resolve_mesh_path(filename: str, urdf_dir: Path, package_path=None) -> Path:
+    """File for a URDF mesh reference (`package://pkg/rest`, `file://...` or a relative path):
+    the first candidate of `scopt.packages.PackageResolver` that exists, else the first one."""
+    resolver = PackageResolver(urdf_dir, package_path)
+    candidates = resolver.candidates(filename)
+    return next((c for c in candidates if c.is_file()), candidates[0])
 
 
-def _geometry(geom, urdf_dir: Path, path: str, field: str):
+def _geometry(geom, resolve, path: str, field: str):
     if geom is None or len(geom) == 0:
         raise RobotModelError("collision element has no geometry", path=path, field=field)
     g = geom[0]
@@ -176,15 +183,21 @@ def _geometry(geom, urdf_dir: Path, path: str, field: str):
         raise RobotModelError(f"unsupported geometry <{g.tag}>; expected {', '.join(SHAPE_TYPES)}",
                               path=path, field=field)
     try:
-        return shape_class.from_urdf(dict(g.attrib), lambda name: resolve_mesh_path(name, urdf_dir))
+        return shape_class.from_urdf(dict(g.attrib), lambda name: resolve(name, f"{field}/{g.tag}[@filename]"))
     except KeyError as exc:
         raise RobotModelError(f"<{g.tag}> needs the attribute {exc}", path=path, field=f"{field}/{g.tag}") from None
     except (TypeError, ValueError) as exc:
         raise RobotModelError(f"bad {g.tag} dimensions ({exc})", path=path, field=f"{field}/{g.tag}") from None
 
 
-def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None) -> Robot:
-    """Robot from a URDF file (and optionally an SRDF)."""
+def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None,
+               package_path=None) -> Robot:
+    """Robot from a URDF file (and optionally an SRDF); group, package_path: see `load_robot`."""
+    return select_group(_parse(urdf_path, srdf_path, package_path), group)
+
+
+def _parse(urdf_path: str | Path, srdf_path: str | Path | None, package_path) -> Robot:
+    """The robot as its files describe it: its default group, nothing held yet (all at 0)."""
     urdf_path = Path(urdf_path)
     path = str(urdf_path)
     check_input_file(urdf_path, "URDF")
@@ -226,6 +239,10 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
                 if jtype != "continuous":
                     lower = float(lim.get("lower", "0"))
                     upper = float(lim.get("upper", "0"))
+                elif lim.get("lower") is not None or lim.get("upper") is not None:
+                    # limits written on a continuous joint are kept (it still wraps within them)
+                    lower = float(lim.get("lower", "-inf"))
+                    upper = float(lim.get("upper", "inf"))
             except ValueError:
                 raise RobotModelError("limit values must be numbers", path=path, field=f"{field}/limit") from None
             if not velocity >= 0 or np.isnan(lower) or np.isnan(upper) or (
@@ -234,7 +251,7 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
                                       f"non-negative (or absent), got {velocity:g}", path=path, field=f"{field}/limit")
         elif jtype in ("revolute", "prismatic"):
             raise RobotModelError("revolute and prismatic joints need <limit>", path=path, field=field)
-        if jtype in ("revolute", "prismatic") and not lower <= upper:
+        if not lower <= upper:
             raise RobotModelError(f"lower limit {lower} > upper limit {upper}", path=path, field=f"{field}/limit")
         mimic = None
         me = je.find("mimic")
@@ -266,10 +283,11 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
     link_index = {n: i for i, n in enumerate(order)}
 
     bodies = []
+    resolve = PackageResolver(urdf_path.parent, package_path, source=path)
     for lname in order:
         for ci, ce in enumerate(link_elems[lname].findall("collision")):
             field = f"link[{lname}]/collision[{ci}]"
-            shape = _geometry(ce.find("geometry"), urdf_path.parent, path, field)
+            shape = _geometry(ce.find("geometry"), resolve, path, field)
             bodies.append(make_collision_body(lname, link_index[lname], shape, _origin(ce, path, field)))
 
     movable = [j.name for j in ordered_joints if j.movable and j.mimic is None]
@@ -294,7 +312,7 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
         source=path,
         srdf_source="" if srdf_path is None else str(srdf_path),
     )
-    return with_planning_group(robot, group)
+    return robot
 
 
 def parse_srdf(srdf_path, joints) -> tuple:
@@ -306,33 +324,11 @@ def parse_srdf(srdf_path, joints) -> tuple:
     except (ET.ParseError, OSError) as exc:
         raise RobotModelError(f"not a readable SRDF XML file ({exc})", path=path) from None
     disabled = {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
-    by_child = {j.child: j for j in joints}
-    joint_by_name = {j.name: j for j in joints}
     virtual = {v.get("name") for v in root.findall("virtual_joint")}
-    groups: dict = {}
-    for g in root.findall("group"):
-        names = []
-        for chain in g.findall("chain"):
-            base, tip = chain.get("base_link"), chain.get("tip_link")
-            seq, cur = [], tip
-            while cur != base and cur in by_child:
-                seq.append(by_child[cur])
-                cur = by_child[cur].parent
-            if cur != base:
-                raise RobotModelError(f"chain {base} -> {tip} is not a chain of the URDF", path=path, field=f"group[{g.get('name')}]")
-            names += [j.name for j in reversed(seq) if j.movable and j.mimic is None]
-        for je in g.findall("joint"):
-            j = joint_by_name.get(je.get("name"))
-            if j is None and je.get("name") not in virtual:
-                raise RobotModelError(f"joint {je.get('name')!r} is not a joint of the URDF; its joints: "
-                                      f"{', '.join(joint_by_name)}", path=path,
-                                      field=f"group[{g.get('name')}]/joint[{je.get('name')}]")
-            if j is not None and j.movable and j.mimic is None:
-                names.append(j.name)
-        # A group without movable joints (an end effector's) is kept, empty: asking to plan
-        # for it says so, instead of "no such group".
-        groups[g.get("name")] = list(dict.fromkeys(names))
-    states = {}
+    # A group without movable joints (an end effector's) is kept, empty: asking to plan
+    # for it says so, instead of "no such group".
+    groups = srdf_groups(root, joints, path, virtual)
+    states: dict = {}
     for s in root.findall("group_state"):
         try:
             values = {j.get("name"): float(j.get("value")) for j in s.findall("joint")}
@@ -341,6 +337,9 @@ def parse_srdf(srdf_path, joints) -> tuple:
         if any(not abs(v) <= MAX_JOINT_VALUE for v in values.values()):
             raise RobotModelError(f"joint values must be finite and at most {MAX_JOINT_VALUE:g} in magnitude",
                                   path=path, field=f"group_state[{s.get('name')}]")
-        # States of the planning groups come first; a later group's state never hides one.
-        states.setdefault(s.get("name"), values)
+        # States of the same name (an arm's "home" and a gripper's) merge; the first value of a
+        # joint wins, so a later group's state never hides one.
+        merged = states.setdefault(s.get("name"), {})
+        for name, value in values.items():
+            merged.setdefault(name, value)
     return disabled, groups, states

@@ -166,18 +166,18 @@ def test_garbage_urdf_is_blamed_on_itself_not_the_request(tmp_path, capsys):
     assert line.startswith(f"scopt: error: {urdf}: ") and "group_name" not in line and "r.yaml" not in line
 
 
-def test_srdf_group_with_a_bad_joint_names_the_joint(tmp_path, capsys):
+def test_srdf_group_with_a_bad_joint_warns_naming_the_joint(tmp_path):
     urdf = tmp_path / "p.urdf"
     urdf.write_text((scopt.urdf.ROBOTS_DIR / "point2d" / "point2d.urdf").read_text())
     srdf = tmp_path / "p.srdf"
     srdf.write_text('<robot name="point2d"><group name="arm"><joint name="x"/><joint name="elbow"/></group></robot>')
-    assert main(["inspect", *moveit_pair(tmp_path), "--urdf", str(urdf), "--srdf", str(srdf)]) == 2
-    line = error_line(capsys)
-    assert f"{srdf}: group[arm]/joint[elbow]" in line and "not a joint of the URDF" in line
-    srdf.write_text('<robot name="point2d"><group name="hand"><link name="point"/></group>'
+    with pytest.warns(scopt.RobotModelWarning, match=rf"{srdf}: group\[arm\]: .*joint 'elbow'"):
+        robot = scopt.load_robot(urdf, srdf=srdf)
+    assert robot.joint_names == ["x"] and robot.fixed_positions == {"y": 0.0}  # the rest of the group
+    srdf.write_text('<robot name="point2d"><group name="hand"><link name="base"/></group>'
                     '<group name="arm"><joint name="x"/></group></robot>')
     robot = scopt.load_robot(urdf, srdf=srdf)
-    assert robot.joint_names == ["x"]  # the first group with movable joints
+    assert robot.joint_names == ["x"]  # the first group with movable joints (the root link has no joint)
     with pytest.raises(RobotModelError, match="'hand' .* has no movable joints.*groups with movable joints: arm"):
         scopt.load_robot(urdf, srdf=srdf, group="hand")
 

@@ -165,7 +165,7 @@ def test_cached_robots_are_copies_and_parse_the_srdf_once(tmp_path, monkeypatch)
     assert first.joint_names == ["shoulder_l", "shoulder_r"] and first.planning_groups.keys() == {"arms", "all"}
     assert second.joint_names == ["waist", "shoulder_l", "shoulder_r", "slider"]
     first.set_fixed_positions({"waist": 0.3})
-    assert urdf_module.cached_robot(urdf, srdf).fixed_positions == {}  # callers get their own copy
+    assert urdf_module.cached_robot(urdf, srdf).fixed_positions == {"waist": 0.0, "slider": 0.0}  # their own copy
     assert urdf_module.with_planning_group(first, "arms") is first
     with pytest.raises(scopt.RobotModelError, match="groups of tree: arms, all"):
         urdf_module.with_planning_group(first, "legs")

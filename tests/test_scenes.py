@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import re
 
 import numpy as np
 import pytest
 import yaml
+
+import scopt
 
 from conftest import SCENES, shared_data
 from scopt import Box, Capsule, ConvexMesh, Cylinder, Problem, SceneError, Sphere, validate
@@ -408,7 +411,8 @@ BAD_MOVEIT = {
                     "fixed_frame_transforms[0].transform", "not supported"),
     "acm_size": ("scene", ("allowed_collision_matrix", "entry_values"), [[False]], "allowed_collision_matrix.entry_values", "2 values"),
     "group": ("request", ("group_name",), "manipulator", "group_name", "groups of panda: panda_arm"),
-    "unknown_start_joint": ("request", ("start_state", "joint_state", "name", 8), "gripper", "start_state.joint_state.name[8]", "unknown joint"),
+    "start_missing_group_joint": ("request", ("start_state", "joint_state", "name", 3), "l_wheel_joint",
+                                  "start_state.joint_state.name", "missing planning-group joints panda_joint4"),
     "start_count": ("request", ("start_state", "joint_state", "position"), [0, 0], "start_state.joint_state.position", "9 positions"),
     "start_limits": ("request", ("start_state", "joint_state", "position", 3), 1.0, "start_state.joint_state.position[3]",
                      "joint panda_joint4 = 1 is outside its limits [-3.1416, 0.0873]"),
@@ -434,6 +438,21 @@ def test_bad_moveit_input_gives_one_line_error(tmp_path, case):
     named = s if which == "scene" else r
     assert f"{named}: {field}: " in message, message
     assert words in message, message
+
+
+def test_moveit_joints_the_robot_lacks_are_ignored_with_a_warning(tmp_path):
+    request = copy.deepcopy(MOVEIT_REQUEST)  # a request for a mobile manipulator whose URDF was trimmed
+    request["start_state"]["joint_state"]["name"] += ["l_wheel_joint", "r_wheel_joint"]
+    request["start_state"]["joint_state"]["position"] += [12.5, -3.0]
+    request["goal_constraints"][0]["joint_constraints"].append({"joint_name": "l_wheel_joint", "position": 1.0})
+    s, r = moveit_files(tmp_path, request=request)
+    with pytest.warns(scopt.RobotModelWarning) as caught:
+        problem = load_scene(s, r)
+    messages = [str(w.message) for w in caught]
+    assert any(f"{r}: start_state.joint_state.name: ignored 2 joint(s)" in m and "l_wheel_joint, r_wheel_joint" in m
+               for m in messages), messages
+    assert any("goal_constraints[0].joint_constraints: ignored 1 joint(s)" in m for m in messages), messages
+    assert problem.start.tolist() == [0, -0.785, 0, -2.356, 0, 1.571, 0.785]
 
 
 def test_moveit_malformed_request(tmp_path):

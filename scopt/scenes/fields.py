@@ -19,7 +19,7 @@ from ..errors import ModelError, RobotModelError, SceneError
 from ..files import parse_error_text, read_input_text
 from ..geometry import MAX_POSITION, unit_quaternion
 from ..robot import MAX_JOINT_VALUE
-from ..urdf import cached_robot, with_planning_group
+from ..urdf import cached_description, select_group
 
 __all__ = [
     "JOINT_LIMIT",
@@ -275,20 +275,40 @@ class Fields:
 # =========================================================================== shared checks
 
 
-def robot_for_group(f: Fields, urdf, srdf, group, group_field: str, source_field: str | None):
+#: the ways of choosing a planning group (`scopt.load_robot`): one replaces the others
+GROUP_CHOICES = ("group", "base_link", "tip_link", "joints")
+
+
+def merge_choice(scene: dict, caller: dict) -> dict:
+    """The scene's robot choices (package_path, group, ...) with the caller's on top: a group
+    chosen by the caller replaces the scene's, whichever way each chose it."""
+    out = dict(scene)
+    if any(k in caller for k in GROUP_CHOICES):
+        for k in GROUP_CHOICES:
+            out.pop(k, None)
+    out.update(caller)
+    return out
+
+
+def robot_for_group(f: Fields, urdf, srdf, group, group_field: str, source_field: str | None, selection=None):
     """The robot (cached, a fresh copy) with planning group `group` (None: the default group).
+
+    selection: package_path and the group choices of `scopt.load_robot` (base_link,
+    tip_link, joints, fixed_positions, default_state).
 
     A description that cannot be loaded is reported at `source_field` of this file (the field
     that names the robot), or, when None (the caller gave the URDF/SRDF), as the description's
     own error, which names its file; a missing group is reported at `group_field`."""
+    selection = dict(selection or {})
+    package_path = selection.pop("package_path", None)
     try:
-        robot = cached_robot(urdf, srdf)
+        robot = cached_description(urdf, srdf, package_path)
     except RobotModelError as exc:
         if source_field is None:
             raise
         raise f.error(source_field, f"cannot load the robot: {exc}") from None
     try:
-        return with_planning_group(robot, group)
+        return select_group(robot, group, **selection)
     except RobotModelError as exc:
         raise f.error(group_field, str(exc)) from None
 

@@ -7,25 +7,32 @@ collision objects (box, sphere and cylinder primitives, meshes as their convex h
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..collision import Obstacle
-from ..errors import SceneError, ScoptError
+from ..errors import RobotModelWarning, SceneError, ScoptError
 from ..geometry import MAX_EXTENT, Box, ConvexMesh, Cylinder, Sphere, pose_matrix
 from ..goals import OrientationConstraint, PoseGoal
 from ..problem import Problem
 from ..urdf import shipped_robots
-from .fields import JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, make_world, read_yaml, robot_for_group
+from .fields import (JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, make_world, merge_choice,
+                     read_yaml, robot_for_group)
 
 __all__ = ["load_moveit_scene"]
 
 
-def load_moveit_scene(scene, request, urdf=None, srdf=None) -> Problem:
+def load_moveit_scene(scene, request, urdf=None, srdf=None, choice=None) -> Problem:
     """The problem of a MoveIt PlanningScene file and its MotionPlanRequest file; `urdf`/`srdf`
-    replace the shipped robot the scene names (`robot_model_name`)."""
-    return _MoveItScene(Path(scene), Path(request), urdf, srdf).problem()
+    replace the shipped robot the scene names (`robot_model_name`); choice: package_path and
+    the group choices of `scopt.load_robot` (a group chosen here replaces `group_name`).
+
+    Joints of the request that the robot does not have (a trimmed URDF: a mobile base's wheels)
+    are ignored with a `RobotModelWarning` listing them; the planning group's joints must all
+    be in the start state and the joint goal."""
+    return _MoveItScene(Path(scene), Path(request), urdf, srdf, choice).problem()
 
 
 _PRIMITIVE_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
@@ -39,7 +46,8 @@ _PRIMITIVE_SHAPES = {
 
 
 class _MoveItScene:
-    def __init__(self, scene_path: Path, request_path: Path, urdf, srdf):
+    def __init__(self, scene_path: Path, request_path: Path, urdf, srdf, choice=None):
+        self.choice = dict(choice or {})
         self.scene_path = scene_path
         self.request_path = request_path
         self.fs = Fields(scene_path)
@@ -85,9 +93,12 @@ class _MoveItScene:
         if self.srdf is not None and not Path(self.srdf).is_file():
             raise SceneError("SRDF file not found", path=str(self.srdf))
         custom = self.urdf is not None or self.srdf is not None  # errors of the caller's files name those files
-        return robot_for_group(fr if group is not None else fs, urdf, self.srdf, group,
-                               "group_name" if group is not None else "robot_model_name",
-                               None if custom else "robot_model_name")
+        selection = merge_choice({} if group is None else {"group": group}, self.choice)
+        from_request = selection.get("group") == group and group is not None
+        group = selection.pop("group", None)
+        return robot_for_group(fr if from_request else fs, urdf, self.srdf, group,
+                               "group_name" if from_request else "robot_model_name",
+                               None if custom else "robot_model_name", selection)
 
     def _transform(self, f: Fields, value, field: str) -> np.ndarray:
         """geometry_msgs/Transform {translation, rotation} as (4, 4)."""
@@ -152,6 +163,12 @@ class _MoveItScene:
             return "mimic"
         return "other"
 
+    def _warn_unknown(self, robot, names: list, field: str) -> None:
+        """A RobotModelWarning listing the request's joints that the robot lacks (ignored)."""
+        if names:
+            warnings.warn(f"{self.request_path}: {field}: ignored {len(names)} joint(s) that {robot.name} does not "
+                          f"have: {', '.join(names)}", RobotModelWarning, stacklevel=5)
+
     def start(self, robot, request):
         fr = self.fr
         state = fr.mapping(fr.require(request, "start_state", ""), "start_state")
@@ -161,13 +178,14 @@ class _MoveItScene:
         positions = fr.list(fr.require(js, "position", field), f"{field}.position")
         if len(names) != len(positions):
             raise fr.error(f"{field}.position", f"expected {len(names)} positions (one per name), got {len(positions)}")
-        values, held = {}, {}
+        values, held, unknown = {}, {}, []
         for i, (name, v) in enumerate(zip(names, positions)):
             fr.string(name, f"{field}.name[{i}]")
             x = fr.number(v, f"{field}.position[{i}]", limit=JOINT_LIMIT)
             kind = self._joint_kind(robot, name)
             if kind == "unknown":
-                raise fr.error(f"{field}.name[{i}]", f"unknown joint {name!r}; joints of {robot.name}: {', '.join(robot.all_joint_names)}")
+                unknown.append(name)
+                continue
             if name in values or name in held:
                 raise fr.error(f"{field}.name[{i}]", f"joint {name} is listed twice")
             if kind == "group":
@@ -178,6 +196,7 @@ class _MoveItScene:
                     raise fr.error(f"{field}.position[{i}]", f"joint {name} = {x:g} is outside its limits [{j.lower:g}, {j.upper:g}]")
                 held[name] = x
             # fixed joints (e.g. the Panda fingers, whose opening is built into the URDF) and mimic joints: ignored
+        self._warn_unknown(robot, unknown, f"{field}.name")
         missing = [j for j in robot.joint_names if j not in values]
         if missing:
             raise fr.error(f"{field}.name", f"missing planning-group joints {', '.join(missing)}")
@@ -202,8 +221,7 @@ class _MoveItScene:
                                                              "position/orientation constraints (a pose goal), not both")
             return self.pose_goal(robot, c, field, frames)
         items = fr.list(fr.require(c, "joint_constraints", field), f"{field}.joint_constraints")
-        values = {}
-        where = {}
+        values, where, unknown = {}, {}, []
         for i, jc in enumerate(items):
             jf = f"{field}.joint_constraints[{i}]"
             fr.mapping(jc, jf)
@@ -214,15 +232,18 @@ class _MoveItScene:
                     fr.number(jc[key], f"{jf}.{key}")
             kind = self._joint_kind(robot, name)
             if kind == "unknown":
-                raise fr.error(f"{jf}.joint_name", f"unknown joint {name!r}; joints of {robot.name}: {', '.join(robot.all_joint_names)}")
+                unknown.append(name)
+                continue
             if name in values:
                 raise fr.error(f"{jf}.joint_name", f"joint {name} is constrained twice")
             if kind == "group":
                 values[name] = x
                 where[name] = jf
-            elif kind == "other" and abs(x - held.get(name, 0.0)) > 1e-6:
+            elif kind == "other" and abs(x - held.get(name, robot.fixed_positions.get(name, 0.0))) > 1e-6:
+                at = held.get(name, robot.fixed_positions.get(name, 0.0))
                 raise fr.error(f"{jf}.position", f"joint {name} is outside the planning group and held at "
-                                                 f"{held.get(name, 0.0):g} from the start; the goal cannot move it")
+                                                 f"{at:g} from the start; the goal cannot move it")
+        self._warn_unknown(robot, unknown, f"{field}.joint_constraints")
         missing = [j for j in robot.joint_names if j not in values]
         if missing:
             raise fr.error(f"{field}.joint_constraints", f"missing planning-group joints {', '.join(missing)}")

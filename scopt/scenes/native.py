@@ -17,8 +17,8 @@ from ..goals import AXES, OrientationConstraint, PoseGoal, PositionConstraint
 from ..options import check_option, option_names, option_spec
 from ..problem import Problem
 from ..urdf import shipped_robots
-from .fields import (JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, kind_of, make_world, read_yaml,
-                     robot_for_group)
+from .fields import (JOINT_LIMIT, LIMIT_TOLERANCE, Fields, check_limits, check_obstacle_names, kind_of, make_world,
+                     merge_choice, read_yaml, robot_for_group)
 
 __all__ = ["NATIVE_KEYS", "load_native_scene", "obstacle_types"]
 
@@ -39,9 +39,10 @@ def obstacle_types() -> dict:
 _OBSTACLE_COMMON = ("name", "type", "position", "orientation")
 
 
-def load_native_scene(path, urdf=None, srdf=None) -> Problem:
-    """The problem of a native scene file; `urdf`/`srdf` replace the robot it names."""
-    return _NativeScene(Path(path), urdf, srdf).problem()
+def load_native_scene(path, urdf=None, srdf=None, choice=None) -> Problem:
+    """The problem of a native scene file; `urdf`/`srdf` replace the robot it names; choice:
+    package_path and the group choices of `scopt.load_robot`, replacing the scene's."""
+    return _NativeScene(Path(path), urdf, srdf, choice).problem()
 
 
 def _unknown_robot_message(name: str) -> str:
@@ -50,8 +51,9 @@ def _unknown_robot_message(name: str) -> str:
 
 
 class _NativeScene:
-    def __init__(self, path: Path, urdf, srdf):
+    def __init__(self, path: Path, urdf, srdf, choice=None):
         self.path = path
+        self.choice = dict(choice or {})
         self.f = Fields(path)
         self.urdf_override = urdf
         self.srdf_override = srdf
@@ -90,13 +92,15 @@ class _NativeScene:
     def robot(self, value):
         f = self.f
         group = urdf = srdf = None
+        selection = {}
         if isinstance(value, str):
             if value not in shipped_robots() and self.urdf_override is None:
                 raise f.error("robot", _unknown_robot_message(value))
             urdf = value
         elif isinstance(value, dict):
             f.mapping(value, "robot")
-            f.check_keys(value, "robot", ("name", "urdf", "srdf", "group"))
+            f.check_keys(value, "robot", ("name", "urdf", "srdf", "group", "base_link", "tip_link", "joints",
+                                          "default_state", "package_path"))
             if ("name" in value) == ("urdf" in value):
                 raise f.error("robot", "expected either name (a shipped robot) or urdf (a URDF path), not "
                                        + ("both" if "name" in value else "neither"))
@@ -114,6 +118,9 @@ class _NativeScene:
                     raise f.error("robot.srdf", f"SRDF file not found: {srdf}")
             if "group" in value:
                 group = f.string(value["group"], "robot.group")
+            selection = self.group_selection(value)
+            if group is not None:
+                selection["group"] = group
         else:
             raise f.error("robot", f"expected a shipped robot name or a mapping {{urdf, srdf, group}}, got {kind_of(value)}")
         if self.urdf_override is not None:  # the caller's robot replaces the scene's
@@ -124,7 +131,29 @@ class _NativeScene:
             source = None  # the caller's description: its errors name its own file
         else:
             source = "robot.urdf" if isinstance(value, dict) and "urdf" in value else "robot"
-        return robot_for_group(f, urdf, srdf, group, "robot.group" if group is not None else "robot", source)
+        selection = merge_choice(selection, self.choice)
+        group = selection.pop("group", None)
+        chosen = next((f"robot.{k}" for k in ("group", "base_link", "tip_link", "joints", "default_state")
+                       if isinstance(value, dict) and k in value), "robot")
+        return robot_for_group(f, urdf, srdf, group, chosen, source, selection)
+
+    def group_selection(self, value: dict) -> dict:
+        """package_path, base_link, tip_link, joints, default_state of the robot mapping (see
+        `scopt.load_robot`); package_path folders are relative to the scene file."""
+        f = self.f
+        out = {}
+        for key in ("base_link", "tip_link", "default_state"):
+            if key in value:
+                out[key] = f.string(value[key], f"robot.{key}")
+        if "joints" in value:
+            items = f.list(value["joints"], "robot.joints")
+            if not items:
+                raise f.error("robot.joints", "expected a non-empty list of joint names")
+            out["joints"] = [f.string(v, f"robot.joints[{i}]") for i, v in enumerate(items)]
+        if "package_path" in value:
+            items = value["package_path"] if isinstance(value["package_path"], list) else [value["package_path"]]
+            out["package_path"] = [str(f.file(v, f"robot.package_path[{i}]")) for i, v in enumerate(items)]
+        return out
 
     def fixed_joints(self, robot, value) -> dict:
         f = self.f
