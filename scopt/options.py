@@ -78,6 +78,8 @@ class PlannerOptions:
                                    **_NONNEG, high=1.0)
     swept_collision: bool = _opt(True, bool, "also constrain the swept hull of each link between waypoints")
     self_collision: bool = _opt(True, bool, "constrain robot-vs-robot distances")
+    wrap_continuous_goal: bool = _opt(True, bool, "plan a continuous joint's goal to its equivalent (mod 2 pi) "
+                                      "nearest the start inside the limits; false: the literal value")
     # --- limits
     velocity_limits: bool = _opt(False, bool, "enforce |q_{k+1} - q_k| <= v_max * dt per step")
     duration: float | None = _opt(None, float, "trajectory duration, s (dt = duration / N); none: no velocity limits",

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from .continuous import wrapped_goal
 from .initialization import goal_configurations, initializations, straight_line, through_via  # noqa: F401
 from .optimizers import get_optimizer
 from .options import PlannerOptions, check_option_names
@@ -47,6 +48,11 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     deadline = t0 + opts.time_limit
     calls_before = problem.world.exact_calls
 
+    given_goal = None
+    if problem.pose_goal is None and opts.wrap_continuous_goal:
+        goal = wrapped_goal(problem.robot, problem.start, problem.goal)
+        if not np.array_equal(goal, problem.goal):
+            given_goal, problem = problem.goal, problem.with_goal(goal)
     pose = problem.pose_goal
     blocked = endpoint_problem(problem)
     targets = None
@@ -110,6 +116,9 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     status, message = _status(outcome, report, out_of_time, opts)
     result = _result(problem, outcome.positions, status, report.valid, message, opts,
                      optimizer, t0, outcome, report, name, attempts, term_set)
+    if given_goal is not None:  # the plan ends at the equivalent of the goal nearest the start
+        result.metrics["goal_given"] = [float(v) for v in given_goal]
+        result.metrics["goal_wrapped"] = [float(v) for v in problem.goal]
     result.metrics["work"] = used
     result.metrics["work_budget"] = budget
     result.metrics["exact_distance_calls"] = problem.world.exact_calls - calls_before

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .collision import ContactSet
+from .continuous import angle_difference, continuous_mask
 from .errors import ModelError
 from .options import option_spec
 
@@ -228,8 +229,10 @@ def endpoint_errors(problem, positions, tolerance: float = 1e-6) -> list:
                         "orientation_error": rot}
         else:
             out_goal = None
+    turns = continuous_mask(problem.robot)
     for endpoint, waypoint, row, want in ends:
-        err = np.abs(row - want)
+        # a continuous joint 2 pi k away is at the same state (`scopt.continuous`)
+        err = np.where(turns, np.abs(angle_difference(row, want)), np.abs(row - want))
         if err.max() > tolerance:
             j = int(np.argmax(err))
             out.append({"endpoint": endpoint, "waypoint": waypoint, "joint": problem.joint_names[j],

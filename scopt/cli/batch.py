@@ -8,7 +8,7 @@ import sys
 import time
 
 from ..errors import UsageError
-from .common import add_set_argument, positive_int, set_options
+from .common import add_package_path_argument, add_set_argument, export_package_path, positive_int, set_options
 
 HELP = "plan many problems into DIR (resumable; processes or a Ray cluster)"
 
@@ -26,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--optimizer", default="scp", help="scp (default) or chomp")
     parser.add_argument("--urdf", metavar="U.urdf", help="robot URDF for every MoveIt problem")
     parser.add_argument("--srdf", metavar="S.srdf", help="robot SRDF for every MoveIt problem")
+    add_package_path_argument(parser)
     add_set_argument(parser)
     parser.add_argument("--force", action="store_true", help="plan again problems whose output already exists")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress output")
@@ -59,6 +60,7 @@ class Progress:
 
 
 def run(args) -> int:
+    export_package_path(args)
     from .. import batch
 
     options = set_options(args)

@@ -7,8 +7,8 @@ import argparse
 import sys
 
 from ..errors import UsageError
-from .common import (EXIT_INVALID, EXIT_OK, add_set_argument, bounded_int, check_output, distinct_outputs,
-                     input_files, positive_float, set_options, write_picture)
+from .common import (EXIT_INVALID, EXIT_OK, add_package_path_argument, add_set_argument, bounded_int, check_output,
+                     distinct_outputs, export_package_path, input_files, positive_float, set_options, write_picture)
 
 HELP = "benchmark solvers and optimizers on a set of scenes"
 
@@ -19,6 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="every sceneNNNN.yaml + requestNNNN.yaml pair below DIR (repeatable)")
     parser.add_argument("--urdf", metavar="U.urdf", help="robot URDF for every scene")
     parser.add_argument("--srdf", metavar="S.srdf", help="robot SRDF for every scene")
+    add_package_path_argument(parser)
     parser.add_argument("--solvers", default="clarabel", metavar="A,B",
                         help="QP solvers of scp, comma-separated (default clarabel)")
     parser.add_argument("--optimizers", default="scp", metavar="A,B",
@@ -46,6 +47,7 @@ def _count(count, word):
 
 
 def run(args) -> int:
+    export_package_path(args)
     from .. import bench
     from ..options import PlannerOptions
 

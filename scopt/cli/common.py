@@ -37,6 +37,65 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     robot = parser.add_argument_group("robot description (instead of the one the scene names)")
     robot.add_argument("--urdf", metavar="U.urdf", help="robot URDF")
     robot.add_argument("--srdf", metavar="S.srdf", help="robot SRDF (planning groups, disabled collisions, states)")
+    add_robot_arguments(parser)
+
+
+def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+    """--package-path and the planning-group choices of `scopt.load_robot`."""
+    group = parser.add_argument_group("robot loading (see docs/your_robot.md)")
+    group.add_argument("--package-path", action="append", default=[], metavar="DIR",
+                       help="folder searched for the packages of package:// mesh URIs, before ROS_PACKAGE_PATH "
+                            "and the folders above the URDF; repeatable")
+    group.add_argument("--group", metavar="NAME", help="SRDF planning group (replaces the scene's)")
+    group.add_argument("--base-link", metavar="LINK", help="plan the chain from LINK (with --tip-link)")
+    group.add_argument("--tip-link", metavar="LINK", help="plan the chain to LINK (from --base-link, else the root)")
+    group.add_argument("--joints", metavar="J1,J2,...", type=_names, help="plan these joints")
+    group.add_argument("--fixed", action="append", default=[], metavar="JOINT=VALUE",
+                       help="hold a joint outside the planning group at VALUE (rad or m); repeatable")
+    group.add_argument("--default-state", metavar="NAME",
+                       help="SRDF group state holding the joints outside the group (default: default, home, ready, ...)")
+
+
+def add_package_path_argument(parser: argparse.ArgumentParser) -> None:
+    """--package-path alone (commands over many problems: bench, batch)."""
+    parser.add_argument("--package-path", action="append", default=[], metavar="DIR",
+                        help="folder searched for the packages of package:// mesh URIs; repeatable")
+
+
+def export_package_path(args) -> None:
+    """Put --package-path in front of ROS_PACKAGE_PATH, which worker processes inherit (the
+    commands over many problems load robots in other processes)."""
+    import os
+
+    folders = [str(Path(p).resolve()) for p in getattr(args, "package_path", [])]
+    if folders:
+        rest = [p for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+        os.environ["ROS_PACKAGE_PATH"] = os.pathsep.join(folders + rest)
+
+
+def _names(text):
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated joint names, got {text!r}")
+    return names
+
+
+def robot_choice(args) -> dict:
+    """The keyword arguments of `scopt.load_scene` from `add_robot_arguments` (only those given)."""
+    fixed = {}
+    for text in getattr(args, "fixed", []):
+        name, sep, value = text.partition("=")
+        try:
+            fixed[name.strip()] = float(value)
+        except ValueError:
+            raise UsageError(f"--fixed {text}: expected JOINT=VALUE with a number (rad or m)") from None
+        if not sep or not name.strip() or not np.isfinite(fixed[name.strip()]):
+            raise UsageError(f"--fixed {text}: expected JOINT=VALUE with a finite number (rad or m)")
+    out = {"package_path": list(getattr(args, "package_path", [])) or None, "group": getattr(args, "group", None),
+           "base_link": getattr(args, "base_link", None), "tip_link": getattr(args, "tip_link", None),
+           "joints": getattr(args, "joints", None), "fixed_positions": fixed or None,
+           "default_state": getattr(args, "default_state", None)}
+    return {k: v for k, v in out.items() if v is not None}
 
 
 def load_problem(args):
@@ -49,10 +108,10 @@ def load_problem(args):
     if moveit:
         if args.moveit_scene is None or args.moveit_request is None:
             raise UsageError("--moveit-scene and --moveit-request go together; give both")
-        return load_scene(args.moveit_scene, args.moveit_request, urdf=args.urdf, srdf=args.srdf)
+        return load_scene(args.moveit_scene, args.moveit_request, urdf=args.urdf, srdf=args.srdf, **robot_choice(args))
     if args.scene is None:
         raise UsageError("no scene given; expected SCENE or --moveit-scene S.yaml --moveit-request R.yaml")
-    return load_scene(args.scene, urdf=args.urdf, srdf=args.srdf)
+    return load_scene(args.scene, urdf=args.urdf, srdf=args.srdf, **robot_choice(args))
 
 
 def input_files(args) -> list:
