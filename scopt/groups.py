@@ -204,14 +204,15 @@ def held_positions(robot, joint_names: list, fixed_positions: dict | None = None
         if not _plannable(j) or j.name in joint_names:
             continue
         if j.name in fixed:
-            value, origin = float(fixed[j.name]), "fixed_positions"
+            value, origin = float(fixed[j.name]), "from fixed_positions"
         else:
             state = next((s for s in order if j.name in states[s]), None)
             value = float(states[state][j.name]) if state else 0.0
-            origin = f"the SRDF state {state!r}" if state else "0 (no fixed_positions or SRDF default state names it)"
+            origin = (f"from the SRDF state {state!r}" if state else
+                      "by default (no fixed_positions value or SRDF default state names it)")
         if not j.lower - LIMIT_TOLERANCE <= value <= j.upper + LIMIT_TOLERANCE:
             raise RobotModelError(
-                f"joint {j.name}, outside the planning group, is held at {value:g} from {origin}, outside its limits "
+                f"joint {j.name}, outside the planning group, is held at {value:g} {origin}, outside its limits "
                 f"[{j.lower:g}, {j.upper:g}]; give its value with fixed_positions (--fixed {j.name}=VALUE) or plan it")
         held[j.name] = value
     return held

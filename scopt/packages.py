@@ -4,9 +4,9 @@ The search path is, in order: the folders given by the caller (`load_robot(...,
 package_path=[...])`, `--package-path`), the folders of the `ROS_PACKAGE_PATH` environment
 variable, then the URDF's own folder and every folder above it (a description unpacked as
 `<pkg>/urdf/robot.urdf` finds its own meshes with no path at all). In each folder of the
-search path a package is found as ROS finds it: the folder itself, or a folder below it (at
-most `MAX_CRAWL_DEPTH` levels down), whose `package.xml` has `<name>pkg</name>`, or whose
-folder name is `pkg`.
+search path a package is found as ROS 1 and ROS 2 find it: the folder itself, or a folder
+below it (at most `MAX_CRAWL_DEPTH` levels down, nearest first), whose `package.xml` has
+`<name>pkg</name>` or whose folder name is `pkg`.
 
 URIs: `package://pkg/rest`, `package:///pkg/rest` (three slashes, as some descriptions
 write it), `file:///abs/path`, `file://relative` and plain paths (relative to the URDF).
@@ -61,8 +61,12 @@ def _package_xml_name(folder: str) -> str | None:
 
 
 def _is_package(folder: Path, package: str) -> bool:
-    name = _package_xml_name(str(folder)) if (folder / "package.xml").is_file() else None
-    return name == package if name is not None else folder.name == package
+    """`folder` is the package: its package.xml names it (ROS 1), or the folder has its name
+    (ROS 2 install trees: <prefix>/share/<package>; example-robot-data's package.xml names
+    another package than its URIs do)."""
+    if folder.name == package:
+        return True
+    return (folder / "package.xml").is_file() and _package_xml_name(str(folder)) == package
 
 
 def _find_package(root: Path, package: str, depth: int = MAX_CRAWL_DEPTH) -> list:
@@ -94,7 +98,8 @@ class PackageResolver:
     urdf_dir: the URDF's folder; package_path: the caller's folders (see `package_search_path`)."""
 
     def __init__(self, urdf_dir: str | Path, package_path=None, source: str = ""):
-        self.urdf_dir = Path(urdf_dir)
+        self.urdf_dir = Path(urdf_dir).absolute()
+        self.real_dir = self.urdf_dir.resolve()  # a symlinked description also looks above its target
         self.search_path = package_search_path(package_path)
         self.source = source
         self._packages: dict = {}
@@ -111,11 +116,11 @@ class PackageResolver:
         out = []
         for root in self.search_path:
             out += [folder / inner for folder in self._package_folders(root, package)]
-            out.append(root / package / inner)  # named in the error when nothing matched there
-        for parent in [self.urdf_dir, *self.urdf_dir.parents]:
-            if parent.name == package:
-                out.append(parent / inner)
-            out.append(parent / package / inner)
+        for folder in dict.fromkeys((self.urdf_dir, self.real_dir)):
+            for parent in [folder, *folder.parents]:
+                if parent.name == package:
+                    out.append(parent / inner)
+                out.append(parent / package / inner)
         out.append(self.urdf_dir / inner)  # a description copied flat next to its meshes
         return list(dict.fromkeys(out))
 
@@ -130,11 +135,14 @@ class PackageResolver:
         for path in tried:
             if path.is_file():
                 return path
+        hint = ""
         if uri.startswith("package://"):
-            hint = ("; give the folder that holds the package with package_path= (load_robot), "
-                    "--package-path (CLI) or ROS_PACKAGE_PATH")
-        else:
-            hint = ""
+            package = split_package_uri(uri)[0]
+            missing = [str(r) for r in self.search_path if not self._package_folders(r, package)]
+            if missing:
+                hint += f"; no package {package!r} below {', '.join(missing)}"
+            hint += ("; give the folder that holds the package with package_path= (load_robot), "
+                     "--package-path (CLI) or ROS_PACKAGE_PATH")
         shown = ", ".join(str(p) for p in tried[:12]) + (f" and {len(tried) - 12} more" if len(tried) > 12 else "")
         raise RobotModelError(f"mesh file not found: {uri!r}; tried {shown}{hint}", path=self.source or None,
                               field=field)

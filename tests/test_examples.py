@@ -78,3 +78,18 @@ def test_pose_goal_reaches_the_pose_built_in_code(tmp_path):
     data = json.loads(out.read_text())
     assert data["success"] is True
     assert data["metrics"]["goal_position_error_m"] <= 1e-3 and data["metrics"]["goal_orientation_error_rad"] <= 0.01
+
+
+def test_your_robot_plans_for_the_example_robot_data_ur5(tmp_path):
+    try:
+        from importlib.metadata import distribution
+
+        distribution("example-robot-data")
+    except ImportError:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data, or the test extra)")
+    out = tmp_path / "ur5.json"
+    stdout = run_example("your_robot.py", out, cwd=tmp_path)
+    assert "UR5 without its SRDF" in stdout and "UR5 with its SRDF" in stdout
+    assert stdout.count("straight line INVALID; planned: valid") == 2, stdout
+    data = json.loads(out.read_text())
+    assert data["success"] and data["joint_names"][0] == "shoulder_pan_joint"

@@ -96,7 +96,7 @@ def test_group_from_a_chain_or_a_joint_list_without_an_srdf(tmp_path):
 def test_holding_a_joint_whose_zero_is_outside_its_limits_is_an_error(tmp_path):
     urdf = write_tree(tmp_path)
     urdf.write_text(urdf.read_text().replace('lower="0" upper="0.3"', 'lower="0.1" upper="0.3"'))
-    with pytest.raises(RobotModelError, match=r"joint slider, outside the planning group, is held at 0 from 0 .*"
+    with pytest.raises(RobotModelError, match=r"joint slider, outside the planning group, is held at 0 by default .*"
                                               r"outside its limits \[0.1, 0.3\]; give its value with fixed_positions "
                                               r"\(--fixed slider=VALUE\)"):
         scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"])

@@ -69,12 +69,23 @@ def test_the_search_path_finds_packages_by_package_xml_and_folder_name(tmp_path,
     assert found == str(other / "meshes" / "cube.obj")
 
 
-def test_a_package_xml_of_another_name_hides_the_folder_name(tmp_path, monkeypatch):
+def test_a_folder_of_the_package_name_is_found_whatever_its_package_xml_says(tmp_path, monkeypatch):
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
-    package(tmp_path / "ws", "arm_description", "not_the_arm")
+    # as example-robot-data installs: share/example-robot-data/package.xml names example_robot_descriptions
+    pkg = package(tmp_path / "share", "arm_description", "arm_descriptions")
     u = urdf(tmp_path / "copied", "package://arm_description/meshes/cube.obj")
-    with pytest.raises(RobotModelError, match="mesh file not found"):
-        scopt.load_robot(u, package_path=[tmp_path / "ws"])
+    found = scopt.load_robot(u, package_path=[tmp_path / "share"]).collision_bodies[0].shape.source
+    assert found == str(pkg / "meshes" / "cube.obj")
+
+
+def test_a_symlinked_description_finds_its_meshes_above_its_target(tmp_path, monkeypatch):
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    pkg = package(tmp_path, "arm_description", "arm_description")
+    target = urdf(pkg / "urdf", "package://arm_description/meshes/cube.obj")
+    (tmp_path / "elsewhere").mkdir()
+    link = tmp_path / "elsewhere" / "one.urdf"
+    link.symlink_to(target)
+    assert scopt.load_robot(link).collision_bodies[0].shape.source == str(pkg / "meshes" / "cube.obj")
 
 
 def test_three_slashes_file_uris_and_the_folders_above_the_urdf(tmp_path, monkeypatch):

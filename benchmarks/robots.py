@@ -1,0 +1,179 @@
+"""Planning for third-party arms: example-robot-data's UR5, Kinova, xArm7, Panda, Z1, SO-101.
+
+    pip install example-robot-data
+    python benchmarks/robots.py [--problems K] [--robots ur5,kinova] [--scenes table,shelf,walls]
+
+Each robot is loaded from its own URDF (and SRDF, where it has one) with package:// URIs
+resolved through `package_path` (example-robot-data's share folder), as a user would load
+it. Scenes are written here, scaled by the robot's reach R: `table` (a table top under the
+whole workspace, 3 cm below the base), `shelf` (the table and a two-board shelf in front),
+`walls` (the table and walls left, right and behind). Start and goal are drawn from a seeded
+generator: collision-free, inside the limits, at least 1.5 rad apart, those
+whose straight joint-space line collides first. Prints, per robot, the
+successes (`Result.success`: the dense check, nothing else) and the median planning time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import scopt  # noqa: E402
+
+#: robot -> (URDF, SRDF or None, load_robot keyword arguments), paths inside example-robot-data's robots/
+ROBOTS = {
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", None, {}),
+    "ur5_srdf": ("ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", {}),
+    "kinova": ("kinova_description/robots/kinova.urdf", "kinova_description/srdf/kinova.srdf", {}),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "xarm_description/srdf/xarm7.srdf", {}),
+    "panda": ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf", {"group": "arm"}),
+    "z1": ("z1_description/urdf/z1.urdf", "z1_description/srdf/z1.srdf", {}),
+    "so101": ("so_arm_description/urdf/so101.urdf", None, {"tip_link": "gripper_link"}),
+}
+SCENES = ("table", "shelf", "walls")
+
+
+def robots_dir() -> Path | None:
+    """example-robot-data's robots/ folder (its packages), None when it is not installed."""
+    try:
+        from importlib.metadata import PackageNotFoundError, distribution
+
+        folder = Path(distribution("example-robot-data").locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    except (ImportError, PackageNotFoundError):
+        return None
+    return folder if folder.is_dir() else None
+
+
+def load(name: str, robots: Path) -> scopt.Robot:
+    """One robot of ROBOTS, its package:// URIs resolved from example-robot-data's share folder."""
+    urdf, srdf, kwargs = ROBOTS[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scopt.RobotModelWarning)  # e.g. Z1's SRDF chain names a link it lacks
+        return scopt.load_robot(robots / urdf, srdf=None if srdf is None else robots / srdf,
+                                package_path=[robots.parent, robots], **kwargs)
+
+
+def reach(robot: scopt.Robot, samples: int = 200) -> float:
+    """The largest distance (m) of a link origin from the base over seeded configurations."""
+    rng = np.random.default_rng(0)
+    q = rng.uniform(_lower(robot), _upper(robot), size=(samples, robot.dof))
+    frames = robot.forward_kinematics(q)
+    return float(np.max(np.linalg.norm(frames[:, :, :3, 3], axis=-1)))
+
+
+def _lower(robot):
+    return np.where(np.isfinite(robot.lower), np.maximum(robot.lower, -np.pi), -np.pi)
+
+
+def _upper(robot):
+    return np.where(np.isfinite(robot.upper), np.minimum(robot.upper, np.pi), np.pi)
+
+
+def obstacles(scene: str, r: float) -> list:
+    """The obstacles of a scene for a robot of reach r (m), base at the origin."""
+    box = lambda name, size, pos: scopt.Obstacle.at(name, scopt.Box(size), position=pos)  # noqa: E731
+    out = [box("table", (2.4 * r, 2.4 * r, 0.04), (0.4 * r, 0.0, -0.05))]  # top at z = -0.03
+    if scene == "shelf":
+        x, depth, width, height = 0.75 * r, 0.3 * r, 1.0 * r, 1.1 * r
+        out += [box("shelf_left", (depth, 0.02, height), (x, width / 2, height / 2 - 0.03)),
+                box("shelf_right", (depth, 0.02, height), (x, -width / 2, height / 2 - 0.03)),
+                box("shelf_board", (depth, width, 0.02), (x, 0.0, 0.45 * r)),
+                box("shelf_top", (depth, width, 0.02), (x, 0.0, height - 0.03))]
+    elif scene == "walls":
+        out += [box("wall_left", (2.0 * r, 0.04, 1.5 * r), (0.3 * r, 0.7 * r, 0.72 * r)),
+                box("wall_right", (2.0 * r, 0.04, 1.5 * r), (0.3 * r, -0.7 * r, 0.72 * r)),
+                box("wall_back", (0.04, 1.4 * r, 1.5 * r), (-0.55 * r, 0.0, 0.72 * r))]
+    elif scene != "table":
+        raise ValueError(f"unknown scene {scene!r}; scenes: {', '.join(SCENES)}")
+    return out
+
+
+def problems(robot: scopt.Robot, scene: str, count: int, seed: int = 0, walk: int = 60) -> list:
+    """`count` problems in `scene`: seeded start/goal pairs, collision-free.
+
+    Uniform samples of a 6-DOF arm are rarely free (the arm folds into itself or the table),
+    so the states come from a seeded random walk (`walk` steps) through free space from the
+    first free sample."""
+    world = scopt.CollisionWorld(robot, obstacles(scene, reach(robot)))
+    rng = np.random.default_rng(seed)
+    lo, hi = _lower(robot), _upper(robot)
+    current = None
+    for _ in range(100):
+        q = rng.uniform(lo, hi, size=(256, robot.dof))
+        free = q[world.is_collision_free(q, margin=0.0)]
+        if len(free):
+            current = free[0]
+            break
+    if current is None:
+        return []
+    states = [current]
+    for _ in range(walk):
+        steps = np.clip(current + rng.normal(0.0, 0.6, size=(32, robot.dof)), lo, hi)
+        free = steps[world.is_collision_free(steps, margin=0.0)]
+        if len(free):
+            current = free[0]
+            states.append(current)
+    pairs = [(i, j) for i in range(len(states)) for j in range(i + 1, len(states))
+             if np.linalg.norm(states[j] - states[i]) >= 1.5]
+    pairs = [pairs[k] for k in rng.permutation(len(pairs))]
+    blocked, clear = [], []  # pairs whose straight line collides come first: those need planning
+    for i, j in pairs[:20]:
+        problem = scopt.Problem(robot, world, states[i], states[j])
+        line = np.linspace(states[i], states[j], 24)
+        (clear if world.is_collision_free(line).all() else blocked).append(problem)
+        if len(blocked) >= count:
+            break
+    out = (blocked + clear)[:count]
+    for k, problem in enumerate(out):
+        problem.name = f"{robot.name}/{scene}/{k}"
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--problems", type=int, default=4, help="problems per robot and scene (default 4)")
+    parser.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated (default: all)")
+    parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated (default: all)")
+    args = parser.parse_args(argv)
+    robots = robots_dir()
+    if robots is None:
+        print("example-robot-data is not installed (pip install example-robot-data)", file=sys.stderr)
+        return 2
+    print(f"{'robot':<10} {'dof':>3} {'load s':>7} {'reach m':>8} {'success':>8} {'line hits':>9} "
+          f"{'median s':>8} {'max s':>6}  clearance min mm")
+    for name in args.robots.split(","):
+        t0 = time.perf_counter()
+        robot = load(name, robots)
+        load_s = time.perf_counter() - t0
+        times, ok, total, blocked, clearances = [], 0, 0, 0, []
+        for scene in args.scenes.split(","):
+            for problem in problems(robot, scene, args.problems):
+                line = np.linspace(problem.start, problem.goal, 32)
+                blocked += not scopt.validate(problem, line).valid
+                result = scopt.plan(problem)
+                total += 1
+                ok += result.success
+                times.append(result.metrics["planning_time_s"])
+                if result.success:
+                    clearances.append(result.metrics["min_distance_m"] * 1000)
+                else:
+                    print(f"  {problem.name}: {result.status}: {result.message[:150]}")
+        if not times:
+            print(f"{name:<10} no collision-free states found")
+            continue
+        print(f"{name:<10} {robot.dof:>3} {load_s:>7.2f} {reach(robot):>8.2f} {ok:>4}/{total:<3} {blocked:>9} "
+              f"{statistics.median(times):>8.2f} {max(times):>6.2f}  {min(clearances) if clearances else float('nan'):.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
