@@ -51,7 +51,7 @@ def test_srdf_chains_links_and_subgroups_as_moveit_reads_them(tree):
     for name in ("joint 'elbow'", "link 'hand'", "chain base -> gripper (link 'gripper')", "subgroup 'legs'"):
         assert name in broken, broken
     with pytest.raises(RobotModelError, match="'ghost' .* no movable joints.*groups with movable joints: left_arm, "
-                                              "right_arm, arms, with_waist"):
+                                              "right_arm, arms, with_waist"), pytest.warns(scopt.RobotModelWarning):
         scopt.load_robot(urdf, srdf=srdf, group="ghost")
 
 
@@ -119,3 +119,19 @@ def test_native_scene_and_cli_choose_the_group(tmp_path, capsys):
     scene.write_text("robot: {urdf: tree.urdf, joints: [waist, nope]}\nstart: [0, 0]\ngoal: [1, 0]\n")
     with pytest.raises(scopt.SceneError, match=r"s.yaml: robot.joints: joints: unknown joint 'nope'"):
         scopt.load_scene(scene)
+
+
+def test_cli_fixed_and_joints_arguments_are_checked(tmp_path, capsys):
+    from scopt.cli import main
+
+    write_tree(tmp_path)
+    scene = tmp_path / "s.yaml"
+    scene.write_text("robot: {urdf: tree.urdf}\nstart: [0, 0, 0, 0]\ngoal: [0.5, 0, 0, 0.1]\n")
+    assert main(["inspect", str(scene), "--fixed", "slider"]) == 2
+    assert "--fixed slider: expected JOINT=VALUE" in capsys.readouterr().err
+    assert main(["inspect", str(scene), "--joints", "waist,shoulder_l", "--fixed", "slider=0.4"]) == 2
+    assert "slider, outside the planning group, is held at 0.4 from fixed_positions" in capsys.readouterr().err
+    scene.write_text("robot: {urdf: tree.urdf}\nstart: [0, 0]\ngoal: [0.5, 0]\n")
+    assert main(["inspect", str(scene), "--joints", "waist,shoulder_l", "--fixed", "slider=0.2"]) == 0
+    out = capsys.readouterr().out
+    assert "planning group: 2 joints" in out and "slider" in out
