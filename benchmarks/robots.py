@@ -97,12 +97,12 @@ def obstacles(scene: str, r: float) -> list:
     return out
 
 
-def problems(robot: scopt.Robot, scene: str, count: int, seed: int = 0, walk: int = 60) -> list:
+def problems(robot: scopt.Robot, scene: str, count: int, seed: int = 0, walk: int = 60, candidates: int = 60) -> list:
     """`count` problems in `scene`: seeded start/goal pairs, collision-free.
 
     Uniform samples of a 6-DOF arm are rarely free (the arm folds into itself or the table),
     so the states come from a seeded random walk (`walk` steps) through free space from the
-    first free sample."""
+    first free sample; of `candidates` pairs, those whose straight line collides come first."""
     world = scopt.CollisionWorld(robot, obstacles(scene, reach(robot)))
     rng = np.random.default_rng(seed)
     lo, hi = _lower(robot), _upper(robot)
@@ -126,7 +126,7 @@ def problems(robot: scopt.Robot, scene: str, count: int, seed: int = 0, walk: in
              if np.linalg.norm(states[j] - states[i]) >= 1.5]
     pairs = [pairs[k] for k in rng.permutation(len(pairs))]
     blocked, clear = [], []  # pairs whose straight line collides come first: those need planning
-    for i, j in pairs[:20]:
+    for i, j in pairs[:candidates]:
         problem = scopt.Problem(robot, world, states[i], states[j])
         line = np.linspace(states[i], states[j], 24)
         (clear if world.is_collision_free(line).all() else blocked).append(problem)
