@@ -70,12 +70,19 @@ def reach(robot: scopt.Robot, samples: int = 200) -> float:
     return float(np.max(np.linalg.norm(frames[:, :, :3, 3], axis=-1)))
 
 
+def _sampling_range(robot) -> tuple:
+    """(lower, upper) (n,) of the sampled joint values: the limits, at most 2π wide around their middle."""
+    finite = np.isfinite(robot.lower) & np.isfinite(robot.upper)
+    centre = np.where(finite, (np.where(finite, robot.lower, 0) + np.where(finite, robot.upper, 0)) / 2, 0.0)
+    return np.maximum(robot.lower, centre - np.pi), np.minimum(robot.upper, centre + np.pi)
+
+
 def _lower(robot):
-    return np.where(np.isfinite(robot.lower), np.maximum(robot.lower, -np.pi), -np.pi)
+    return _sampling_range(robot)[0]
 
 
 def _upper(robot):
-    return np.where(np.isfinite(robot.upper), np.minimum(robot.upper, np.pi), np.pi)
+    return _sampling_range(robot)[1]
 
 
 def obstacles(scene: str, r: float) -> list:
