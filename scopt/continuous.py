@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["continuous_mask", "wrapped_goal", "angle_difference"]
+__all__ = ["angle_difference", "continuous_mask", "wrapped_goal"]
 
 
 def continuous_mask(robot) -> np.ndarray:
