@@ -27,6 +27,8 @@ _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
 #: with every point); on 14 mbm-dev problems and the 7 shipped Panda scenes the whole set was
 #: as fast per evaluation (59 against 61 ms under load) and needed 407 QPs against 517.
 _SWEPT_BAND = np.inf
+#: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
+_STATIC_QUERY = 0.1
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
 
@@ -145,10 +147,24 @@ class CollisionWorld:
             self._obs_fcl.append(obj)
         self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
         self._obs_bounds = np.array([o.shape.local_bounds() for o in self.obstacles]).reshape(-1, 2, 3)
-        # World pairs (body, obstacle) that may be checked.
-        self.world_pairs = np.array(
-            [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
-             if frozenset((bodies[b].link, o.name)) not in allowed], dtype=int).reshape(-1, 2)
+        # World pairs (body, obstacle) that may be checked. A body of a link that no planning
+        # joint moves is "static": its distance cannot change, so it is neither optimized nor
+        # checked, only reported (`static_distances`).
+        moving = {link for link in self.links if robot.moves_with_group(link)}
+        pairs = [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
+                 if frozenset((bodies[b].link, o.name)) not in allowed]
+        self.world_pairs = np.array([p for p in pairs if bodies[p[0]].link in moving], dtype=int).reshape(-1, 2)
+        #: (body, obstacle) pairs of static links, and (body, body) pairs of two static links
+        self.static_world_pairs = np.array([p for p in pairs if bodies[p[0]].link not in moving],
+                                           dtype=int).reshape(-1, 2)
+        static_links = [link for link in self.links if link not in moving]
+        disabled = set(robot.disabled_collisions) | allowed
+        static_link_pairs = {frozenset((a, c)) for i, a in enumerate(static_links) for c in static_links[i + 1:]
+                             if frozenset((a, c)) not in disabled and not robot.adjacent(a, c)} if self_collision else set()
+        self.static_self_pairs = np.array(
+            [(a, c) for ai, a in enumerate(self.body_indices) for c in self.body_indices[ai + 1:]
+             if frozenset((bodies[a].link, bodies[c].link)) in static_link_pairs], dtype=int).reshape(-1, 2)
+        self._static = None
         self._pair_id = np.full((len(bodies), max(1, len(self.obstacles))), -1, dtype=int)
         self._pair_id[self.world_pairs[:, 0], self.world_pairs[:, 1]] = np.arange(len(self.world_pairs))
         self._hull_excess = np.array([b.shape.hull_excess() for b in bodies])
@@ -554,6 +570,44 @@ class CollisionWorld:
         if contacts.obstacle[i] >= 0:
             return f"{a} - {self.obstacles[contacts.obstacle[i]].name}"
         return f"{a} - {self.robot.collision_bodies[contacts.other_body[i]].link} (self)"
+
+    def static_distances(self) -> list:
+        """(pair name, signed distance m) of the static pairs within `_STATIC_QUERY` (10 cm),
+        nearest first: links that no planning joint moves, against the obstacles or each other
+        (one distance per link pair).
+
+        Their distance is the same in every plan, so they are left out of the optimization and
+        of the dense check; a base touching its table is reported here instead."""
+        if self._static is None:
+            frames = self.robot.kinematics(np.zeros(self.robot.dof)).frames
+            poses = self.body_poses(frames)[0]
+            centres = self._sphere_centres(poses[None])[0]
+            bodies = self.robot.collision_bodies
+            found: dict = {}
+            for b, o in self.static_world_pairs:
+                box = self._obs_bounds[o]
+                T = self._obs_pose[o]
+                local = T[:3, :3].T @ (centres[b] - T[:3, 3])
+                if np.linalg.norm(local - np.clip(local, box[0], box[1])) - self._body_radius[b] > _STATIC_QUERY:
+                    continue
+                inside = self._engulfed(centres[b], self._body_radius[b], o)  # no EPA on a deep penetration
+                d = inside[0] if inside is not None else self._exact(self._set_pose(b, poses[b]), self._obs_fcl[o])[0]
+                name = f"{bodies[b].link} - {self.obstacles[o].name} (static)"
+                found[name] = min(found.get(name, np.inf), float(d))
+            for a, c in self.static_self_pairs:
+                if (np.linalg.norm(centres[a] - centres[c]) - self._body_radius[a] - self._body_radius[c]
+                        > _STATIC_QUERY):
+                    continue
+                d = self._exact(self._set_pose(a, poses[a]), self._set_pose(c, poses[c]))[0]
+                name = f"{bodies[a].link} - {bodies[c].link} (static, self)"
+                found[name] = min(found.get(name, np.inf), float(d))
+            self._static = sorted(found.items(), key=lambda item: item[1])
+        return list(self._static)
+
+    def static_contacts(self, within: float) -> list:
+        """`static_distances` closer than `within` (m): static pairs touching, penetrating or
+        inside the safety margin."""
+        return [(name, d) for name, d in self.static_distances() if d < within]
 
     def is_collision_free(self, positions, margin: float = 0.0) -> np.ndarray:
         """Mask (M,) of configurations whose every checked pair is at least `margin` (m) apart."""

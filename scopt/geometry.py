@@ -636,11 +636,9 @@ def _check_stl(path: Path) -> None:
                      "nor ASCII STL starting with 'solid')", path=str(path))
 
 
-def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
-    """Convex hull of the mesh file at `path` (.obj, .stl, .dae, ... as trimesh reads them).
-
-    Raises SceneError naming the file when it cannot be read or has no volume.
-    """
+def read_mesh_file(path: str | Path, scale=(1.0, 1.0, 1.0)):
+    """The mesh file at `path` (.obj, .stl, .dae, ... as trimesh reads them) as a trimesh.Trimesh
+    with its vertices scaled (m). Raises SceneError naming the file when it cannot be read."""
     import trimesh
 
     from .files import check_input_file
@@ -664,6 +662,18 @@ def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
         raise SceneError(f"mesh has {len(vertices)} vertices; at most {MAX_MESH_VERTICES} are read", path=str(path))
     with np.errstate(over="ignore", invalid="ignore"):
         vertices = vertices * np.asarray(scale, dtype=float)
+    if not np.all(np.isfinite(vertices)):
+        raise SceneError("mesh is not usable as a convex body: its scaled vertices are not finite", path=str(path))
+    faces = np.asarray(getattr(mesh, "faces", np.empty((0, 3))), dtype=np.int64).reshape(-1, 3)
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
+    """Convex hull of the mesh file at `path` (.obj, .stl, .dae, ... as trimesh reads them).
+
+    Raises SceneError naming the file when it cannot be read or has no volume.
+    """
+    vertices = read_mesh_file(path, scale).vertices
     try:
         return ConvexMesh.from_points(vertices, source=str(path))
     except ValueError as exc:

@@ -154,6 +154,28 @@ def _goal_metrics(problem, positions) -> dict:
     return {"goal_position_error_m": float(pos[0]), "goal_orientation_error_rad": float(rot[0])}
 
 
+_MARGIN_NOTE = 1e-5  # m: a valid path this little inside the safety margin gets no warning
+
+
+def _report_notes(report, safety_margin: float) -> dict:
+    """Metrics that warn about a path: how far (m) a valid path comes inside the safety margin
+    (`margin_shortfall_m`), the static pairs near contact (`static_contacts`), and one line per
+    such finding in `warnings`."""
+    notes, warnings = {}, []
+    if report.valid and report.min_distance < safety_margin - _MARGIN_NOTE:
+        short = safety_margin - report.min_distance
+        notes["margin_shortfall_m"] = short
+        warnings.append(f"the path comes {short * 1000:.2f} mm inside the safety margin of {safety_margin * 1000:.1f} mm "
+                        f"(clearance {report.min_distance * 1000:.2f} mm, {report.min_distance_pair})")
+    if report.static_contacts:
+        notes["static_contacts"] = [{"pair": name, "distance_m": d} for name, d in report.static_contacts]
+        warnings.append("static pairs (no planning joint moves them; not optimized, not checked): " + ", ".join(
+            f"{name} {d * 1000:.1f} mm" for name, d in report.static_contacts))
+    if warnings:
+        notes["warnings"] = warnings
+    return notes
+
+
 def _validation_query(opts) -> float:
     """How far (m) the dense check computes exact distances: twice the margin, at least 2 cm.
 
@@ -198,6 +220,8 @@ def _result(problem, positions, status, success, message, opts, optimizer, t0, o
     }
     if report is not None and report.path_violation is not None:
         metrics["path_constraint_violation"] = report.path_violation  # rad or m, by constraint kind
+    if report is not None:
+        metrics.update(_report_notes(report, opts.safety_margin))
     log = []
     if outcome is not None:
         metrics.update({

@@ -110,6 +110,10 @@ class Robot:
     planning_groups: dict = field(default_factory=dict)  # SRDF group name -> its joint names
     source: str = ""  # the URDF file
     srdf_source: str = ""  # the SRDF file ("" without one)
+    #: link -> `scopt.meshes.MeshConversion` per collision mesh (hull or decomposition; not for shipped robots)
+    mesh_conversions: dict = field(default_factory=dict)
+    #: pairs disabled by scopt's own rules when no SRDF was given: frozenset({a, b}) -> reason ("Default")
+    auto_disabled: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.link_names = list(self.links)
@@ -287,6 +291,12 @@ class Robot:
 
     def _index_bodies(self):
         self.collision_links = sorted({b.link for b in self.collision_bodies}, key=self._link_index.get)
+
+    def moves_with_group(self, link: str) -> bool:
+        """True when a planning-group joint (or a mimic of one) moves `link`; False for a link
+        whose pose no plan can change (the base, links behind held joints)."""
+        ancestors = self._ancestor[self._link_index[link]] > 0
+        return bool(np.any(np.abs(self._tree_to_group[ancestors]).sum(axis=1) > 0))
 
     def moves_rigidly_with(self, link_a: str, link_b: str) -> bool:
         """True when no group joint (or mimic of one) lies between the two links."""

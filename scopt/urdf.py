@@ -167,20 +167,49 @@ def resolve_mesh_path(filename: str, urdf_dir: Path) -> Path:
     return p if p.is_absolute() else urdf_dir / p
 
 
-def _geometry(geom, urdf_dir: Path, path: str, field: str):
+def _geometry(geom, urdf_dir: Path, path: str, field: str) -> tuple:
+    """(shapes, mesh conversion or None) of a collision element's geometry. A mesh goes through
+    `scopt.meshes.convex_pieces` (its hull, or a decomposition when the hull is too large),
+    except the shipped robots' meshes, which are convex pieces already."""
     if geom is None or len(geom) == 0:
         raise RobotModelError("collision element has no geometry", path=path, field=field)
     g = geom[0]
+    if g.tag == "mesh":
+        return _mesh_pieces(dict(g.attrib), urdf_dir, path, f"{field}/mesh")
     shape_class = SHAPE_TYPES.get(g.tag)
     if shape_class is None:
         raise RobotModelError(f"unsupported geometry <{g.tag}>; expected {', '.join(SHAPE_TYPES)}",
                               path=path, field=field)
     try:
-        return shape_class.from_urdf(dict(g.attrib), lambda name: resolve_mesh_path(name, urdf_dir))
+        return [shape_class.from_urdf(dict(g.attrib), lambda name: resolve_mesh_path(name, urdf_dir))], None
     except KeyError as exc:
         raise RobotModelError(f"<{g.tag}> needs the attribute {exc}", path=path, field=f"{field}/{g.tag}") from None
     except (TypeError, ValueError) as exc:
         raise RobotModelError(f"bad {g.tag} dimensions ({exc})", path=path, field=f"{field}/{g.tag}") from None
+
+
+def _mesh_pieces(attributes: dict, urdf_dir: Path, path: str, field: str) -> tuple:
+    """(ConvexMesh pieces, MeshConversion) of a URDF <mesh> element's attributes."""
+    from .geometry import ConvexMesh, load_convex_mesh
+    from .meshes import convex_pieces
+
+    if not attributes.get("filename"):
+        raise RobotModelError("<mesh> needs the attribute 'filename'", path=path, field=field)
+    try:
+        scale = [float(v) for v in attributes.get("scale", "1 1 1").split()]
+    except ValueError:
+        scale = []
+    if len(scale) != 3 or not all(np.isfinite(scale)) or min(scale) <= 0:
+        raise RobotModelError(f"bad mesh dimensions (scale must be three positive numbers, got "
+                              f"{attributes.get('scale')!r})", path=path, field=field)
+    mesh_file = resolve_mesh_path(attributes["filename"], urdf_dir)
+    if ROBOTS_DIR.resolve() in Path(mesh_file).resolve().parents:  # shipped: prepared convex pieces
+        return [load_convex_mesh(mesh_file, scale=scale)], None
+    try:
+        conversion = convex_pieces(check_input_file(mesh_file, "mesh"), scale)
+        return [ConvexMesh.from_points(v, source=str(mesh_file)) for v in conversion.pieces], conversion
+    except ValueError as exc:  # ModelError of a piece: no volume, too large
+        raise RobotModelError(f"mesh {mesh_file} is not usable as a convex body: {exc}", path=path, field=field) from None
 
 
 def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None) -> Robot:
@@ -265,12 +294,15 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
         raise RobotModelError("the links do not form one tree (a cycle or a disconnected link)", path=path)
     link_index = {n: i for i, n in enumerate(order)}
 
-    bodies = []
+    bodies, conversions = [], {}
     for lname in order:
         for ci, ce in enumerate(link_elems[lname].findall("collision")):
             field = f"link[{lname}]/collision[{ci}]"
-            shape = _geometry(ce.find("geometry"), urdf_path.parent, path, field)
-            bodies.append(make_collision_body(lname, link_index[lname], shape, _origin(ce, path, field)))
+            shapes, conversion = _geometry(ce.find("geometry"), urdf_path.parent, path, field)
+            origin = _origin(ce, path, field)
+            bodies += [make_collision_body(lname, link_index[lname], shape, origin) for shape in shapes]
+            if conversion is not None:
+                conversions.setdefault(lname, []).append(conversion)
 
     movable = [j.name for j in ordered_joints if j.movable and j.mimic is None]
     disabled, groups, group_joints, states = set(), {}, None, {}
@@ -293,7 +325,12 @@ def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group
         planning_groups=groups,
         source=path,
         srdf_source="" if srdf_path is None else str(srdf_path),
+        mesh_conversions=conversions,
     )
+    if srdf_path is None:
+        from .acm import disable_default_collisions
+
+        disable_default_collisions(robot)
     return with_planning_group(robot, group)
 
 

@@ -71,6 +71,9 @@ class ValidationReport:
     #: orientation, m for a position constraint, 0 when all hold) over the checked states, and where (state time, constraint index); None without any
     path_violation: float | None = None
     path_violation_at: tuple | None = None
+    #: (pair name, distance m) of static pairs (links no planning joint moves, against the world
+    #: or each other) closer than the query distance: the same in every plan, so not checked
+    static_contacts: list = field(default_factory=list)
 
     def summary(self) -> str:
         """One line: valid or why not, and the clearance."""
@@ -164,6 +167,7 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
         first_collision=first, limit_violations=violations, states_checked=len(states),
         clearance=clearance, state_time=times, goal_error=goal_pose_error(problem, q[-1]),
         path_violation=path_violation, path_violation_at=path_at,
+        static_contacts=world.static_contacts(query_distance) if hasattr(world, "static_contacts") else [],
     )
 
 

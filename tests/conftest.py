@@ -16,6 +16,21 @@ REPO = Path(__file__).resolve().parents[1]
 SCENES = REPO / "scenes"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _mesh_cache(tmp_path_factory):
+    """Mesh conversions go to a fresh folder (never the user's cache); decomposition is off
+    unless a test turns it on (tests/test_meshes.py): the upstream Panda's link6 would take minutes."""
+    saved = {k: os.environ.get(k) for k in ("SCOPT_CACHE_DIR", "SCOPT_MESH_DECOMPOSITION")}
+    os.environ["SCOPT_CACHE_DIR"] = str(tmp_path_factory.mktemp("scopt_cache"))
+    os.environ["SCOPT_MESH_DECOMPOSITION"] = "off"
+    yield
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
 def shared_data_dir() -> Path | None:
     """The shared data folder: $SCOPT_SHARED_DATA, else <repo>/../shared/data; None if absent."""
     env = os.environ.get("SCOPT_SHARED_DATA")

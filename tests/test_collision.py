@@ -350,7 +350,10 @@ def test_a_robot_engulfed_by_an_obstacle_is_a_collision_found_without_fcl(shape)
     panda = scopt.load_robot("panda")
     world = CollisionWorld(panda, [Obstacle.at("blob", shape)])
     contacts = world.distances(np.zeros(panda.dof), query_distance=0.0, self_collision=False)
-    assert len(contacts) == len(world.body_indices)  # every body, reported in collision
+    moving = {b for b in world.body_indices if panda.moves_with_group(panda.collision_bodies[b].link)}
+    assert len(contacts) == len(moving)  # every body the plan moves, reported in collision
+    static = world.static_distances()  # the base (no planning joint moves it): reported apart, no EPA
+    assert [name for name, _ in static] == ["panda_link0 - blob (static)"] and static[0][1] < -1.0
     assert np.all(contacts.distance < -1.0)
     assert np.allclose(np.linalg.norm(contacts.normal, axis=1), 1.0)
     assert "blob" in world.describe_pair(contacts, 0)

@@ -64,17 +64,19 @@ import argparse
 import copy
 import shutil
 import sys
-import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy import ndimage
-from scipy.optimize import linprog
-from scipy.spatial import HalfspaceIntersection, cKDTree
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+# The geometry (distances, inside tests, the trimmed CoACD decomposition) lives in scopt.meshes,
+# which decomposes the non-convex meshes of any URDF the same way.
+from scopt.meshes import (N_SAMPLES, Original, convex_from_halfspaces, decompose,
+                          distance_to_union, planes_of, sample_piece)
 
 # CoACD settings for link6 (CoACD normalises the mesh to a unit box, so the
 # concavity threshold is relative to the ~0.18 m extent of the link).
@@ -92,294 +94,6 @@ COACD_SETTINGS = dict(
     seed=0,
 )
 DECOMPOSE = {"link6"}  # meshes that are not convex
-VOXEL = 0.5e-3  # voxel size of the inside/outside classification of link6
-CLOSE = 2  # crack-sealing dilation, voxels
-N_SAMPLES = 20000  # surface samples per piece in the final check
-SNAP = 0.2e-3  # vertex snapping radius when simplifying decomposed pieces
-
-
-# --------------------------------------------------------------------------
-# geometry
-# --------------------------------------------------------------------------
-
-def point_triangle_distance(points, tris, chunk=256, return_closest=False):
-    """Unsigned distance from points (N,3) to the triangle set tris (F,3,3).
-
-    Brute force (Ericson, Real-Time Collision Detection 5.1.5), vectorised over
-    triangles; fine for the ~1e3-triangle meshes here.
-    """
-    points = np.asarray(points, float)
-    a = tris[None, :, 0]
-    b = tris[None, :, 1]
-    c = tris[None, :, 2]
-    ab, ac, bc = b - a, c - a, c - b
-    dist = np.empty(len(points))
-    closest = np.empty((len(points), 3))
-    for s in range(0, len(points), chunk):
-        p = points[s:s + chunk, None, :]
-        ap, bp, cp = p - a, p - b, p - c
-        d1 = (ab * ap).sum(-1)
-        d2 = (ac * ap).sum(-1)
-        d3 = (ab * bp).sum(-1)
-        d4 = (ac * bp).sum(-1)
-        d5 = (ab * cp).sum(-1)
-        d6 = (ac * cp).sum(-1)
-        va = d3 * d6 - d5 * d4
-        vb = d5 * d2 - d1 * d6
-        vc = d1 * d4 - d3 * d2
-        den = va + vb + vc
-        den = np.where(np.abs(den) < 1e-300, 1e-300, den)
-        best = a + ab * (vb / den)[..., None] + ac * (vc / den)[..., None]
-
-        def pick(mask, q):
-            return np.where(mask[..., None], q, best)
-
-        e = (d4 - d3) + (d5 - d6)
-        best = pick((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),
-                    b + bc * ((d4 - d3) / np.where(e == 0, 1, e))[..., None])
-        e = d2 - d6
-        best = pick((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * (d2 / np.where(e == 0, 1, e))[..., None])
-        e = d1 - d3
-        best = pick((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * (d1 / np.where(e == 0, 1, e))[..., None])
-        best = pick((d6 >= 0) & (d5 <= d6), np.broadcast_to(c, best.shape))
-        best = pick((d3 >= 0) & (d4 <= d3), np.broadcast_to(b, best.shape))
-        best = pick((d1 <= 0) & (d2 <= 0), np.broadcast_to(a, best.shape))
-        d = np.sqrt(((p - best) ** 2).sum(-1))
-        j = d.argmin(1)
-        r = np.arange(len(j))
-        dist[s:s + chunk] = d[r, j]
-        closest[s:s + chunk] = best[r, j]
-    return (dist, closest) if return_closest else dist
-
-
-def winding_number(points, tris, chunk=256):
-    """Generalised winding number of a triangle mesh at points (van Oosterom-Strackee)."""
-    points = np.asarray(points, float)
-    out = np.empty(len(points))
-    for s in range(0, len(points), chunk):
-        p = points[s:s + chunk, None, :]
-        a = tris[None, :, 0] - p
-        b = tris[None, :, 1] - p
-        c = tris[None, :, 2] - p
-        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
-        det = (a * np.cross(b, c)).sum(-1)
-        den = la * lb * lc + (a * b).sum(-1) * lc + (b * c).sum(-1) * la + (c * a).sum(-1) * lb
-        out[s:s + chunk] = np.arctan2(det, den).sum(1) / (2 * np.pi)
-    return out
-
-
-class VoxelSolid:
-    """Inside/outside classification of an open triangle soup on a voxel grid."""
-
-    def __init__(self, mesh, h=VOXEL, close=CLOSE):
-        pad = 4 * close + 4
-        self.h = h
-        self.lo = mesh.bounds[0] - pad * h
-        self.shape = np.ceil((mesh.bounds[1] + pad * h - self.lo) / h).astype(int) + 1
-        wall = np.zeros(self.shape, bool)
-        for t in mesh.triangles:  # rasterise by barycentric sampling, spacing < h/3
-            L = max(np.linalg.norm(t[1] - t[0]), np.linalg.norm(t[2] - t[0]), np.linalg.norm(t[2] - t[1]))
-            k = int(np.ceil(L / (h / 3))) + 1
-            i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-            m = i + j <= k
-            p = t[0] + np.outer(i[m] / k, t[1] - t[0]) + np.outer(j[m] / k, t[2] - t[0])
-            idx = np.floor((p - self.lo) / h).astype(int)
-            wall[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-        sealed = ndimage.binary_dilation(wall, iterations=close) if close else wall
-        lab, _ = ndimage.label(~sealed)
-        border = np.unique(np.concatenate([lab[0].ravel(), lab[-1].ravel(), lab[:, 0].ravel(),
-                                           lab[:, -1].ravel(), lab[:, :, 0].ravel(), lab[:, :, -1].ravel()]))
-        outside = np.isin(lab, border[border > 0])
-        if close:
-            outside = ndimage.binary_dilation(outside, iterations=close)
-        self.interior = ~wall & ~outside
-        self.volume = self.interior.sum() * h ** 3
-
-    def inside(self, points):
-        idx = np.floor((np.asarray(points) - self.lo) / self.h).astype(int)
-        ok = ((idx >= 0) & (idx < self.shape)).all(1)
-        idx = np.clip(idx, 0, self.shape - 1)
-        return ok & self.interior[idx[:, 0], idx[:, 1], idx[:, 2]]
-
-
-class Original:
-    """The original collision mesh: surface distance and inside test."""
-
-    def __init__(self, mesh):
-        self.mesh = mesh
-        self.tris = mesh.triangles
-        self.watertight = bool(mesh.is_watertight and mesh.is_winding_consistent)
-        self.solid = None if self.watertight else VoxelSolid(mesh)
-
-    def inside(self, points):
-        if self.watertight:
-            return winding_number(points, self.tris) >= 0.5
-        return self.solid.inside(points)
-
-    def protrusion(self, points, return_closest=False):
-        """Distance of each point to the original surface if not inside it, else 0."""
-        points = np.asarray(points, float)
-        d = np.zeros(len(points))
-        q = points.copy()
-        out = ~self.inside(points)
-        if out.any():
-            d[out], q[out] = point_triangle_distance(points[out], self.tris, return_closest=True)
-        return (d, q) if return_closest else d
-
-
-def planes_of(h):
-    A = h.face_normals.copy()
-    return A, (A * h.triangles[:, 0]).sum(1)
-
-
-def contains(h, points, tol=1e-7, chunk=20000):
-    A, b = planes_of(h)
-    out = np.empty(len(points), bool)
-    for s in range(0, len(points), chunk):
-        out[s:s + chunk] = (points[s:s + chunk] @ A.T - b <= tol).all(1)
-    return out
-
-
-def convex_from_halfspaces(A, b):
-    """Convex polytope {x : A x <= b} as a trimesh, None if (nearly) empty."""
-    from scipy.spatial import QhullError
-
-    norm = np.linalg.norm(A, axis=1)
-    res = linprog(np.r_[np.zeros(3), -1.0], A_ub=np.c_[A, norm], b_ub=b,
-                  bounds=[(None, None)] * 3 + [(0, None)], method="highs")
-    if res.status != 0 or res.x[3] < 1e-5:
-        return None
-    try:
-        hs = HalfspaceIntersection(np.c_[A, -b], res.x[:3])
-    except QhullError:  # nearly degenerate input (coplanar faces repeat): dedupe, then joggle
-        H = np.unique(np.round(np.c_[A / norm[:, None], -b / norm], 12), axis=0)
-        hs = HalfspaceIntersection(H, res.x[:3], qhull_options="QJ")
-    return trimesh.convex.convex_hull(hs.intersections)
-
-
-def distance_to_union(points, pieces):
-    """Distance from each point to the union of convex pieces (0 inside one)."""
-    d = np.zeros(len(points))
-    out = ~np.any([contains(h, points) for h in pieces], axis=0)
-    if out.any():
-        d[out] = np.min([point_triangle_distance(points[out], h.triangles) for h in pieces], axis=0)
-    return d
-
-
-def sample_piece(h, n, seed):
-    pts, fid = trimesh.sample.sample_surface(h, n, seed=seed)
-    return np.vstack([pts, h.vertices]), np.vstack([h.face_normals[fid], h.vertex_normals])
-
-
-# --------------------------------------------------------------------------
-# link6 decomposition
-# --------------------------------------------------------------------------
-
-def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth=1.5e-3,
-                    n=4000, n_final=N_SAMPLES, iters=60):
-    """Cut protruding caps off the convex piece h (see module docstring, step 3).
-
-    witnesses: original-surface points inside h; a cut's "depth" is how far it
-    reaches into them.  Samples protruding by at most `limit` are only cut if a
-    cut no deeper than `soft_depth` exists.
-    """
-    A, b = planes_of(h)
-    cut = []
-    for it in range(iters):
-        s, sn = sample_piece(h, n, seed=it)
-        d, q = orig.protrusion(s, return_closest=True)
-        done = d.max() <= target or (it > 0 and not cut and d.max() <= limit)
-        if done:
-            if n >= n_final:
-                break
-            n = n_final
-            continue
-        w = witnesses[contains(h, witnesses)]
-        alive = np.ones(len(s), bool)
-        cut, off = [], []
-        for i in np.argsort(-d):
-            if d[i] <= target:
-                break
-            if not alive[i]:
-                continue
-            u = (s[i] - q[i]) / d[i]
-            best = None
-            for nrm in (u, sn[i], u + sn[i]):
-                nrm = nrm / np.linalg.norm(nrm)
-                o = min(nrm @ q[i] + 0.4e-3, nrm @ s[i] - (d[i] - 0.4e-3))
-                depth = max((w @ nrm - o).max(initial=0.0), 0.0)
-                if best is None or depth < best[0]:
-                    best = (depth, nrm, o)
-            depth, nrm, o = best
-            if d[i] <= limit and depth > soft_depth:
-                alive[i] = False
-                continue
-            cut.append(nrm)
-            off.append(o)
-            alive &= s @ nrm <= o
-            if len(cut) >= 10:
-                break
-        if not cut:
-            continue
-        h2 = convex_from_halfspaces(np.vstack([A, cut]), np.r_[b, off])
-        if h2 is None:
-            return None
-        h = h2
-        A, b = planes_of(h)
-    return h
-
-
-def snap_vertices(h, r=SNAP):
-    """Hull of the vertices after greedy clustering within radius r."""
-    v = h.vertices
-    tree = cKDTree(v)
-    keep = np.ones(len(v), bool)
-    rep = []
-    for i in range(len(v)):
-        if not keep[i]:
-            continue
-        nb = tree.query_ball_point(v[i], r)
-        keep[nb] = False
-        rep.append(v[nb].mean(0))
-    return trimesh.convex.convex_hull(np.array(rep))
-
-
-def decompose(mesh, orig, log):
-    import coacd
-
-    coacd.set_log_level("error")
-    t0 = time.time()
-    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), **COACD_SETTINGS)
-    log(f"  coacd: {len(parts)} pieces in {time.time() - t0:.0f} s")
-    surf = np.vstack([trimesh.sample.sample_surface(mesh, 150000, seed=0)[0], mesh.vertices])
-    pieces = []
-    for k, (v, _) in enumerate(parts):
-        c = trimesh.convex.convex_hull(np.asarray(v))
-        w = surf[contains(c, surf, tol=1e-6)]
-        if len(w) < 4:
-            continue
-        h = trimesh.convex.convex_hull(w)  # step 2: hull of the original surface inside the piece
-        h = cut_protrusions(h, w, orig)
-        if h is None:
-            log(f"  piece {k}: vanished")
-            continue
-        s = snap_vertices(h)
-        if orig.protrusion(sample_piece(s, N_SAMPLES, seed=1000 + k)[0]).max() <= 0.95e-3:
-            h = s
-        log(f"  piece {k}: coacd {len(c.vertices)} verts {c.volume * 1e6:.1f} cm3 -> "
-            f"{len(h.vertices)} verts {h.volume * 1e6:.1f} cm3")
-        pieces.append(h)
-    # drop pieces whose share of the original surface is covered by the others
-    for k in range(len(pieces) - 1, -1, -1):
-        others = pieces[:k] + pieces[k + 1:]
-        mine = surf[contains(pieces[k], surf)]
-        mine = mine[::max(1, len(mine) // 3000)]  # a subsample decides
-        if len(mine) and others and distance_to_union(mine, others).max() < 0.2e-3:
-            log(f"  dropping redundant piece {k}")
-            pieces = others
-    # largest first, for a stable order
-    pieces.sort(key=lambda h: -h.volume)
-    return pieces
 
 
 # --------------------------------------------------------------------------
@@ -685,7 +399,7 @@ def main(argv=None):
         mesh.merge_vertices()
         orig = Original(mesh)
         if name in DECOMPOSE:
-            pieces = decompose(mesh, orig, log)
+            pieces = decompose(mesh, orig, COACD_SETTINGS, log=log)
         else:
             pieces = [mesh.convex_hull]
         files = []

@@ -9,12 +9,13 @@
     scopt show scenes/panda_shelf.yaml traj.json --out traj.png      # or --out plan.html (3D, interactive)
     scopt bench scenes/ --solvers osqp,clarabel --csv runs.csv
     scopt batch scenes/ mbm-dev/ --out runs/ --workers 2 [--executor ray --ray-address auto]
+    scopt acm robot.urdf [--srdf robot.srdf] [--samples 2000 --seed 0] --out robot_acm.srdf
 
 Exit status: 0 success (`inspect`: start and goal are valid; `plan`: a valid trajectory;
 `check`: the trajectory is valid; `bench`: every run succeeded), 1 the command ran but the
 answer is negative, 2 bad input (the error is one line on stderr).
 
-One module per subcommand (`inspect`, `plan`, `retime`, `check`, `show`, `bench`, `batch`), each with `HELP`,
+One module per subcommand (`inspect`, `plan`, `retime`, `check`, `show`, `bench`, `batch`, `acm`), each with `HELP`,
 `add_arguments(parser)` and `run(args) -> int`; `common` holds what they share. Adding a
 subcommand: write its module and register it in `SUBCOMMANDS`. The CLI only parses arguments
 and prints; the work is done by the library.
@@ -25,14 +26,14 @@ from __future__ import annotations
 import sys
 
 from ..errors import ScoptError, UsageError
-from . import batch, bench, check, inspect, plan, retime, show
+from . import acm, batch, bench, check, inspect, plan, retime, show
 from .common import EXIT_BAD_INPUT, EXIT_INVALID, EXIT_OK, Parser, one_line
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INVALID", "EXIT_OK", "SUBCOMMANDS", "build_parser", "main"]
 
 #: subcommand -> (help, add_arguments(parser), handler(args) -> exit status).
 SUBCOMMANDS = {module.__name__.rsplit(".", 1)[1]: (module.HELP, module.add_arguments, module.run)
-               for module in (inspect, plan, retime, check, show, bench, batch)}
+               for module in (inspect, plan, retime, check, show, bench, batch, acm)}
 
 
 def build_parser() -> Parser:

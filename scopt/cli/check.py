@@ -90,5 +90,8 @@ def run(args) -> int:
             else:
                 lines.append(f"  endpoints: the {e['waypoint']} waypoint differs from the {e['endpoint']}"
                              f" by {e['error']:.4g} ({e['joint']})")
+    if report.static_contacts:
+        lines.append("static pairs (no planning joint moves them; not checked): "
+                     + ", ".join(f"{name} {mm(d)}" for name, d in report.static_contacts))
     print("\n".join(lines))
     return EXIT_OK if valid else EXIT_INVALID

@@ -33,6 +33,25 @@ def state_lines(report) -> list:
     return lines
 
 
+def collision_model_lines(robot, world) -> list:
+    """Lines on the self-collision pairs, the pairs disabled without an SRDF, the static pairs
+    and how each link's meshes became convex pieces."""
+    link_pairs = {frozenset((robot.collision_bodies[a].link, robot.collision_bodies[b].link)) for a, b in world.self_pairs}
+    out = [f"self-collision pairs checked: {len(link_pairs)} link pairs ({len(world.self_pairs)} body pairs)"]
+    if robot.auto_disabled:
+        out.append(f"self-collision pairs disabled without an SRDF ({len(robot.auto_disabled)}, in collision at the "
+                   "default state): " + ", ".join(" - ".join(sorted(p)) for p in robot.auto_disabled))
+    static = world.static_distances()
+    if static:
+        out.append(f"static pairs (links no planning joint moves; not optimized, not checked): {len(static)}; nearest: "
+                   + ", ".join(f"{name} {d * 1000:.1f} mm" for name, d in static[:3]))
+    for link, conversions in robot.mesh_conversions.items():
+        for c in conversions:
+            if c.method == "decomposition" or c.simplified:
+                out.append(f"mesh of {link}: {c.describe()}")
+    return out
+
+
 def run(args) -> int:
     from ..validate import endpoint_report
 
@@ -50,7 +69,7 @@ def run(args) -> int:
             if j.movable and j.name not in robot.joint_names and j.mimic is None]
     out.append("fixed joints: " + (", ".join(f"{n} = {v:g}" for n, v in held) if held else "(none)"))
     out.append(f"collision links ({len(world.links)}): " + (", ".join(world.links) or "(none)"))
-    out.append(f"self-collision pairs checked: {len(world.self_pairs)}")
+    out += collision_model_lines(robot, world)
     out.append(f"obstacles ({len(world.obstacles)}):")
     if world.obstacles:
         w = max(4, *(len(o.name) for o in world.obstacles))

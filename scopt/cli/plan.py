@@ -111,6 +111,8 @@ def run(args) -> int:
         write_picture(fig, png, args.force, "--plot", inputs)
     if not args.quiet:
         print(f"{problem.name}: {plan_summary(result)}")
+        for warning in result.metrics.get("warnings", []):
+            print(f"  warning: {one_line(warning)}")
         if not result.success:
             print(f"  {one_line(result.message)}")
             if result.validation is not None and not result.validation.valid:
