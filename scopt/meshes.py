@@ -35,9 +35,9 @@ MAX_PROTRUSION = 1e-3
 MAX_PIECE_VERTICES = 200
 #: CoACD settings for the automatic decomposition (CoACD scales the mesh into a unit box,
 #: so `threshold`, the concavity allowed, is relative to the mesh's size); seeded
-COACD_SETTINGS = dict(threshold=0.05, max_convex_hull=12, preprocess_mode="auto", preprocess_resolution=30,
-                      resolution=1000, mcts_nodes=10, mcts_iterations=50, mcts_max_depth=2, pca=False,
-                      merge=True, seed=0)
+COACD_SETTINGS = {"threshold": 0.05, "max_convex_hull": 12, "preprocess_mode": "auto", "preprocess_resolution": 30,
+                  "resolution": 1000, "mcts_nodes": 10, "mcts_iterations": 50, "mcts_max_depth": 2, "pca": False,
+                  "merge": True, "seed": 0}
 #: bump when the conversion changes: older cache entries are then not read
 CACHE_VERSION = 1
 VOXEL = 0.5e-3  # m: finest voxel of the inside/outside classification of an open mesh

@@ -6,14 +6,14 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from conftest import REPO, SCENES
 
 import scopt
-from conftest import REPO, SCENES
 from scopt.acm import compute_allowed_collisions, default_collisions, srdf_text
 from scopt.cli import main
 from scopt.collision import CollisionWorld
-from scopt.validate import endpoint_report
 from scopt.errors import RobotModelError
+from scopt.validate import endpoint_report
 
 PANDA = REPO / "scopt" / "robots" / "panda"
 

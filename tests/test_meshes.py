@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 import trimesh
+from robots_for_tests import write_gantry
 
 import scopt
-from robots_for_tests import write_gantry
 from scopt.collision import CollisionWorld, Obstacle
 from scopt.geometry import ConvexMesh, Sphere
 from scopt.meshes import MAX_PIECE_VERTICES, bounded_hull, convex_pieces, point_triangle_distance

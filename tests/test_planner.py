@@ -209,3 +209,56 @@ def test_velocity_limits_hold(lesson_2r):
     dt = 1.0 / (result.positions.shape[0] - 1)
     steps = np.abs(np.diff(result.positions, axis=0))
     assert np.all(steps <= lesson_2r.robot.velocity_limits * dt + 1e-6)
+
+
+BASE_ON_TABLE = """<?xml version="1.0"?>
+<robot name="base_on_table">
+  <link name="base"><collision><origin xyz="0 0 0.05"/><geometry><box size="0.2 0.2 0.1"/></geometry></collision></link>
+  <link name="column"><collision><origin xyz="0 0 0.15"/><geometry><box size="0.05 0.05 0.3"/></geometry></collision></link>
+  <link name="arm"><collision><origin xyz="0.2 0 0"/><geometry><box size="0.4 0.05 0.05"/></geometry></collision></link>
+  <joint name="yaw" type="revolute"><parent link="base"/><child link="column"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+  <joint name="pitch" type="revolute"><parent link="column"/><child link="arm"/><origin xyz="0 0 0.3"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint>
+</robot>
+"""
+
+
+def base_on_table_problem(tmp_path, obstacles=(), goal=(1.0, 0.3)):
+    from scopt.collision import CollisionWorld, Obstacle
+    from scopt.geometry import Box
+
+    (tmp_path / "robot.urdf").write_text(BASE_ON_TABLE)
+    robot = scopt.load_robot(tmp_path / "robot.urdf")
+    table = Obstacle.at("table", Box((1.0, 1.0, 0.1)), (0.0, 0.0, -0.048))  # its top 2 mm inside the base
+    world = CollisionWorld(robot, [table, *obstacles])
+    return scopt.Problem(robot, world, np.array([-1.0, 0.3]), np.array(goal, float))
+
+
+def test_a_base_inside_its_table_plans_and_the_static_pair_is_reported(tmp_path):
+    problem = base_on_table_problem(tmp_path)
+    assert not any(problem.robot.collision_bodies[b].link == "base" for b, _ in problem.world.world_pairs)
+    result = scopt.plan(problem)
+    assert result.success, result.message
+    (contact,) = result.metrics["static_contacts"]
+    assert contact["pair"] == "base - table (static)" and contact["distance_m"] == pytest.approx(-0.002, abs=1e-4)
+    assert any("static pairs" in w for w in result.metrics["warnings"])
+    assert result.validation.static_contacts == [("base - table (static)", contact["distance_m"])]
+
+
+def test_a_valid_path_inside_the_safety_margin_gets_a_warning(tmp_path):
+    from scopt.collision import Obstacle
+    from scopt.geometry import Box
+    from scopt.planner import _report_notes
+    from scopt.validate import validate
+
+    # a post beside the arm at yaw 0 (the goal), 3 mm from its side
+    post = Obstacle.at("post", Box((0.05, 0.05, 0.6)), (0.2, 0.025 + 0.003 + 0.025, 0.3))
+    problem = base_on_table_problem(tmp_path, [post], goal=(0.0, 0.0))
+    path = np.linspace(problem.start, problem.goal, 11)
+    report = validate(problem, path)
+    assert report.valid and 0 < report.min_distance < 0.01
+    notes = _report_notes(report, safety_margin=0.01)
+    assert notes["margin_shortfall_m"] == pytest.approx(0.01 - report.min_distance)
+    assert "inside the safety margin" in notes["warnings"][0]
+    assert "margin_shortfall_m" not in _report_notes(report, safety_margin=report.min_distance / 2)
