@@ -7,7 +7,8 @@ parent joint), `<chain base_link tip_link>` (the joints between them) and `<grou
 the group names them (a chain from base to tip).
 
 Joints outside the group are held: at the value the caller gives (`fixed_positions`), else
-at the SRDF's default state, else at 0. The default state is the group state named
+at the SRDF's default state, else at 0 (the middle of the limits when 0 is outside them, as
+MoveIt's default values). The default state is the group state named
 `default_state`, or else the first of `DEFAULT_STATE_NAMES` that the SRDF defines and that
 gives the joint a value. A held value outside the joint's limits is an error naming the
 joint, the value and the limits: scopt never plans with a joint silently outside its limits.
@@ -176,6 +177,14 @@ def _joint_list_group(robot, joints) -> list:
     return list(dict.fromkeys(joints))
 
 
+def _default_value(joint) -> float:
+    """MoveIt's default position of a joint: 0 inside its limits, else their middle (rad or m)."""
+    lo, hi = float(joint.lower), float(joint.upper)
+    if lo - LIMIT_TOLERANCE <= 0.0 <= hi + LIMIT_TOLERANCE or not (math.isfinite(lo) and math.isfinite(hi)):
+        return 0.0
+    return 0.5 * (lo + hi)
+
+
 def held_positions(robot, joint_names: list, fixed_positions: dict | None = None,
                    default_state: str | None = None) -> dict:
     """Where each movable joint outside `joint_names` is held (name -> rad or m): the caller's
@@ -207,7 +216,7 @@ def held_positions(robot, joint_names: list, fixed_positions: dict | None = None
             value, origin = float(fixed[j.name]), "from fixed_positions"
         else:
             state = next((s for s in order if j.name in states[s]), None)
-            value = float(states[state][j.name]) if state else 0.0
+            value = float(states[state][j.name]) if state else _default_value(j)
             origin = (f"from the SRDF state {state!r}" if state else
                       "by default (no fixed_positions value or SRDF default state names it)")
         if not j.lower - LIMIT_TOLERANCE <= value <= j.upper + LIMIT_TOLERANCE:

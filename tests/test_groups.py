@@ -93,15 +93,16 @@ def test_group_from_a_chain_or_a_joint_list_without_an_srdf(tmp_path):
         assert re.search(words, str(info.value)), (words, str(info.value))
 
 
-def test_holding_a_joint_whose_zero_is_outside_its_limits_is_an_error(tmp_path):
+def test_a_held_joint_whose_zero_is_outside_its_limits_sits_at_their_middle_as_in_moveit(tmp_path):
     urdf = write_tree(tmp_path)
     urdf.write_text(urdf.read_text().replace('lower="0" upper="0.3"', 'lower="0.1" upper="0.3"'))
-    with pytest.raises(RobotModelError, match=r"joint slider, outside the planning group, is held at 0 by default .*"
-                                              r"outside its limits \[0.1, 0.3\]; give its value with fixed_positions "
-                                              r"\(--fixed slider=VALUE\)"):
-        scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"])
-    robot = scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"], fixed_positions={"slider": 0.2})
-    assert robot.fixed_positions["slider"] == 0.2
+    robot = scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"])
+    assert robot.fixed_positions["slider"] == pytest.approx(0.2)
+    robot = scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"], fixed_positions={"slider": 0.25})
+    assert robot.fixed_positions["slider"] == 0.25
+    with pytest.raises(RobotModelError, match=r"joint slider, outside the planning group, is held at 0.5 from "
+                                              r"fixed_positions, outside its limits \[0.1, 0.3\]"):
+        scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"], fixed_positions={"slider": 0.5})
 
 
 def test_native_scene_and_cli_choose_the_group(tmp_path, capsys):
