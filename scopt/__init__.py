@@ -9,8 +9,11 @@ from .errors import (ModelError, OptionError, OutputError, PlanningError, RobotM
                      SolverNotFound, TimingError)
 from .goals import OrientationConstraint, PoseGoal, PositionConstraint
 from .geometry import Box, Capsule, ConvexMesh, Cylinder, Sphere, load_convex_mesh, pose_matrix
+from .octomap import OctreeObstacle
 from .options import PlannerOptions
 from .planner import plan
+from .point_cloud import PointCloud
+from .point_files import read_point_file
 from .problem import Problem
 from .result import Result
 from .robot import Robot
@@ -22,9 +25,9 @@ from .validate import ValidationReport, validate
 __version__ = "0.1.0"
 
 __all__ = [
-    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OptionError",
-    "OrientationConstraint", "OutputError", "PlannerOptions", "PlanningError", "PoseGoal", "PositionConstraint",
+    "Box", "Capsule", "CollisionWorld", "ContactSet", "ConvexMesh", "Cylinder", "ModelError", "Obstacle", "OctreeObstacle", "OptionError",
+    "OrientationConstraint", "OutputError", "PlannerOptions", "PlanningError", "PointCloud", "PoseGoal", "PositionConstraint",
     "Problem", "Result", "Robot", "RobotModelError", "SceneError", "ScoptError", "SolverNotFound", "Sphere",
     "TimedTrajectory", "TimingError", "ValidationReport", "load_convex_mesh", "load_robot", "load_scene", "plan",
-    "plan_many", "pose_matrix", "retime", "shipped_robots", "validate",
+    "plan_many", "pose_matrix", "read_point_file", "retime", "shipped_robots", "validate",
 ]

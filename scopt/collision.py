@@ -118,7 +118,13 @@ class CollisionWorld:
 
     def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=()):
         self.robot = robot
-        self.obstacles = list(obstacles)
+        self._settings = (links, self_collision, tuple(tuple(p) for p in allowed_pairs))
+        # A sensor obstacle (scopt.PointCloud, an octree) stands for its boxes (`as_obstacles()`);
+        # an allowed pair that names it allows each of its boxes.
+        expanded = [(item.as_obstacles(), item.name) if hasattr(item, "as_obstacles") else ([item], getattr(item, "name", ""))
+                    for item in obstacles]
+        self.obstacles = [o for boxes, _ in expanded for o in boxes]
+        group = [name for boxes, name in expanded for _ in boxes]
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             twice = sorted({n for n in names if names.count(n) > 1})
@@ -148,7 +154,8 @@ class CollisionWorld:
         # World pairs (body, obstacle) that may be checked.
         self.world_pairs = np.array(
             [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
-             if frozenset((bodies[b].link, o.name)) not in allowed], dtype=int).reshape(-1, 2)
+             if frozenset((bodies[b].link, o.name)) not in allowed
+             and frozenset((bodies[b].link, group[oi])) not in allowed], dtype=int).reshape(-1, 2)
         self._pair_id = np.full((len(bodies), max(1, len(self.obstacles))), -1, dtype=int)
         self._pair_id[self.world_pairs[:, 0], self.world_pairs[:, 1]] = np.arange(len(self.world_pairs))
         self._hull_excess = np.array([b.shape.hull_excess() for b in bodies])
@@ -166,6 +173,11 @@ class CollisionWorld:
              if frozenset((bodies[a].link, bodies[b].link)) in link_pairs], dtype=int).reshape(-1, 2)
         self._swept_models = {}
         self.exact_calls = 0  # running count of exact FCL distance calls
+
+    def with_obstacles(self, obstacles) -> "CollisionWorld":
+        """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
+        links, self_collision, allowed = self._settings
+        return CollisionWorld(self.robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed)
 
     # ----------------------------------------------------------------- poses
 

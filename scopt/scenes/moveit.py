@@ -378,7 +378,45 @@ class _MoveItScene:
                 out.append(Obstacle(name, shape, T_obj @ T))
             groups[oid] = names
         check_obstacle_names(fs, robot, [o.name for o in out], lambda i: "world.collision_objects")
+        if world.get("octomap"):
+            tree = self.octomap(world["octomap"], frames)
+            if tree.boxes().size:
+                out.append(tree)
+                groups[tree.name] = [tree.name]
         return out, groups
+
+    def octomap(self, value, frames):
+        """world.octomap (an octomap_msgs/OctomapWithPose: origin and a binary OcTree) as an
+        obstacle named "<octomap>", the name MoveIt's allowed collision matrix uses."""
+        from ..octomap import OctreeObstacle
+
+        fs, field = self.fs, "world.octomap"
+        fs.mapping(value, field)
+        header = value.get("header")
+        if isinstance(header, dict) and "frame_id" in header:
+            frame = fs.string(header["frame_id"], f"{field}.header.frame_id")
+            if frame not in frames:
+                raise fs.error(f"{field}.header.frame_id", f"frame {frame!r} is not supported; expected one of "
+                                                           f"{', '.join(repr(x) for x in sorted(frames))}")
+        origin = self._pose(fs, value["origin"], f"{field}.origin") if value.get("origin") is not None else np.eye(4)
+        msg = fs.mapping(fs.require(value, "octomap", field), f"{field}.octomap")
+        if msg.get("binary") is not True:
+            raise fs.error(f"{field}.octomap.binary", "only binary octomaps (binary: true, as MoveIt writes them) "
+                                                      f"are read, got {msg.get('binary')!r}")
+        kind = msg.get("id", "OcTree")
+        if kind != "OcTree":
+            raise fs.error(f"{field}.octomap.id", f"expected OcTree, got {kind!r} (ColorOcTree and others are not read)")
+        resolution = fs.number(fs.require(msg, "resolution", f"{field}.octomap"), f"{field}.octomap.resolution",
+                               positive=True, limit=(1.0, "m"))
+        data = fs.list(msg.get("data") or [], f"{field}.octomap.data")
+        if not all(isinstance(b, int) and not isinstance(b, bool) and -128 <= b <= 255 for b in data):
+            raise fs.error(f"{field}.octomap.data", "expected bytes: integers in -128..255 (int8 or uint8)")
+        try:
+            tree = OctreeObstacle("<octomap>", bytes(b & 0xFF for b in data), resolution, origin)
+            tree.boxes()
+        except ScoptError as exc:
+            raise fs.error(f"{field}.octomap", str(exc)) from None
+        return tree
 
     def _poses(self, obj, key, count, field):
         fs = self.fs

@@ -37,6 +37,7 @@ def obstacle_types() -> dict:
     return {name: cls.scene_keys for name, cls in SHAPE_TYPES.items()}
 
 _OBSTACLE_COMMON = ("name", "type", "position", "orientation")
+_POINT_CLOUD_KEYS = ("file", "resolution", "fit", "self_filter_padding")
 
 
 def load_native_scene(path, urdf=None, srdf=None) -> Problem:
@@ -81,6 +82,8 @@ class _NativeScene:
         options = self.planner(data["planner"]) if "planner" in data else {}
         accel = self.acceleration_limits(robot, data["acceleration_limits"]) if "acceleration_limits" in data else None
         path = self.path_constraints(robot, data["path_constraints"]) if "path_constraints" in data else []
+        # The robot seen by its own camera: a point cloud loses its points on the robot at the start.
+        obstacles = [o.without_robot(robot, start) if hasattr(o, "without_robot") else o for o in obstacles]
         world = make_world(f, robot, obstacles, links, self_collision, allowed, "collision_links")
         return Problem(robot, world, start, goal, options=options, name=name, source=str(self.path),
                        acceleration_limits=accel, path_constraints=path)
@@ -349,9 +352,12 @@ class _NativeScene:
         if not name:
             raise f.error(f"{field}.name", "expected a non-empty name")
         kind = f.string(f.require(value, "type", field), f"{field}.type")
+        if kind == "point_cloud":
+            return self.point_cloud(name, value, field)
         types = obstacle_types()
         if kind not in types:
-            raise f.error(f"{field}.type", f"unknown obstacle type {kind!r}; expected one of {', '.join(types)}")
+            raise f.error(f"{field}.type", f"unknown obstacle type {kind!r}; expected one of "
+                                           f"{', '.join(list(types) + ['point_cloud'])}")
         required, optional = types[kind]
         f.check_keys(value, field, _OBSTACLE_COMMON + required + optional, context=f" for a {kind} obstacle")
         for key in required:
@@ -360,6 +366,36 @@ class _NativeScene:
         position = f.position(value["position"], f"{field}.position") if "position" in value else np.zeros(3)
         q = f.quaternion(value["orientation"], f"{field}.orientation") if "orientation" in value else np.array([0, 0, 0, 1.0])
         return Obstacle(name, shape, pose_matrix(position, q))
+
+    def point_cloud(self, name: str, value, field: str):
+        """A `type: point_cloud` entry: file, resolution, fit, self_filter_padding; position and
+        orientation place the sensor frame the points are given in."""
+        from ..errors import SceneError
+        from ..point_cloud import FITS, RESOLUTION_RANGE, PointCloud
+        from ..point_files import read_point_file
+
+        f = self.f
+        f.check_keys(value, field, _OBSTACLE_COMMON + _POINT_CLOUD_KEYS, context=" for a point_cloud obstacle")
+        path = f.file(f.require(value, "file", field), f"{field}.file")
+        try:
+            points = read_point_file(path)
+        except SceneError as exc:
+            raise f.error(f"{field}.file", str(exc)) from None
+        resolution = (f.number(value["resolution"], f"{field}.resolution", positive=True, limit=(RESOLUTION_RANGE[1], "m"))
+                      if "resolution" in value else 0.01)
+        if resolution < RESOLUTION_RANGE[0]:
+            raise f.error(f"{field}.resolution", f"expected at least {RESOLUTION_RANGE[0]:g} m, got {resolution:g}")
+        fit = f.string(value["fit"], f"{field}.fit") if "fit" in value else "points"
+        if fit not in FITS:
+            raise f.error(f"{field}.fit", f"expected one of {', '.join(FITS)}, got {fit!r}")
+        padding = (f.number(value["self_filter_padding"], f"{field}.self_filter_padding", nonnegative=True,
+                            limit=(1.0, "m")) if "self_filter_padding" in value else 0.02)
+        position = f.position(value["position"], f"{field}.position") if "position" in value else np.zeros(3)
+        q = f.quaternion(value["orientation"], f"{field}.orientation") if "orientation" in value else np.array([0, 0, 0, 1.0])
+        try:
+            return PointCloud(points, resolution, name, sensor_pose=pose_matrix(position, q), fit=fit, padding=padding)
+        except ScoptError as exc:
+            raise f.error(f"{field}.file", str(exc)) from None
 
     # ----------------------------------------------------------------- planner options
 

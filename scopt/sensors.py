@@ -1,0 +1,176 @@
+"""A simulated depth camera: point clouds of a scene's shapes by ray casting, for testing
+planning against what a sensor would see.
+
+Rays are intersected with each shape in closed form (box, sphere, cylinder) or with the
+convex hull of its hull points (convex meshes exactly; capsules by their hull, a few
+percent larger). All lengths are meters; a camera looks along its +z axis (optical frame:
+x right, y down), placed by `DepthCamera.looking_at`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ModelError
+from .geometry import Box, Cylinder, Sphere, hull_triangles
+
+
+@dataclass(frozen=True)
+class DepthCamera:
+    """A pinhole depth camera: `pose` (4, 4) of its optical frame in the world (z forward,
+    x right, y down), `width` x `height` pixels over a horizontal field of view `fov` (rad),
+    returns between `min_range` and `max_range` (m)."""
+
+    pose: np.ndarray
+    width: int = 320
+    height: int = 240
+    fov: float = np.radians(60.0)
+    min_range: float = 0.1
+    max_range: float = 4.0
+
+    @staticmethod
+    def looking_at(position, target, up=(0.0, 0.0, 1.0), **kwargs) -> "DepthCamera":
+        """A camera at `position` (3,) looking at `target` (3,), m, its image's up near `up`."""
+        p, t = np.asarray(position, float), np.asarray(target, float)
+        z = t - p
+        if np.linalg.norm(z) < 1e-9:
+            raise ModelError("a camera cannot look at its own position")
+        z /= np.linalg.norm(z)
+        x = np.cross(z, np.asarray(up, float))
+        if np.linalg.norm(x) < 1e-9:  # looking straight along `up`
+            x = np.cross(z, [1.0, 0.0, 0.0])
+        x /= np.linalg.norm(x)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        T[:3, 3] = p
+        return DepthCamera(T, **kwargs)
+
+    def ray_directions(self) -> np.ndarray:
+        """Unit directions (H W, 3) of the pixels' rays, world frame."""
+        f = 0.5 * self.width / np.tan(0.5 * self.fov)
+        u, v = np.meshgrid(np.arange(self.width) + 0.5 - 0.5 * self.width, np.arange(self.height) + 0.5 - 0.5 * self.height)
+        d = np.stack([u.ravel() / f, v.ravel() / f, np.ones(u.size)], axis=1)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return d @ self.pose[:3, :3].T
+
+
+def _slab(o, d, lo, hi):
+    """Entry and exit ray parameters (R,) of rays o + t d (R, 3) through the box [lo, hi]."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t0, t1 = (lo - o) * inv, (hi - o) * inv
+    t0 = np.where(np.isnan(t0), -np.inf, t0)
+    t1 = np.where(np.isnan(t1), np.inf, t1)
+    return np.minimum(t0, t1).max(axis=1), np.maximum(t0, t1).min(axis=1)
+
+
+def _quadratic(a, b, c):
+    """Roots t_in <= t_out of a t^2 + 2 b t + c = 0 (R,); (inf, -inf) where there are none."""
+    disc = b * b - a * c
+    ok = (disc >= 0) & (a > 1e-15)
+    root = np.sqrt(np.where(ok, disc, 0.0))
+    a_safe = np.where(ok, a, 1.0)
+    return np.where(ok, (-b - root) / a_safe, np.inf), np.where(ok, (-b + root) / a_safe, -np.inf)
+
+
+def ray_interval(shape, origins: np.ndarray, directions: np.ndarray):
+    """Entry and exit parameters (R,) of unit rays (R, 3) in the shape's frame through the
+    shape; entry > exit where a ray misses."""
+    o, d = origins, directions
+    if isinstance(shape, Box):
+        h = np.asarray(shape.size) / 2
+        return _slab(o, d, -h, h)
+    if isinstance(shape, Sphere):
+        return _quadratic(np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", o, d),
+                          np.einsum("ij,ij->i", o, o) - shape.radius ** 2)
+    if isinstance(shape, Cylinder):
+        h = shape.length / 2
+        s0, s1 = _slab(o[:, 2:], d[:, 2:], np.array([-h]), np.array([h]))
+        c0, c1 = _quadratic(d[:, 0] ** 2 + d[:, 1] ** 2, o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1],
+                            o[:, 0] ** 2 + o[:, 1] ** 2 - shape.radius ** 2)
+        vertical = d[:, 0] ** 2 + d[:, 1] ** 2 <= 1e-15  # parallel to the axis: inside the circle or not
+        in_circle = o[:, 0] ** 2 + o[:, 1] ** 2 <= shape.radius ** 2
+        c0 = np.where(vertical, np.where(in_circle, -np.inf, np.inf), c0)
+        c1 = np.where(vertical, np.where(in_circle, np.inf, -np.inf), c1)
+        return np.maximum(s0, c0), np.minimum(s1, c1)
+    planes = _hull_planes(shape)  # n.x + offset <= 0 inside
+    a = d @ planes[:, :3].T  # (R, F)
+    b = o @ planes[:, :3].T + planes[:, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -b / a
+    enter = np.where(a < 0, t, -np.inf).max(axis=1)
+    leave = np.where(a > 0, t, np.inf).min(axis=1)
+    parallel_out = ((a == 0) & (b > 0)).any(axis=1)
+    return np.where(parallel_out, np.inf, enter), leave
+
+
+@functools.lru_cache(maxsize=256)
+def _hull_planes(shape) -> np.ndarray:
+    """Face planes (F, 4) of the convex hull of a shape's hull points: n.x + offset <= 0 inside."""
+    return hull_triangles(np.asarray(shape.hull_points(), float))[2]
+
+
+def ray_depths(origin: np.ndarray, directions: np.ndarray, placed_shapes) -> np.ndarray:
+    """Distance (R,) along each unit ray from `origin` (3,) to the first shape it enters, m
+    (inf: none); placed_shapes: (shape, pose (4, 4)) pairs."""
+    depth = np.full(len(directions), np.inf)
+    for shape, pose in placed_shapes:
+        R, t = pose[:3, :3], pose[:3, 3]
+        centre, radius = shape.bounding_sphere()
+        c = R @ centre + t - origin  # rays that miss the bounding sphere miss the shape
+        along = directions @ c
+        near = np.nonzero((c @ c - along ** 2 <= radius ** 2) & (along > -radius))[0]
+        if not len(near):
+            continue
+        o_local = np.broadcast_to((origin - t) @ R, (len(near), 3))
+        enter, leave = ray_interval(shape, o_local, directions[near] @ R)
+        hit = (enter <= leave) & (enter > 0) & (enter < depth[near])
+        depth[near[hit]] = enter[hit]
+    return depth
+
+
+def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0) -> np.ndarray:
+    """Points (P, 3), world, m, that depth `cameras` see of the shapes ((shape, pose (4, 4))
+    pairs): one point per pixel that hits a shape within the camera's range, its depth
+    perturbed by Gaussian noise of standard deviation `noise` (m), from a generator seeded
+    with `seed`."""
+    if not (np.isfinite(noise) and 0 <= noise <= 0.1):
+        raise ModelError(f"depth noise = {noise!r}: expected 0 to 0.1 m")
+    rng = np.random.default_rng(seed)
+    placed = [(s, np.asarray(T, float)) for s, T in placed_shapes]
+    out = []
+    for camera in cameras:
+        origin = camera.pose[:3, 3]
+        directions = camera.ray_directions()
+        depth = ray_depths(origin, directions, placed)
+        seen = (depth >= camera.min_range) & (depth <= camera.max_range)
+        d = depth[seen]
+        if noise > 0:
+            d = d + rng.normal(0.0, noise, len(d))
+        out.append(origin + directions[seen] * d[:, None])
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def thin_cloud(points: np.ndarray, spacing: float) -> np.ndarray:
+    """One point (the first) of `points` (P, 3) per cell of side `spacing` (m): a cloud of
+    even density, as a sensor driver's voxel filter gives."""
+    cell = np.floor(np.asarray(points, float) / spacing).astype(np.int64)
+    _, first = np.unique(cell, axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def cameras_around(target, count: int = 3, distance: float = 1.6, elevation: float = 0.8, facing=(0.0, 0.0, 0.0),
+                   spread: float = np.radians(100.0), **kwargs) -> list:
+    """`count` cameras on an arc around `target` (3,), m: each `distance` from it
+    horizontally and `elevation` above, the arc (total angle `spread`, rad) centred on the
+    direction from the target to `facing` (the robot's base, say), all looking at the
+    target."""
+    target = np.asarray(target, float)
+    toward = np.asarray(facing, float)[:2] - target[:2]
+    centre = np.arctan2(toward[1], toward[0]) if np.linalg.norm(toward) > 1e-9 else np.pi
+    angles = centre + (np.linspace(-spread / 2, spread / 2, count) if count > 1 else np.zeros(1))
+    return [DepthCamera.looking_at(target + [distance * np.cos(a), distance * np.sin(a), elevation], target, **kwargs)
+            for a in angles]
