@@ -1,0 +1,138 @@
+"""Benchmark: MotionBenchMaker problems planned against simulated depth clouds of their obstacles.
+
+    python benchmarks/point_clouds.py [--data ../shared/data/mbm-dev] [--limit N] [--ids 0003,0007]
+                                      [--resolution 0.01] [--noise 0.0] [--fit points] [--json out.json]
+    python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
+
+For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, 400 x 300
+pixels, 60 degrees) see the obstacles and the robot at its start; the cloud (thinned to one
+point per 5 mm) becomes a `scopt.PointCloud` at `--resolution`, self-filtered at the start,
+and replaces the primitives. The plan is made against the cloud and checked with the dense
+check against the true primitives. Prints valid % (against the truth), false successes
+(success against the cloud while penetrating the truth by more than the resolution), and
+the median planning time against the primitives in the same run, with their ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import scopt  # noqa: E402
+from scopt.point_cloud import PointCloud  # noqa: E402
+from scopt.problem import Problem  # noqa: E402
+from scopt.scenes import load_scene  # noqa: E402
+from scopt.sensors import cameras_around, simulate_cloud, thin_cloud  # noqa: E402
+
+sys.path.insert(0, str(REPO / "benchmarks"))
+from mbm import find_problems  # noqa: E402
+
+
+def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="points", padding=0.03, spacing=0.005) -> PointCloud:
+    """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
+    self-filtered) as a PointCloud."""
+    placed = [(o.shape, o.pose) for o in problem.world.obstacles]
+    frames = problem.robot.kinematics(problem.start[None]).frames[0]
+    robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
+    centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
+    cameras = cameras_around(centre, 3, width=400, height=300)
+    points = thin_cloud(simulate_cloud(placed + robot, cameras, noise=noise, seed=seed), spacing)
+    return PointCloud(points, resolution, "cloud", fit=fit).without_robot(problem.robot, problem.start, padding)
+
+
+def cloud_problem(problem, cloud: PointCloud) -> Problem:
+    """The problem with its obstacles replaced by the cloud."""
+    return Problem(problem.robot, problem.world.with_obstacles([cloud]), problem.start, problem.goal,
+                   dict(problem.options), problem.name + " (cloud)", problem.source)
+
+
+def run_problem(scenario, scene, request, args) -> dict:
+    truth = load_scene(scene, request=request)
+    t = time.perf_counter()
+    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit)
+    sensed = cloud_problem(truth, cloud)
+    build_s = time.perf_counter() - t
+    primitive = scopt.plan(truth)
+    result = scopt.plan(sensed)
+    check = scopt.validate(truth, result.positions)
+    return {
+        "scenario": scenario, "problem": scene.stem, "points": len(cloud.points), "boxes": len(cloud.boxes()),
+        "cloud_build_s": build_s, "cloud_success": result.success, "cloud_time_s": result.metrics["planning_time_s"],
+        "true_valid": bool(result.success and check.valid), "true_min_distance_m": check.min_distance,
+        "false_success": bool(result.success and check.min_distance < -args.resolution),
+        "primitive_success": primitive.success, "primitive_time_s": primitive.metrics["planning_time_s"],
+    }
+
+
+def speed_check(args) -> int:
+    """A 100,000-point cloud of one problem, planned against its primitives and the cloud."""
+    problems = find_problems(args.data, ids={"0001"})
+    scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
+    truth = load_scene(scene, request=request)
+    cloud = sensed_cloud(truth, args.resolution, spacing=0.004)
+    rng = np.random.default_rng(0)
+    points = cloud.points[rng.choice(len(cloud.points), 100_000, replace=len(cloud.points) < 100_000)]
+    cloud = PointCloud(points, args.resolution, "cloud")
+    sensed = cloud_problem(truth, cloud)
+    primitive = scopt.plan(truth)
+    result = scopt.plan(sensed)
+    ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
+    print(f"{scenario}/{scene.stem}: {len(points)} points, {len(cloud.boxes())} boxes; primitives "
+          f"{primitive.metrics['planning_time_s']:.2f} s ({primitive.success}), cloud "
+          f"{result.metrics['planning_time_s']:.2f} s ({result.success}), ratio {ratio:.2f} (target <= 3)")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
+    parser.add_argument("--limit", type=int, default=None, help="first N problems of each scenario")
+    parser.add_argument("--ids", default=None, help="only these problem numbers, comma-separated")
+    parser.add_argument("--resolution", type=float, default=0.01)
+    parser.add_argument("--noise", type=float, default=0.0, help="depth noise, standard deviation, m")
+    parser.add_argument("--fit", default="points", choices=("points", "cells"))
+    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
+    args = parser.parse_args(argv)
+    if not args.data.is_dir():
+        print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
+        return 2
+    warnings.simplefilter("ignore")
+    if args.speed_check:
+        return speed_check(args)
+    ids = set(args.ids.split(",")) if args.ids else None
+    rows = []
+    for scenario, scene, request in find_problems(args.data, args.limit, ids):
+        r = run_problem(scenario, scene, request, args)
+        rows.append(r)
+        print(f"{scenario:24s} {scene.stem:10s} {r['points']:7d} pts {r['boxes']:5d} boxes  cloud "
+              f"{'ok  ' if r['cloud_success'] else 'FAIL'} {r['cloud_time_s']:7.2f} s  truth "
+              f"{'valid' if r['true_valid'] else 'INVALID'} {1000 * r['true_min_distance_m']:6.1f} mm  primitives "
+              f"{'ok  ' if r['primitive_success'] else 'FAIL'} {r['primitive_time_s']:6.2f} s"
+              + ("  FALSE SUCCESS" if r["false_success"] else ""), flush=True)
+    n = len(rows)
+    valid = sum(r["true_valid"] for r in rows)
+    t_cloud = np.median([r["cloud_time_s"] for r in rows])
+    t_prim = np.median([r["primitive_time_s"] for r in rows])
+    print(f"\n{n} problems: valid against the true primitives {valid}/{n} ({100 * valid / n:.0f} %), "
+          f"false successes {sum(r['false_success'] for r in rows)}, primitives succeeded "
+          f"{sum(r['primitive_success'] for r in rows)}/{n}")
+    print(f"median planning time: cloud {t_cloud:.2f} s, primitives {t_prim:.2f} s, ratio {t_cloud / t_prim:.2f} "
+          f"(target <= 3); median boxes {np.median([r['boxes'] for r in rows]):.0f}, points "
+          f"{np.median([r['points'] for r in rows]):.0f}")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

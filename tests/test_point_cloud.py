@@ -1,0 +1,216 @@
+"""Point-cloud obstacles: voxel merging, box fitting, distances and gradients against a cloud,
+the self filter, scene files, and a plan around a sensed box that is valid against the box."""
+
+import numpy as np
+import pytest
+import yaml
+from robots_for_tests import write_gantry
+
+import scopt
+from scopt import Box, CollisionWorld, Obstacle, PointCloud
+from scopt.errors import ModelError, SceneError
+from scopt.point_cloud import MIN_THICKNESS, cloud_boxes, merge_cells, voxel_cells
+from scopt.sensors import DepthCamera, simulate_cloud
+
+
+def box_surface_points(size, centre, spacing, rng=None):
+    """Points on the surface of an axis-aligned box (size (3,), centre (3,)) about `spacing` apart."""
+    half = np.asarray(size) / 2
+    pts = []
+    for axis in range(3):
+        u, v = [a for a in range(3) if a != axis]
+        gu = np.arange(-half[u], half[u] + 1e-9, spacing)
+        gv = np.arange(-half[v], half[v] + 1e-9, spacing)
+        U, V = np.meshgrid(gu, gv)
+        for sign in (-1, 1):
+            p = np.zeros((U.size, 3))
+            p[:, u], p[:, v], p[:, axis] = U.ravel(), V.ravel(), sign * half[axis]
+            pts.append(p)
+    return np.concatenate(pts) + centre
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_merged_boxes_cover_exactly_the_occupied_cells(seed):
+    rng = np.random.default_rng(seed)
+    occupied = rng.random((12, 10, 8)) < 0.4
+    occupied[2:9, 1:7, 3:6] = True  # a solid block, which should merge into few boxes
+    cells = np.argwhere(occupied) - [5, 3, 2]  # negative indices too
+    lo, hi = merge_cells(cells)
+    cover = np.zeros((12, 10, 8), dtype=int)
+    for a, b in zip(lo + [5, 3, 2], hi + [5, 3, 2]):
+        assert np.all(a >= 0) and np.all(b <= cover.shape)  # never beyond the grid of occupied cells
+        cover[a[0]:b[0], a[1]:b[1], a[2]:b[2]] += 1
+    assert np.array_equal(cover, occupied.astype(int))  # every occupied cell once, no free cell
+    assert len(lo) < 0.6 * len(cells)
+
+
+@pytest.mark.parametrize("fit", ["points", "cells"])
+def test_fitted_boxes_hold_every_point_and_stay_in_their_cells(fit):
+    rng = np.random.default_rng(4)
+    points = np.concatenate([rng.uniform(-0.1, 0.1, (400, 3)), box_surface_points((0.3, 0.2, 0.1), [0.3, 0, 0], 0.004)])
+    r = 0.02
+    boxes = cloud_boxes(points, r, fit)
+    inside = np.zeros(len(points), dtype=bool)
+    for lo, hi in boxes:
+        inside |= np.all((points >= lo - 1e-12) & (points <= hi + 1e-12), axis=1)
+    assert inside.all()
+    assert np.all(boxes[:, 1] - boxes[:, 0] >= MIN_THICKNESS - 1e-12)
+    # Every box lies inside occupied cells: sample each box and look its samples' cells up.
+    cells = {tuple(c) for c in voxel_cells(points, r)[0]}
+    for lo, hi in boxes:
+        t = rng.random((30, 3))
+        samples = lo + t * (hi - lo) * (1 - 1e-9)
+        assert all(tuple(c) in cells for c in np.floor(samples / r).astype(int))
+
+
+def test_cloud_input_errors():
+    with pytest.raises(ModelError, match=r"\(P, 3\)"):
+        PointCloud(np.zeros((5, 2)))
+    with pytest.raises(ModelError, match="resolution"):
+        PointCloud(np.zeros((5, 3)), resolution=0.0)
+    with pytest.raises(ModelError, match="fit"):
+        PointCloud(np.zeros((5, 3)), fit="hull")
+    with pytest.raises(ModelError, match="mm"):
+        PointCloud(np.full((5, 3), 5000.0))
+    with pytest.raises(ModelError, match="rigid"):
+        PointCloud(np.zeros((5, 3)), sensor_pose=np.diag([2.0, 1, 1, 1]))
+    cloud = PointCloud(np.array([[0.0, 0, 0], [np.nan, 0, 0], [0.1, 0, 0]]))
+    assert len(cloud.points) == 2  # no-return pixels are dropped
+
+
+def test_sensor_pose_places_a_camera_frame_cloud():
+    T = scopt.pose_matrix((1.0, 2.0, 0.5), (0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)))
+    local = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    cloud = PointCloud(local, sensor_pose=T)
+    np.testing.assert_allclose(cloud.points, [[1.0, 3.0, 0.5], [0.0, 2.0, 0.5]], atol=1e-12)
+
+
+def gantry(tmp_path, geometry):
+    return scopt.load_robot(write_gantry(tmp_path, geometry))
+
+
+def cloud_world(tmp_path, geometry='<box size="0.1 0.08 0.06"/>', resolution=0.01):
+    robot = gantry(tmp_path, geometry)
+    points = box_surface_points((0.4, 0.3, 0.2), np.zeros(3), 0.004)
+    cloud = PointCloud(points, resolution, "sensed")
+    return robot, CollisionWorld(robot, [cloud])
+
+
+@pytest.mark.parametrize("q", [[0.32, 0.05, 0.02], [0.0, 0.02, 0.2], [0.24, 0.1, 0.03], [0.1, 0.05, 0.11]])
+def test_cloud_distance_gradient_matches_finite_differences(tmp_path, q):
+    # Separated, just apart, penetrating a side and a top: the smallest distance over the
+    # cloud's boxes has the reported normal as its gradient (a gantry: J = identity).
+    robot, world = cloud_world(tmp_path)
+    q = np.array(q)
+
+    def nearest(qq):
+        c = world.distances(qq, query_distance=0.5, self_collision=False)
+        i = int(np.argmin(c.distance))
+        return c.distance[i], c.normal[i]
+
+    d, n = nearest(q)
+    eps = 1e-5
+    grad = np.array([(nearest(q + e)[0] - nearest(q - e)[0]) / (2 * eps) for e in np.eye(3) * eps])
+    np.testing.assert_allclose(grad, n, atol=1e-3)
+    assert abs(np.linalg.norm(n) - 1) < 1e-9
+
+
+def test_cloud_penetration_has_depth_and_points_out(tmp_path):
+    # A body pushed 3 cm through the sensed wall at x = 0.2: the boxes' own penetration gives
+    # a negative distance whose normal leads back out (FCL's octree answers -1, no direction).
+    robot, world = cloud_world(tmp_path)
+    c = world.distances([0.23, 0.0, 0.0], query_distance=0.1, self_collision=False)
+    i = int(np.argmin(c.distance))
+    assert c.distance[i] < -0.01
+    assert c.normal[i] @ [1.0, 0.0, 0.0] > 0.99
+
+
+def test_swept_cloud_distance_gradient_matches_finite_differences(tmp_path):
+    robot, world = cloud_world(tmp_path)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(6):
+        a = np.array([0.33, 0.0, 0.0]) + rng.normal(size=3) * [0.02, 0.05, 0.05]
+        Q = np.stack([a, a + rng.normal(size=3) * 0.05])
+
+        def nearest(QQ):
+            s = world.swept_distances(QQ, 0.3)
+            i = int(np.argmin(s.distance))
+            return s.distance[i], i, s
+
+        d, i, s = nearest(Q)
+        grad = np.concatenate([s.alpha[i] * s.normal[i], (1 - s.alpha[i]) * s.normal[i]])  # J = identity
+        direction = rng.normal(size=6)
+        direction /= np.linalg.norm(direction)
+        eps = 1e-5
+        fd = (nearest(Q + eps * direction.reshape(2, 3))[0] - nearest(Q - eps * direction.reshape(2, 3))[0]) / (2 * eps)
+        assert fd == pytest.approx(grad @ direction, abs=1e-3)
+        checked += 1
+    assert checked == 6
+
+
+def test_allowed_pair_naming_a_cloud_allows_its_boxes(tmp_path):
+    robot = gantry(tmp_path, '<sphere radius="0.05"/>')
+    cloud = PointCloud(box_surface_points((0.2, 0.2, 0.2), np.zeros(3), 0.01), 0.02, "sensed")
+    assert len(CollisionWorld(robot, [cloud]).world_pairs) > 1
+    assert len(CollisionWorld(robot, [cloud], allowed_pairs=[("body", "sensed")]).world_pairs) == 0
+
+
+def test_self_filter_removes_the_robot_and_keeps_the_rest():
+    panda = scopt.load_robot("panda")
+    q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    frames = panda.kinematics(q[None]).frames[0]
+    on_robot = []
+    for body in panda.collision_bodies:
+        T = frames[body.link_index] @ body.origin
+        v = np.asarray(body.shape.hull_points())
+        on_robot.append(v @ T[:3, :3].T + T[:3, 3])
+    on_robot = np.concatenate(on_robot)
+    table = box_surface_points((0.6, 0.6, 0.02), [0.5, 0.0, -0.05], 0.01)  # 4 cm below the base's bottom
+    cloud = PointCloud(np.concatenate([on_robot, table]), 0.01)
+    kept = cloud.without_robot(panda, q, padding=0.02).points
+    assert len(kept) == len(table)
+    np.testing.assert_array_equal(kept, table)
+
+
+def test_a_plan_around_a_sensed_box_is_valid_against_the_box(tmp_path):
+    # A sphere on a gantry passes a box that two cameras saw; the plan, made against the
+    # cloud alone, is checked densely against the true box.
+    robot = gantry(tmp_path, '<sphere radius="0.05"/>')
+    truth = Obstacle.at("block", Box((0.1, 0.2, 0.2)), position=(0.0, 0.0, 0.0))
+    cameras = [DepthCamera.looking_at([-1.0, y, 0.6], [0, 0, 0], width=120, height=90) for y in (-0.8, 0.8)]
+    points = simulate_cloud([(truth.shape, truth.pose)], cameras + [DepthCamera.looking_at(
+        [1.0, 0.0, 0.6], [0, 0, 0], width=120, height=90)])
+    cloud = PointCloud(points, 0.01, "sensed")
+    start, goal = np.array([-0.2, 0.08, 0.05]), np.array([0.2, 0.12, 0.0])
+    sensed = scopt.Problem(robot, CollisionWorld(robot, [cloud]), start, goal)
+    result = scopt.plan(sensed)
+    assert result.success
+    true_problem = scopt.Problem(robot, CollisionWorld(robot, [truth]), start, goal)
+    report = scopt.validate(true_problem, result.positions)
+    assert report.valid and report.min_distance > 0
+
+
+def test_native_scene_point_cloud_entry(tmp_path):
+    points = box_surface_points((0.2, 0.2, 0.2), np.zeros(3), 0.01)
+    np.save(tmp_path / "cloud.npy", points)
+    scene = {"robot": "panda", "start": [0, -0.785, 0, -2.356, 0, 1.571, 0.785],
+             "goal": [0.5, -0.785, 0, -2.356, 0, 1.571, 0.785],
+             "obstacles": [{"name": "sensed", "type": "point_cloud", "file": "cloud.npy", "resolution": 0.02,
+                            "position": [0.6, 0.0, 0.3], "self_filter_padding": 0.01}]}
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(scene))
+    problem = scopt.load_scene(path)
+    boxes = problem.world.obstacles
+    assert len(boxes) > 1 and all(o.name.startswith("sensed/") for o in boxes)
+    lo = np.min([o.pose[:3, 3] - np.array(o.shape.size) / 2 for o in boxes], axis=0)
+    np.testing.assert_allclose(lo, [0.5, -0.1, 0.2], atol=MIN_THICKNESS + 1e-9)  # placed by the sensor pose
+    scene["obstacles"][0]["resolution"] = 0.0001
+    path.write_text(yaml.safe_dump(scene))
+    with pytest.raises(SceneError, match=r"obstacles\[0\]\.resolution"):
+        scopt.load_scene(path)
+    scene["obstacles"][0]["resolution"] = 0.02
+    scene["obstacles"][0]["file"] = "missing.ply"
+    path.write_text(yaml.safe_dump(scene))
+    with pytest.raises(SceneError, match=r"obstacles\[0\]\.file.*missing\.ply"):
+        scopt.load_scene(path)
