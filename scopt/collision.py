@@ -27,6 +27,11 @@ _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
 #: with every point); on 14 mbm-dev problems and the 7 shipped Panda scenes the whole set was
 #: as fast per evaluation (59 against 61 ms under load) and needed 407 QPs against 517.
 _SWEPT_BAND = np.inf
+#: m: a swept hull's rows against a point cloud are the boxes that may lie within this of its
+#: nearest box (the others, behind them, add rows but no information to the QP)
+_CLOUD_BAND = 0.02
+#: obstacles beyond this many (a point cloud's boxes) are prefiltered through spatial clusters
+_CLUSTER_ABOVE = 64
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
 
@@ -125,6 +130,12 @@ class CollisionWorld:
                     for item in obstacles]
         self.obstacles = [o for boxes, _ in expanded for o in boxes]
         group = [name for boxes, name in expanded for _ in boxes]
+        # The sensor obstacle each obstacle came from (index into _group_names), -1 for none.
+        self._group_names = [name for (boxes, name), item in zip(expanded, obstacles) if hasattr(item, "as_obstacles")]
+        sensor = iter(range(len(self._group_names)))
+        self._obs_group = np.array([k for (boxes, _), item in zip(expanded, obstacles)
+                                    for k in [next(sensor) if hasattr(item, "as_obstacles") else -1] for _ in boxes],
+                                   dtype=int)
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             twice = sorted({n for n in names if names.count(n) > 1})
@@ -151,6 +162,10 @@ class CollisionWorld:
             self._obs_fcl.append(obj)
         self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
         self._obs_bounds = np.array([o.shape.local_bounds() for o in self.obstacles]).reshape(-1, 2, 3)
+        # No ball larger than half an obstacle's thinnest box side fits inside it (`_engulfed`).
+        self._obs_inradius = 0.5 * (self._obs_bounds[:, 1] - self._obs_bounds[:, 0]).min(axis=1)
+        self._clusters = (self._cluster_obstacles(self._obs_pose, self._obs_bounds)
+                          if len(self.obstacles) > _CLUSTER_ABOVE else None)
         # World pairs (body, obstacle) that may be checked.
         self.world_pairs = np.array(
             [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
@@ -234,7 +249,7 @@ class CollisionWorld:
         result = fcl.DistanceResult()
         exact = 0
         if world and len(self.world_pairs):
-            gap = self._world_gap(centres)  # (M, B, O), inf for unchecked pairs
+            gap = self._world_gap(centres, limit=query_distance)  # (M, B, O), inf for unchecked pairs
             for m, b, o in zip(*(x.tolist() for x in np.nonzero(gap < query_distance))):
                 exact += 1
                 if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
@@ -242,7 +257,8 @@ class CollisionWorld:
                                                         self.obstacles[o].shape, self._obs_pose[o])
                     if d < query_distance:
                         normals[len(dist)] = n
-                elif (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None:
+                elif (self._body_radius[b] <= self._obs_inradius[o]
+                      and (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None):
                     d, pa, pb, n = inside  # wholly inside the obstacle: no EPA on a deep penetration
                     normals[len(dist)] = n
                 else:
@@ -303,20 +319,63 @@ class CollisionWorld:
         n = T[:3, :3] @ normal_local
         return -(depth - radius), np.array(centre, float), centre + depth * n, n
 
-    def _world_gap(self, centres, radius=None) -> np.ndarray:
+    def _world_gap(self, centres, radius=None, limit: float = np.inf) -> np.ndarray:
         """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres
         (M, B, 3), radii (M, B), default the bodies' own) to every obstacle's box; inf where
-        the pair is not checked."""
+        the pair is not checked. With many obstacles (a point cloud's boxes) they are first
+        bounded through their clusters' boxes (`_clusters`); entries whose cluster is at
+        least `limit` (m) away keep that cluster bound, a lower bound too."""
         M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
+        rad = self._body_radius[None, :] if radius is None else radius
+        if self._clusters is not None:
+            return self._clustered_gap(centres, np.broadcast_to(rad, (M, B)), limit)
         R, t = self._obs_pose[:, :3, :3], self._obs_pose[:, :3, 3]
         # local_i = sum_j (c - t)_j R_ji for every obstacle at once: one (M B, 3) x (3, 3 O) product.
         local = (centres.reshape(-1, 3) @ R.transpose(1, 0, 2).reshape(3, 3 * O)).reshape(M, B, O, 3)
         local -= np.einsum("oj,oji->oi", t, R)
         lo, hi = self._obs_bounds[:, 0], self._obs_bounds[:, 1]
         outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=3)
-        gap = outside - (self._body_radius[None, :, None] if radius is None else radius[:, :, None])
+        gap = outside - rad[:, :, None]
         gap[:, self._pair_id[:, :len(self.obstacles)] < 0] = np.inf
         return gap
+
+    def _clustered_gap(self, centres, radius, limit) -> np.ndarray:
+        """`_world_gap` through the obstacle clusters: (M, B, O) lower bounds."""
+        members, starts, box_lo, box_hi = self._clusters
+        M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
+        cluster_gap = (np.linalg.norm(centres[:, :, None] - np.clip(centres[:, :, None], box_lo, box_hi), axis=3)
+                       - radius[:, :, None])  # (M, B, C)
+        gap = np.repeat(cluster_gap, np.diff(starts), axis=2)[:, :, np.argsort(members)]  # each obstacle its cluster's
+        m, b, c = np.nonzero(cluster_gap < limit)
+        if len(m):
+            size = starts[c + 1] - starts[c]
+            o = members[np.repeat(starts[c], size) + np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)]
+            m, b = np.repeat(m, size), np.repeat(b, size)
+            T = self._obs_pose[o]
+            local = np.einsum("kji,kj->ki", T[:, :3, :3], centres[m, b] - T[:, :3, 3])
+            lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
+            gap[m, b, o] = np.linalg.norm(local - np.clip(local, lo, hi), axis=1) - radius[m, b]
+        gap[:, self._pair_id[:, :O] < 0] = np.inf
+        return gap
+
+    @staticmethod
+    def _cluster_obstacles(poses, bounds, cell: float = 0.15):
+        """Obstacles grouped by the cell (side `cell`, m) of their centre: (members (O,) in
+        cluster order, cluster starts (C + 1,), cluster boxes lo, hi (C, 3), world frame, each
+        holding its members' boxes)."""
+        corners = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(8, 3)
+        local = bounds[:, 0][:, None] + corners[None] * (bounds[:, 1] - bounds[:, 0])[:, None]  # (O, 8, 3)
+        world = np.einsum("oij,okj->oki", poses[:, :3, :3], local) + poses[:, None, :3, 3]
+        lo, hi = world.min(axis=1), world.max(axis=1)
+        key = np.floor((lo + hi) / 2 / cell).astype(np.int64)
+        _, cluster = np.unique(key, axis=0, return_inverse=True)
+        cluster = cluster.reshape(-1)
+        members = np.argsort(cluster, kind="stable")
+        counts = np.bincount(cluster)
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        box_lo = np.minimum.reduceat(lo[members], starts[:-1], axis=0)
+        box_hi = np.maximum.reduceat(hi[members], starts[:-1], axis=0)
+        return members, starts, box_lo, box_hi
 
     def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
@@ -348,7 +407,8 @@ class CollisionWorld:
         s_idx, p_idx = np.divmod(np.arange(S * P), P)
         b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
         radius = self._body_radius + 0.5 * np.linalg.norm(centres[1:] - centres[:-1], axis=2)  # (S, B)
-        gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
+        gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius,
+                              limit=query_distance)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
         excess = self._hull_excess[b_idx]
         if discrete is not None:
             contacts, used_query = discrete
@@ -399,6 +459,18 @@ class CollisionWorld:
             lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
             separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
             keep[sel] = separation - self._hull_excess[b] < query_distance
+            group = self._obs_group[co[sel]]
+            crowd = np.nonzero(keep[sel] & (group >= 0))[0]  # candidates among a point cloud's boxes
+            if len(crowd):
+                # Of a cloud's boxes only those that can be within _CLOUD_BAND of the nearest
+                # one matter: the hull's points bound that nearest distance from above.
+                reach = np.linalg.norm(local[crowd] - np.clip(local[crowd], lo[crowd, :, None], hi[crowd, :, None]),
+                                       axis=1).min(axis=1)
+                key = cs[sel][crowd] * (len(self._group_names) + 1) + group[crowd]
+                best = np.full(int(key.max()) + 1, np.inf)
+                np.minimum.at(best, key, reach)
+                far = separation[crowd] - self._hull_excess[b] > best[key] + _CLOUD_BAND
+                keep[sel[crowd[far]]] = False
             for g, seg in enumerate(segs.tolist()):
                 points[seg, b] = pts[g]
         # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their

@@ -214,3 +214,24 @@ def test_native_scene_point_cloud_entry(tmp_path):
     path.write_text(yaml.safe_dump(scene))
     with pytest.raises(SceneError, match=r"obstacles\[0\]\.file.*missing\.ply"):
         scopt.load_scene(path)
+
+
+def test_clustered_prefilter_selects_what_the_dense_one_does(tmp_path):
+    # Many obstacles are bounded through clusters first; below the limit the bounds are the
+    # dense ones exactly, above it they stay lower bounds (never above the dense bound).
+    robot = gantry(tmp_path, '<sphere radius="0.03"/>')
+    rng = np.random.default_rng(7)
+    noisy = box_surface_points((0.4, 0.3, 0.2), np.zeros(3), 0.01) + rng.normal(0, 0.004, (1, 3))
+    noisy = noisy + rng.normal(0, 0.004, noisy.shape)
+    world = CollisionWorld(robot, [PointCloud(noisy, 0.01)])
+    assert world._clusters is not None and len(world.obstacles) > 500
+    centres = rng.uniform(-0.35, 0.35, (50, 1, 3))
+    clustered = world._world_gap(centres, limit=0.05)
+    clusters, world._clusters = world._clusters, None
+    dense = world._world_gap(centres)
+    world._clusters = clusters
+    near = dense < 0.05
+    assert near.sum() > 50 and (~near).sum() > 50
+    np.testing.assert_array_equal(clustered[near], dense[near])
+    assert np.all(clustered[~near] <= dense[~near])
+    assert np.array_equal(clustered < 0.05, near)
