@@ -235,3 +235,17 @@ def test_clustered_prefilter_selects_what_the_dense_one_does(tmp_path):
     np.testing.assert_array_equal(clustered[near], dense[near])
     assert np.all(clustered[~near] <= dense[~near])
     assert np.array_equal(clustered < 0.05, near)
+
+
+def test_shipped_cloud_scene_loads_self_filtered_with_free_endpoints():
+    from conftest import SCENES
+
+    problem = scopt.load_scene(SCENES / "cloud_tabletop.yaml")
+    from scopt.point_cloud import robot_mask
+
+    raw = scopt.read_point_file(SCENES / "cloud_tabletop.ply")
+    on_robot = robot_mask(problem.robot, problem.start, raw, padding=0.03)
+    assert 1000 < on_robot.sum() < len(raw) / 2  # the cameras saw the robot, and the scene drops those points
+    assert all(o.name.startswith("sensed/") for o in problem.world.obstacles)
+    for q in (problem.start, problem.goal):
+        assert problem.world.is_collision_free(q, margin=0.005)[0]
