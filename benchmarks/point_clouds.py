@@ -5,8 +5,11 @@
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
 
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, 400 x 300
-pixels, 60 degrees) see the obstacles and the robot at its start; the cloud (thinned to one
-point per 5 mm) becomes a `scopt.PointCloud` at `--resolution`, self-filtered at the start,
+pixels, 60 degrees, 1.6 m from the obstacles' centroid on a 100 degree arc facing the robot:
+the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
+undersides of tables are seen) see the obstacles and the robot at its start; the cloud
+(thinned to one point per 5 mm) becomes a `scopt.PointCloud` at `--resolution`, self-filtered
+(1 cm padding) at the start,
 and replaces the primitives. The plan is made against the cloud and checked with the dense
 check against the true primitives. Prints valid % (against the truth), false successes
 (success against the cloud while penetrating the truth by more than the resolution), and
@@ -37,15 +40,16 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 from mbm import find_problems  # noqa: E402
 
 
-def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="points", padding=0.03, spacing=0.005) -> PointCloud:
+def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="points", padding=0.01, spacing=0.005,
+                 shadow=0.0, spread=100.0, elevation=(1.3, 0.3, 1.3)) -> PointCloud:
     """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud."""
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
     frames = problem.robot.kinematics(problem.start[None]).frames[0]
     robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
     centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
-    cameras = cameras_around(centre, 3, width=400, height=300)
-    points = thin_cloud(simulate_cloud(placed + robot, cameras, noise=noise, seed=seed), spacing)
+    cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
+    points = thin_cloud(simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow), spacing)
     return PointCloud(points, resolution, "cloud", fit=fit).without_robot(problem.robot, problem.start, padding)
 
 
@@ -58,7 +62,7 @@ def cloud_problem(problem, cloud: PointCloud) -> Problem:
 def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
-    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit)
+    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow)
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
     primitive = scopt.plan(truth)
@@ -78,7 +82,7 @@ def speed_check(args) -> int:
     problems = find_problems(args.data, ids={"0001"})
     scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
     truth = load_scene(scene, request=request)
-    cloud = sensed_cloud(truth, args.resolution, spacing=0.004)
+    cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow)
     rng = np.random.default_rng(0)
     points = cloud.points[rng.choice(len(cloud.points), 100_000, replace=len(cloud.points) < 100_000)]
     cloud = PointCloud(points, args.resolution, "cloud")
@@ -100,6 +104,7 @@ def main(argv=None) -> int:
     parser.add_argument("--resolution", type=float, default=0.01)
     parser.add_argument("--noise", type=float, default=0.0, help="depth noise, standard deviation, m")
     parser.add_argument("--fit", default="points", choices=("points", "cells"))
+    parser.add_argument("--shadow", type=float, default=0.0, help="occupied depth behind each seen point, m")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     args = parser.parse_args(argv)

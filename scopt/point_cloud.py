@@ -6,8 +6,10 @@ swept hulls) and the dense validation work on it unchanged. The boxes come from 
 cells of a grid of `resolution` (m): runs of cells along one axis, joined into slabs along a
 second and into blocks along the third (`merge_cells`, the axis order with the fewest boxes).
 Each box covers every point of its cells and lies inside their union: with
-`fit="points"` (the default) a box is the tight bounding box of those points (at least
-`MIN_THICKNESS` thick); with `fit="cells"` it is the whole cells (each occupied cell a
+`fit="points"` (the default) a box is the tight bounding box of those points, reaching to a
+cell's wall wherever an occupied neighbour cell lies beyond it (so that the surface between
+two cells' points stays covered), at least `MIN_THICKNESS` thick; with `fit="cells"` it is
+the whole cells (each occupied cell a
 solid cube of the resolution, as an OctoMap treats it).
 
 All lengths are meters; quaternions are (x, y, z, w), ROS order.
@@ -87,13 +89,21 @@ def cloud_boxes(points: np.ndarray, resolution: float, fit: str = "points") -> n
     cell_lo, cell_hi = lo * resolution, hi * resolution
     if fit == "cells":
         return np.stack([cell_lo, cell_hi], axis=1)
-    # Which box holds each cell: boxes do not overlap, so look cells up by their box's cells.
-    box_of_cell = _box_of_cells(cells, lo, hi)
-    box = box_of_cell[inverse.reshape(-1)]
+    # Each cell's points' bounds, reaching to the cell's wall wherever an occupied neighbour
+    # lies beyond it (the surface runs on between their points), then each box's cells' union.
+    inverse = inverse.reshape(-1)
+    cell_tight_lo = np.full((len(cells), 3), np.inf)
+    cell_tight_hi = np.full((len(cells), 3), -np.inf)
+    np.minimum.at(cell_tight_lo, inverse, points)
+    np.maximum.at(cell_tight_hi, inverse, points)
+    low_side, high_side = _occupied_sides(cells)
+    cell_tight_lo = np.where(low_side, cells * resolution, cell_tight_lo)
+    cell_tight_hi = np.where(high_side, (cells + 1) * resolution, cell_tight_hi)
+    box = _box_of_cells(cells, lo, hi)
     tight_lo = np.full((len(lo), 3), np.inf)
     tight_hi = np.full((len(lo), 3), -np.inf)
-    np.minimum.at(tight_lo, box, points)
-    np.maximum.at(tight_hi, box, points)
+    np.minimum.at(tight_lo, box, cell_tight_lo)
+    np.maximum.at(tight_hi, box, cell_tight_hi)
     # At least MIN_THICKNESS thick, kept inside the box's cells.
     grow = np.maximum(0.0, MIN_THICKNESS - (tight_hi - tight_lo)) / 2
     tight_lo = np.maximum(tight_lo - grow, cell_lo)
@@ -102,6 +112,28 @@ def cloud_boxes(points: np.ndarray, resolution: float, fit: str = "points") -> n
     tight_hi = np.where(short & (tight_lo == cell_lo), np.minimum(tight_lo + MIN_THICKNESS, cell_hi), tight_hi)
     tight_lo = np.where(short & (tight_hi == cell_hi), np.maximum(tight_hi - MIN_THICKNESS, cell_lo), tight_lo)
     return np.stack([tight_lo, tight_hi], axis=1)
+
+
+def _occupied_sides(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each cell (K, 3) and axis, whether an occupied cell (of the 26 around it) lies on
+    its low side and on its high side along that axis: two (K, 3) masks."""
+    base = cells.min(axis=0) - 1
+    span = cells.max(axis=0) - base + 2
+    def key(c):
+        c = c - base
+        return (c[:, 0] * span[1] + c[:, 1]) * span[2] + c[:, 2]
+    occupied = np.sort(key(cells))
+    low = np.zeros(cells.shape, dtype=bool)
+    high = np.zeros(cells.shape, dtype=bool)
+    for offset in np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3):
+        if not offset.any():
+            continue
+        k = key(cells + offset)
+        at = np.minimum(np.searchsorted(occupied, k), len(occupied) - 1)
+        there = occupied[at] == k
+        low |= there[:, None] & (offset < 0)
+        high |= there[:, None] & (offset > 0)
+    return low, high
 
 
 def _box_of_cells(cells, lo, hi) -> np.ndarray:

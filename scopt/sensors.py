@@ -132,11 +132,28 @@ def ray_depths(origin: np.ndarray, directions: np.ndarray, placed_shapes) -> np.
     return depth
 
 
-def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0) -> np.ndarray:
+def shadow_points(points: np.ndarray, origin, depth: float, step: float = 0.005) -> np.ndarray:
+    """Points (P K, 3) behind each point (P, 3), away from the sensor at `origin` (3,), every
+    `step` (m) up to `depth` (m): the space a sensor cannot see behind a surface, which a
+    TSDF's truncation band also counts as inside. The points themselves come first."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    if not (np.isfinite(depth) and 0 <= depth <= 1.0) or not (np.isfinite(step) and step > 0):
+        raise ModelError(f"shadow depth = {depth!r} and step = {step!r}: expected 0 to 1 m and a positive step")
+    if depth == 0 or not len(points):
+        return points
+    ray = points - np.asarray(origin, float)
+    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-12)
+    offsets = np.arange(0.0, depth + 1e-12, step)
+    offsets[-1] = depth
+    return (points[None] + offsets[:, None, None] * ray[None]).reshape(-1, 3)
+
+
+def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, shadow: float = 0.0) -> np.ndarray:
     """Points (P, 3), world, m, that depth `cameras` see of the shapes ((shape, pose (4, 4))
     pairs): one point per pixel that hits a shape within the camera's range, its depth
     perturbed by Gaussian noise of standard deviation `noise` (m), from a generator seeded
-    with `seed`."""
+    with `seed`; with `shadow` > 0 (m), also the points that far behind each hit along its
+    ray (`shadow_points`)."""
     if not (np.isfinite(noise) and 0 <= noise <= 0.1):
         raise ModelError(f"depth noise = {noise!r}: expected 0 to 0.1 m")
     rng = np.random.default_rng(seed)
@@ -150,7 +167,7 @@ def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0) ->
         d = depth[seen]
         if noise > 0:
             d = d + rng.normal(0.0, noise, len(d))
-        out.append(origin + directions[seen] * d[:, None])
+        out.append(shadow_points(origin + directions[seen] * d[:, None], origin, shadow))
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
@@ -162,15 +179,16 @@ def thin_cloud(points: np.ndarray, spacing: float) -> np.ndarray:
     return points[np.sort(first)]
 
 
-def cameras_around(target, count: int = 3, distance: float = 1.6, elevation: float = 0.8, facing=(0.0, 0.0, 0.0),
+def cameras_around(target, count: int = 3, distance: float = 1.6, elevation=0.8, facing=(0.0, 0.0, 0.0),
                    spread: float = np.radians(100.0), **kwargs) -> list:
     """`count` cameras on an arc around `target` (3,), m: each `distance` from it
     horizontally and `elevation` above, the arc (total angle `spread`, rad) centred on the
     direction from the target to `facing` (the robot's base, say), all looking at the
-    target."""
+    target. `elevation` may also be one height per camera (m)."""
     target = np.asarray(target, float)
+    heights = np.broadcast_to(np.asarray(elevation, float), (count,))
     toward = np.asarray(facing, float)[:2] - target[:2]
     centre = np.arctan2(toward[1], toward[0]) if np.linalg.norm(toward) > 1e-9 else np.pi
     angles = centre + (np.linspace(-spread / 2, spread / 2, count) if count > 1 else np.zeros(1))
-    return [DepthCamera.looking_at(target + [distance * np.cos(a), distance * np.sin(a), elevation], target, **kwargs)
-            for a in angles]
+    return [DepthCamera.looking_at(target + [distance * np.cos(a), distance * np.sin(a), h], target, **kwargs)
+            for a, h in zip(angles, heights)]

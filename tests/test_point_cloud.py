@@ -249,3 +249,22 @@ def test_shipped_cloud_scene_loads_self_filtered_with_free_endpoints():
     assert all(o.name.startswith("sensed/") for o in problem.world.obstacles)
     for q in (problem.start, problem.goal):
         assert problem.world.is_collision_free(q, margin=0.005)[0]
+
+
+def test_a_sparsely_sampled_tilted_plane_has_no_gaps_between_its_boxes():
+    # Points 5 mm apart on a plane tilted about two axes: every point of the plane between
+    # them (sampled at 1 mm, away from the patch's rim) lies in a box or, where the plane
+    # clips the corner of a cell no sample fell in, within half the sample spacing of one.
+    R = scopt.pose_matrix((0, 0, 0), (0.2, 0.3, 0.1, 0.93))[:3, :3]
+
+    def plane(step):
+        u = np.arange(-0.1, 0.1 + 1e-9, step)
+        U, V = np.meshgrid(u, u)
+        return np.column_stack([U.ravel(), V.ravel(), np.zeros(U.size)]) @ R.T
+
+    boxes = cloud_boxes(plane(0.005), 0.01)
+    dense = plane(0.001)
+    local = dense @ R
+    dense = dense[np.all(np.abs(local[:, :2]) < 0.095, axis=1)]
+    gap = np.min([np.linalg.norm(dense - np.clip(dense, lo, hi), axis=1) for lo, hi in boxes], axis=0)
+    assert np.mean(gap == 0) > 0.95 and gap.max() < 0.0025
