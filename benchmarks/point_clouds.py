@@ -3,6 +3,7 @@
     python benchmarks/point_clouds.py [--data ../shared/data/mbm-dev] [--limit N] [--ids 0003,0007]
                                       [--resolution 0.01] [--noise 0.0] [--fit points] [--json out.json]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
+    python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, 400 x 300
 pixels, 60 degrees, 1.6 m from the obstacles' centroid on a 100 degree arc facing the robot:
@@ -96,6 +97,45 @@ def speed_check(args) -> int:
     return 0
 
 
+def octree_check(args) -> int:
+    """fcl.OcTree against the merged boxes: distance queries of the Panda's bodies at 30
+    configurations around the start of box_panda/0001, against that problem's cloud."""
+    import fcl
+
+    from scopt.octomap import encode_octree
+    from scopt.point_cloud import voxel_cells
+
+    problems = find_problems(args.data, ids={"0001"})
+    scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
+    truth = load_scene(scene, request=request)
+    cloud = sensed_cloud(truth, args.resolution, fit="cells")
+    cells, _ = voxel_cells(cloud.points, args.resolution)
+    t = time.perf_counter()
+    tree = fcl.OcTree(args.resolution, data=np.frombuffer(encode_octree(cells), np.int8).tolist())
+    build_s = time.perf_counter() - t
+    tree_object = fcl.CollisionObject(tree, fcl.Transform())
+    world = truth.world.with_obstacles([cloud])
+    request_fcl = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    q = truth.start + np.random.default_rng(0).normal(0, 0.3, (30, len(truth.start)))
+    poses = world.body_poses(truth.robot.kinematics(q).frames)
+    bodies = [fcl.CollisionObject(b.shape.to_fcl(), fcl.Transform()) for b in truth.robot.collision_bodies]
+    t = time.perf_counter()
+    for m in range(len(q)):
+        for b, body in enumerate(bodies):
+            body.setRotation(poses[m, b, :3, :3])
+            body.setTranslation(poses[m, b, :3, 3])
+            fcl.distance(body, tree_object, request_fcl, fcl.DistanceResult())
+    tree_ms = 1000 * (time.perf_counter() - t) / (len(q) * len(bodies))
+    t = time.perf_counter()
+    pairs = world.distances(q, query_distance=0.05, self_collision=False)
+    boxes_ms = 1000 * (time.perf_counter() - t) / (len(q) * len(bodies))
+    print(f"{scenario}/{scene.stem}: {len(cloud.points)} points, {len(cells)} cells, {len(world.obstacles)} boxes; "
+          f"octree built in {build_s:.2f} s")
+    print(f"fcl.OcTree: {tree_ms:.3f} ms per body query (nearest cell only; -1 and no normal when penetrating)")
+    print(f"boxes     : {boxes_ms:.3f} ms per body query (every box within 5 cm: {len(pairs)} pairs, exact depth)")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
@@ -107,6 +147,7 @@ def main(argv=None) -> int:
     parser.add_argument("--shadow", type=float, default=0.0, help="occupied depth behind each seen point, m")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
+    parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
@@ -114,6 +155,8 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     if args.speed_check:
         return speed_check(args)
+    if args.octree_check:
+        return octree_check(args)
     ids = set(args.ids.split(",")) if args.ids else None
     rows = []
     for scenario, scene, request in find_problems(args.data, args.limit, ids):

@@ -342,7 +342,7 @@ class CollisionWorld:
     def _clustered_gap(self, centres, radius, limit) -> np.ndarray:
         """`_world_gap` through the obstacle clusters: (M, B, O) lower bounds."""
         members, starts, box_lo, box_hi = self._clusters
-        M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
+        O = len(self.obstacles)
         cluster_gap = (np.linalg.norm(centres[:, :, None] - np.clip(centres[:, :, None], box_lo, box_hi), axis=3)
                        - radius[:, :, None])  # (M, B, C)
         gap = np.repeat(cluster_gap, np.diff(starts), axis=2)[:, :, np.argsort(members)]  # each obstacle its cluster's

@@ -100,7 +100,7 @@ def cloud_world(tmp_path, geometry='<box size="0.1 0.08 0.06"/>', resolution=0.0
 def test_cloud_distance_gradient_matches_finite_differences(tmp_path, q):
     # Separated, just apart, penetrating a side and a top: the smallest distance over the
     # cloud's boxes has the reported normal as its gradient (a gantry: J = identity).
-    robot, world = cloud_world(tmp_path)
+    _, world = cloud_world(tmp_path)
     q = np.array(q)
 
     def nearest(qq):
@@ -108,7 +108,7 @@ def test_cloud_distance_gradient_matches_finite_differences(tmp_path, q):
         i = int(np.argmin(c.distance))
         return c.distance[i], c.normal[i]
 
-    d, n = nearest(q)
+    _, n = nearest(q)
     eps = 1e-5
     grad = np.array([(nearest(q + e)[0] - nearest(q - e)[0]) / (2 * eps) for e in np.eye(3) * eps])
     np.testing.assert_allclose(grad, n, atol=1e-3)
@@ -118,7 +118,7 @@ def test_cloud_distance_gradient_matches_finite_differences(tmp_path, q):
 def test_cloud_penetration_has_depth_and_points_out(tmp_path):
     # A body pushed 3 cm through the sensed wall at x = 0.2: the boxes' own penetration gives
     # a negative distance whose normal leads back out (FCL's octree answers -1, no direction).
-    robot, world = cloud_world(tmp_path)
+    _, world = cloud_world(tmp_path)
     c = world.distances([0.23, 0.0, 0.0], query_distance=0.1, self_collision=False)
     i = int(np.argmin(c.distance))
     assert c.distance[i] < -0.01
@@ -126,7 +126,7 @@ def test_cloud_penetration_has_depth_and_points_out(tmp_path):
 
 
 def test_swept_cloud_distance_gradient_matches_finite_differences(tmp_path):
-    robot, world = cloud_world(tmp_path)
+    _, world = cloud_world(tmp_path)
     rng = np.random.default_rng(5)
     checked = 0
     for _ in range(6):
@@ -138,7 +138,7 @@ def test_swept_cloud_distance_gradient_matches_finite_differences(tmp_path):
             i = int(np.argmin(s.distance))
             return s.distance[i], i, s
 
-        d, i, s = nearest(Q)
+        _, i, s = nearest(Q)
         grad = np.concatenate([s.alpha[i] * s.normal[i], (1 - s.alpha[i]) * s.normal[i]])  # J = identity
         direction = rng.normal(size=6)
         direction /= np.linalg.norm(direction)
