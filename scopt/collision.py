@@ -30,6 +30,11 @@ _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
 _SWEPT_BAND = np.inf
 #: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
 _STATIC_QUERY = 0.1
+#: m: a swept hull's rows against a point cloud are the boxes that may lie within this of its
+#: nearest box (the others, behind them, add rows but no information to the QP)
+_CLOUD_BAND = 0.02
+#: obstacles beyond this many (a point cloud's boxes) are prefiltered through spatial clusters
+_CLUSTER_ABOVE = 64
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
 
 
@@ -146,7 +151,19 @@ class CollisionWorld:
 
     def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=()):
         self.robot = robot
-        self.obstacles = list(obstacles)
+        self._settings = (links, self_collision, tuple(tuple(p) for p in allowed_pairs))
+        # A sensor obstacle (scopt.PointCloud, an octree) stands for its boxes (`as_obstacles()`);
+        # an allowed pair that names it allows each of its boxes.
+        expanded = [(item.as_obstacles(), item.name) if hasattr(item, "as_obstacles") else ([item], getattr(item, "name", ""))
+                    for item in obstacles]
+        self.obstacles = [o for boxes, _ in expanded for o in boxes]
+        group = [name for boxes, name in expanded for _ in boxes]
+        # The sensor obstacle each obstacle came from (index into _group_names), -1 for none.
+        self._group_names = [name for (boxes, name), item in zip(expanded, obstacles) if hasattr(item, "as_obstacles")]
+        sensor = iter(range(len(self._group_names)))
+        self._obs_group = np.array([k for (boxes, _), item in zip(expanded, obstacles)
+                                    for k in [next(sensor) if hasattr(item, "as_obstacles") else -1] for _ in boxes],
+                                   dtype=int)
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             twice = sorted({n for n in names if names.count(n) > 1})
@@ -173,12 +190,17 @@ class CollisionWorld:
             self._obs_fcl.append(obj)
         self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
         self._obs_bounds = np.array([o.shape.local_bounds() for o in self.obstacles]).reshape(-1, 2, 3)
+        # No ball larger than half an obstacle's thinnest box side fits inside it (`_engulfed`).
+        self._obs_inradius = 0.5 * (self._obs_bounds[:, 1] - self._obs_bounds[:, 0]).min(axis=1)
+        self._clusters = (self._cluster_obstacles(self._obs_pose, self._obs_bounds)
+                          if len(self.obstacles) > _CLUSTER_ABOVE else None)
         # World pairs (body, obstacle) that may be checked. A body of a link that no planning
         # joint moves is "static": its distance cannot change, so it is neither optimized nor
         # checked, only reported (`static_distances`).
         moving = {link for link in self.links if robot.moves_with_group(link)}
         pairs = [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
-                 if frozenset((bodies[b].link, o.name)) not in allowed]
+                 if frozenset((bodies[b].link, o.name)) not in allowed
+                 and frozenset((bodies[b].link, group[oi])) not in allowed]
         self.world_pairs = np.array([p for p in pairs if bodies[p[0]].link in moving], dtype=int).reshape(-1, 2)
         #: (body, obstacle) pairs of static links, and (body, body) pairs of two static links
         self.static_world_pairs = np.array([p for p in pairs if bodies[p[0]].link not in moving],
@@ -212,6 +234,11 @@ class CollisionWorld:
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
                              for b in bodies]
         self.exact_calls = 0  # running count of exact FCL distance calls
+
+    def with_obstacles(self, obstacles) -> "CollisionWorld":
+        """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
+        links, self_collision, allowed = self._settings
+        return CollisionWorld(self.robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed)
 
     # ----------------------------------------------------------------- poses
 
@@ -270,7 +297,7 @@ class CollisionWorld:
         result = fcl.DistanceResult()
         exact = 0
         if world and len(self.world_pairs):
-            gap, fits = self._world_gap(centres, inner=True)  # (M, B, O), inf for unchecked pairs
+            gap = self._world_gap(centres, limit=query_distance)  # (M, B, O), inf for unchecked pairs
             m_c, b_c, o_c = np.nonzero(gap < query_distance)
             general = ~self._analytic[b_c, o_c]
             if np.any(general):  # GJK pairs: a separating axis of the obstacle's box first
@@ -278,14 +305,15 @@ class CollisionWorld:
                 keep[general] = self._box_separation(rotations, translations, m_c[general], b_c[general],
                                                      o_c[general]) < query_distance
                 m_c, b_c, o_c = m_c[keep], b_c[keep], o_c[keep]
-            for m, b, o in zip(m_c.tolist(), b_c.tolist(), o_c.tolist()):
+            fits = self._fits_inside(centres[m_c, b_c], self._body_radius[b_c], o_c)  # may be engulfed
+            for k, (m, b, o) in enumerate(zip(m_c.tolist(), b_c.tolist(), o_c.tolist())):
                 exact += 1
                 if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
                                                         self.obstacles[o].shape, self._obs_pose[o])
                     if d < query_distance:
                         normals[len(dist)] = n
-                elif fits[m, b, o] and (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None:
+                elif fits[k] and (inside := self._engulfed(centres[m, b], self._body_radius[b], o)) is not None:
                     d, pa, pb, n = inside  # wholly inside the obstacle: no EPA on a deep penetration
                     normals[len(dist)] = n
                 else:
@@ -393,25 +421,74 @@ class CollisionWorld:
         n = T[:3, :3] @ normal_local
         return -(depth - radius), np.array(centre, float), centre + depth * n, n
 
-    def _world_gap(self, centres, radius=None, inner: bool = False):
+    def _world_gap(self, centres, radius=None, limit: float = np.inf) -> np.ndarray:
         """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres
         (M, B, 3), radii (M, B), default the bodies' own) to every obstacle's box; inf where
-        the pair is not checked. With `inner`, also whether each sphere fits inside the box
-        (M, B, O) bool: only those can be engulfed by the obstacle."""
+        the pair is not checked. With many obstacles (a point cloud's boxes) they are first
+        bounded through their clusters' boxes (`_clusters`); entries whose cluster is at
+        least `limit` (m) away keep that cluster bound, a lower bound too."""
         M, B, O = centres.shape[0], centres.shape[1], len(self.obstacles)
+        rad = self._body_radius[None, :] if radius is None else radius
+        if self._clusters is not None:
+            return self._clustered_gap(centres, np.broadcast_to(rad, (M, B)), limit)
         R, t = self._obs_pose[:, :3, :3], self._obs_pose[:, :3, 3]
         # local_i = sum_j (c - t)_j R_ji for every obstacle at once: one (M B, 3) x (3, 3 O) product.
         local = (centres.reshape(-1, 3) @ R.transpose(1, 0, 2).reshape(3, 3 * O)).reshape(M, B, O, 3)
         local -= np.einsum("oj,oji->oi", t, R)
         lo, hi = self._obs_bounds[:, 0], self._obs_bounds[:, 1]
-        beyond = np.maximum(lo - local, local - hi)  # per axis: > 0 outside the box, -depth inside
-        out = np.maximum(beyond, 0.0)
-        r = self._body_radius[None, :, None] if radius is None else radius[:, :, None]
-        gap = np.sqrt(np.einsum("mboi,mboi->mbo", out, out)) - r
+        out = np.maximum(np.maximum(lo - local, local - hi), 0.0)  # per axis, outside the box
+        gap = np.sqrt(np.einsum("mboi,mboi->mbo", out, out)) - rad[:, :, None]
         gap[:, self._pair_id[:, :len(self.obstacles)] < 0] = np.inf
-        if not inner:
-            return gap
-        return gap, beyond.max(axis=3) <= -r
+        return gap
+
+    def _fits_inside(self, centres, radius, o) -> np.ndarray:
+        """Whether each ball (centres (K, 3) world, radii (K,) m) lies inside obstacle o[k]'s
+        bounding box (K,) bool: only those can be engulfed by the obstacle (`_engulfed`)."""
+        if not len(o):
+            return np.zeros(0, dtype=bool)
+        T = self._obs_pose[o]
+        local = np.einsum("kji,kj->ki", T[:, :3, :3], centres - T[:, :3, 3])
+        inner = np.minimum(local - self._obs_bounds[o, 0], self._obs_bounds[o, 1] - local).min(axis=1)
+        return (inner >= radius) & (radius <= self._obs_inradius[o])
+
+    def _clustered_gap(self, centres, radius, limit) -> np.ndarray:
+        """`_world_gap` through the obstacle clusters: (M, B, O) lower bounds."""
+        members, starts, box_lo, box_hi = self._clusters
+        O = len(self.obstacles)
+        cluster_gap = (np.linalg.norm(centres[:, :, None] - np.clip(centres[:, :, None], box_lo, box_hi), axis=3)
+                       - radius[:, :, None])  # (M, B, C)
+        gap = np.repeat(cluster_gap, np.diff(starts), axis=2)[:, :, np.argsort(members)]  # each obstacle its cluster's
+        m, b, c = np.nonzero(cluster_gap < limit)
+        if len(m):
+            size = starts[c + 1] - starts[c]
+            o = members[np.repeat(starts[c], size) + np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)]
+            m, b = np.repeat(m, size), np.repeat(b, size)
+            T = self._obs_pose[o]
+            local = np.einsum("kji,kj->ki", T[:, :3, :3], centres[m, b] - T[:, :3, 3])
+            lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
+            out = np.maximum(np.maximum(lo - local, local - hi), 0.0)  # as in `_world_gap`, bit for bit
+            gap[m, b, o] = np.sqrt(np.einsum("ki,ki->k", out, out)) - radius[m, b]
+        gap[:, self._pair_id[:, :O] < 0] = np.inf
+        return gap
+
+    @staticmethod
+    def _cluster_obstacles(poses, bounds, cell: float = 0.15):
+        """Obstacles grouped by the cell (side `cell`, m) of their centre: (members (O,) in
+        cluster order, cluster starts (C + 1,), cluster boxes lo, hi (C, 3), world frame, each
+        holding its members' boxes)."""
+        corners = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(8, 3)
+        local = bounds[:, 0][:, None] + corners[None] * (bounds[:, 1] - bounds[:, 0])[:, None]  # (O, 8, 3)
+        world = np.einsum("oij,okj->oki", poses[:, :3, :3], local) + poses[:, None, :3, 3]
+        lo, hi = world.min(axis=1), world.max(axis=1)
+        key = np.floor((lo + hi) / 2 / cell).astype(np.int64)
+        _, cluster = np.unique(key, axis=0, return_inverse=True)
+        cluster = cluster.reshape(-1)
+        members = np.argsort(cluster, kind="stable")
+        counts = np.bincount(cluster)
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        box_lo = np.minimum.reduceat(lo[members], starts[:-1], axis=0)
+        box_hi = np.maximum.reduceat(hi[members], starts[:-1], axis=0)
+        return members, starts, box_lo, box_hi
 
     def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
@@ -443,7 +520,8 @@ class CollisionWorld:
         s_idx, p_idx = np.divmod(np.arange(S * P), P)
         b_idx, o_idx = self.world_pairs[p_idx, 0], self.world_pairs[p_idx, 1]
         radius = self._body_radius + 0.5 * np.linalg.norm(centres[1:] - centres[:-1], axis=2)  # (S, B)
-        gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
+        gap = self._world_gap(0.5 * (centres[1:] + centres[:-1]), radius,
+                              limit=query_distance)[:, self.world_pairs[:, 0], self.world_pairs[:, 1]].ravel()
         excess = self._hull_excess[b_idx]
         if discrete is not None:
             contacts, used_query = discrete
@@ -494,6 +572,18 @@ class CollisionWorld:
             lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
             separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
             keep[sel] = separation - self._hull_excess[b] < query_distance
+            group = self._obs_group[co[sel]]
+            crowd = np.nonzero(keep[sel] & (group >= 0))[0]  # candidates among a point cloud's boxes
+            if len(crowd):
+                # Of a cloud's boxes only those that can be within _CLOUD_BAND of the nearest
+                # one matter: the hull's points bound that nearest distance from above.
+                reach = np.linalg.norm(local[crowd] - np.clip(local[crowd], lo[crowd, :, None], hi[crowd, :, None]),
+                                       axis=1).min(axis=1)
+                key = cs[sel][crowd] * (len(self._group_names) + 1) + group[crowd]
+                best = np.full(int(key.max()) + 1, np.inf)
+                np.minimum.at(best, key, reach)
+                far = separation[crowd] - self._hull_excess[b] > best[key] + _CLOUD_BAND
+                keep[sel[crowd[far]]] = False
             for g, seg in enumerate(segs.tolist()):
                 points[seg, b] = pts[g]
         # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their
