@@ -542,7 +542,7 @@ def _convert(mesh, source: str, log) -> MeshConversion:
             import coacd  # noqa: F401
         except ImportError:
             log(f"{source}: the convex hull sticks out {hull_protrusion * 1e3:.1f} mm, but CoACD is missing "
-                "(pip install coacd): the hull is used")
+                "(pip install 'scopt[decompose]' or pip install coacd): the hull is used")
         else:
             orig = Original(mesh)
             found = decompose(mesh, orig, surface_samples=30000, final_samples=4000, cut_samples=1000, log=log)

@@ -74,6 +74,7 @@ def test_the_example_robot_data_panda_groups_subgroups_and_default_state():
     assert both.joint_names == [f"panda_joint{i}" for i in range(1, 8)] + ["panda_finger_joint1"]  # the subgroups
     hand = scopt.load_robot(urdf, srdf=srdf, group="hand", package_path=[ROBOTS_DIR.parent])
     assert hand.fixed_positions["panda_joint4"] == pytest.approx(-2.35619)  # the SRDF's "default" state
-    with pytest.raises(scopt.RobotModelError, match=r"panda_joint4, outside the planning group, is held at 0 by "
-                                                    r"default .*outside its limits \[-3.0718, -0.0698\]"):
-        scopt.load_robot(urdf, joints=["panda_finger_joint1"], package_path=[ROBOTS_DIR.parent])
+    # Without an SRDF state, a joint whose limits exclude 0 is held at their middle, as MoveIt's default.
+    bare = scopt.load_robot(urdf, joints=["panda_finger_joint1"], package_path=[ROBOTS_DIR.parent])
+    assert bare.fixed_positions["panda_joint4"] == pytest.approx(0.5 * (-3.0718 - 0.0698), abs=1e-4)
+    assert bare.fixed_positions["panda_joint1"] == 0.0
