@@ -228,7 +228,6 @@ class CollisionWorld:
         self.self_pairs = np.array(
             [(a, b) for ai, a in enumerate(self.body_indices) for b in self.body_indices[ai + 1:]
              if frozenset((bodies[a].link, bodies[b].link)) in link_pairs], dtype=int).reshape(-1, 2)
-        self._swept_models = {}
         # Every body's hull vertices (hull points, for spheres) in the shape frame, for the
         # separating-axis prefilters.
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
@@ -707,12 +706,9 @@ class CollisionWorld:
         return d, pa, pb, self._normal(d, pa, pb, fallback)
 
     def _swept_model(self, b):
-        """The vertices (V, 3) of the hull of body b's `hull_points` (shape frame), found once
-        per body; () for a sphere (its swept hull is a capsule)."""
-        model = self._swept_models.get(b)
-        if model is None:
-            model = self._swept_models[b] = _hull_vertices(self.robot.collision_bodies[b])
-        return model
+        """The vertices (V, 3) of the hull of body b's `hull_points` (shape frame); () for a
+        sphere (its swept hull is a capsule)."""
+        return () if isinstance(self.robot.collision_bodies[b].shape, Sphere) else self._hull_models[b]
 
     def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
         """Lower bounds (M, P) on every world pair's distance from a discrete query's result."""

@@ -195,21 +195,20 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
 _BOX_AS_ROWS = frozenset({"clarabel"})
 
 
-def box_rows_key(lower: np.ndarray, upper: np.ndarray) -> tuple:
-    """Key in `QP.shared` of [G; -I_l; I_u] for the masks of finite lower and upper bounds
-    (a builder that knows them can store the matrix there ahead of the solve)."""
-    return ("box_rows", np.asarray(lower, bool).tobytes(), np.asarray(upper, bool).tobytes())
-
-
 def _box_as_rows(qp: QP) -> tuple:
-    """(G', h', finite lower, finite upper): G' = [G; -I_l; I_u] over the finite bounds."""
+    """(G', h', finite lower, finite upper): G' = [G; -I_l; I_u] over the finite bounds, built
+    from triplets once per finiteness pattern and kept in `qp.shared` for the next trust region."""
     lower, upper = np.isfinite(qp.lb), np.isfinite(qp.ub)
-    key = box_rows_key(lower, upper)
+    key = ("box_rows", lower.tobytes(), upper.tobytes())
     G = qp.shared.get(key)
     if G is None:
         n = len(qp.q)
-        eye = sp.identity(n, format="csr")
-        blocks = ([] if qp.G is None else [sp.csr_matrix(qp.G)]) + [-eye[lower], eye[upper]]
-        G = qp.shared[key] = sp.vstack(blocks, format="csc")
+        A = sp.coo_matrix((0, n)) if qp.G is None else sp.coo_matrix(qp.G)
+        lo, up = np.nonzero(lower)[0], np.nonzero(upper)[0]
+        m = A.shape[0]
+        rows = np.concatenate([A.row, m + np.arange(len(lo)), m + len(lo) + np.arange(len(up))])
+        cols = np.concatenate([A.col, lo, up])
+        vals = np.concatenate([A.data, -np.ones(len(lo)), np.ones(len(up))])
+        G = qp.shared[key] = sp.csc_matrix((vals, (rows, cols)), shape=(m + len(lo) + len(up), n))
     h = np.concatenate(([] if qp.h is None else [qp.h]) + [-qp.lb[lower], qp.ub[upper]])
     return G, h, lower, upper

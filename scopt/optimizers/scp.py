@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..qp import QP, QPSolution, box_rows_key, solve_qp
+from ..qp import QP, QPSolution, solve_qp
 from .base import Optimizer, OptimizerOutcome, register
 
 
@@ -85,21 +85,12 @@ class ConvexSubproblem:
             row0 += G_hard.shape[0]
         G = (sp.csc_matrix((np.concatenate(v_parts), (np.concatenate(r_parts), np.concatenate(c_parts))),
                            shape=(row0, nx + ns)) if row0 else None)
-        # The same rows with the finite bounds below them (every lower bound, the upper ones of
-        # x), as `solve_qp` hands them to solvers that take bounds as rows: built here at once.
-        n = nx + ns
-        eye(n, 0, -1.0)
-        row0 += n
-        eye(nx, 0, 1.0)
-        row0 += nx
-        with_box = sp.csc_matrix((np.concatenate(v_parts), (np.concatenate(r_parts), np.concatenate(c_parts))),
-                                 shape=(row0, n))
-        self._qp_shared = {box_rows_key(np.ones(n, bool), np.arange(n) < nx): with_box}
         self.P, self.q = P, q
         self.G = G
         self.h = np.concatenate(rhs) if rhs else None
         self.lower, self.upper = lower, upper
         self.ns = ns
+        self._qp_shared: dict = {}  # what the solver call builds once for all trust regions
 
     def qp(self, delta: float) -> QP:
         """The QP for trust region `delta` (rad): only the bounds depend on it."""

@@ -380,12 +380,7 @@ class _MoveItScene:
             op = obj.get("operation", 0)
             if op not in (0, "ADD", "add", "\x00", b"\x00", None):
                 raise fs.error(f"{field}.operation", f"only ADD (0) objects are supported, got {op!r}")
-            header = obj.get("header")
-            if isinstance(header, dict) and "frame_id" in header:
-                frame = fs.string(header["frame_id"], f"{field}.header.frame_id")
-                if frame not in frames:
-                    raise fs.error(f"{field}.header.frame_id", f"frame {frame!r} is not supported; expected one of "
-                                                               f"{', '.join(repr(x) for x in sorted(frames))}")
+            _check_frame(fs, obj.get("header"), field, frames)
             T_obj = self._pose(fs, obj["pose"], f"{field}.pose") if obj.get("pose") is not None else np.eye(4)
             if obj.get("planes"):
                 raise fs.error(f"{field}.planes", "plane obstacles are not supported")
@@ -413,12 +408,7 @@ class _MoveItScene:
 
         fs, field = self.fs, "world.octomap"
         fs.mapping(value, field)
-        header = value.get("header")
-        if isinstance(header, dict) and "frame_id" in header:
-            frame = fs.string(header["frame_id"], f"{field}.header.frame_id")
-            if frame not in frames:
-                raise fs.error(f"{field}.header.frame_id", f"frame {frame!r} is not supported; expected one of "
-                                                           f"{', '.join(repr(x) for x in sorted(frames))}")
+        _check_frame(fs, value.get("header"), field, frames)
         origin = self._pose(fs, value["origin"], f"{field}.origin") if value.get("origin") is not None else np.eye(4)
         msg = fs.mapping(fs.require(value, "octomap", field), f"{field}.octomap")
         if msg.get("binary") is not True:
@@ -541,3 +531,12 @@ class _MoveItScene:
                         if a != b:
                             pairs.add(frozenset((a, b)))
         return [tuple(sorted(p)) for p in pairs if len(p) == 2]
+
+
+def _check_frame(fs: Fields, header, field: str, frames) -> None:
+    """SceneError at `field`.header.frame_id unless the header (if any) names one of `frames`."""
+    if isinstance(header, dict) and "frame_id" in header:
+        frame = fs.string(header["frame_id"], f"{field}.header.frame_id")
+        if frame not in frames:
+            raise fs.error(f"{field}.header.frame_id", f"frame {frame!r} is not supported; expected one of "
+                                                       f"{', '.join(repr(x) for x in sorted(frames))}")
