@@ -22,12 +22,6 @@ from .geometry import Shape, Sphere, fcl_convex_points, hull_triangles, pose_mat
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
-#: m: points this close to the lowest along a guessed normal go to FCL. Infinite: every hull
-#: point. A 5 mm band gave FCL answers that differ by up to 2e-5 m (GJK stops differently on
-#: fewer points) and, through the optimizer's sensitivity, lost scenes/panda_cage.yaml (valid
-#: with every point); on 14 mbm-dev problems and the 7 shipped Panda scenes the whole set was
-#: as fast per evaluation (59 against 61 ms under load) and needed 407 QPs against 517.
-_SWEPT_BAND = np.inf
 #: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
 _STATIC_QUERY = 0.1
 #: m: a swept hull's rows against a point cloud are the boxes that may lie within this of its
@@ -189,6 +183,8 @@ class CollisionWorld:
             obj = fcl.CollisionObject(o.shape.to_fcl(), fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
             self._obs_fcl.append(obj)
         self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
+        # R^T t of each obstacle: the world origin's offset in its frame, local = R^T x - this.
+        self._obs_offset = np.einsum("oj,oji->oi", self._obs_pose[:, :3, 3], self._obs_pose[:, :3, :3])
         self._obs_bounds = np.array([o.shape.local_bounds() for o in self.obstacles]).reshape(-1, 2, 3)
         # No ball larger than half an obstacle's thinnest box side fits inside it (`_engulfed`).
         self._obs_inradius = 0.5 * (self._obs_bounds[:, 1] - self._obs_bounds[:, 0]).min(axis=1)
@@ -430,10 +426,10 @@ class CollisionWorld:
         rad = self._body_radius[None, :] if radius is None else radius
         if self._clusters is not None:
             return self._clustered_gap(centres, np.broadcast_to(rad, (M, B)), limit)
-        R, t = self._obs_pose[:, :3, :3], self._obs_pose[:, :3, 3]
+        R = self._obs_pose[:, :3, :3]
         # local_i = sum_j (c - t)_j R_ji for every obstacle at once: one (M B, 3) x (3, 3 O) product.
         local = (centres.reshape(-1, 3) @ R.transpose(1, 0, 2).reshape(3, 3 * O)).reshape(M, B, O, 3)
-        local -= np.einsum("oj,oji->oi", t, R)
+        local -= self._obs_offset
         lo, hi = self._obs_bounds[:, 0], self._obs_bounds[:, 1]
         out = np.maximum(np.maximum(lo - local, local - hi), 0.0)  # per axis, outside the box
         gap = np.sqrt(np.einsum("mboi,mboi->mbo", out, out)) - rad[:, :, None]
@@ -534,18 +530,6 @@ class CollisionWorld:
             bound = self._pair_bounds(contacts, used_query, S)
             motion = np.maximum(self._hull_motion(poses[:-1], mid_poses), self._hull_motion(mid_poses, poses[1:]))
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
-        # Contact normals of the same pair at the segment's ends and midpoint: where the
-        # swept hull's closest feature is likely to face (see `_swept_exact`).
-        # (segment, body, obstacle) -> [(normal, end of the segment (0, 1; None: midpoint), row)]
-        near: dict = {}
-        for contacts, offsets in ((discrete[0] if discrete is not None else None, (0, -1)),
-                                  (midpoints[1] if midpoints is not None else None, (None,))):
-            if contacts is None:
-                continue
-            for i in np.nonzero(contacts.obstacle >= 0)[0].tolist():
-                for off in offsets:
-                    key = (int(contacts.config[i]) + (off or 0), int(contacts.body[i]), int(contacts.obstacle[i]))
-                    near.setdefault(key, []).append((contacts.normal[i], None if off is None else -off, i))
         cand = np.nonzero(gap < query_distance)[0]
         cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]
         bodies = self.robot.collision_bodies
@@ -555,6 +539,7 @@ class CollisionWorld:
         # lower bound on the hull's distance that needs no FCL object (tight for boards, walls).
         keep = np.ones(len(cand), dtype=bool)
         points = {}
+        stacked = {}  # body -> (segments (sorted), their hull points (K, 2V, 3))
         for b in np.unique(cb).tolist():
             sel = np.nonzero((cb == b) & moved[cs, b])[0]
             if isinstance(bodies[b].shape, Sphere) or not len(sel):
@@ -567,7 +552,7 @@ class CollisionWorld:
             To = self._obs_pose[co[sel]]
             # The points in each obstacle's frame, coordinates first: (K, 3, 2V).
             local = np.matmul(To[:, :3, :3].transpose(0, 2, 1), pts[inverse].transpose(0, 2, 1))
-            local -= np.einsum("kji,kj->ki", To[:, :3, :3], To[:, :3, 3])[:, :, None]
+            local -= self._obs_offset[co[sel]][:, :, None]
             lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
             separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
             keep[sel] = separation - self._hull_excess[b] < query_distance
@@ -583,14 +568,20 @@ class CollisionWorld:
                 np.minimum.at(best, key, reach)
                 far = separation[crowd] - self._hull_excess[b] > best[key] + _CLOUD_BAND
                 keep[sel[crowd[far]]] = False
+            stacked[b] = (segs, pts)
             for g, seg in enumerate(segs.tolist()):
                 points[seg, b] = pts[g]
-        # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their
-        # discrete answers are answers for their points at one pose.
-        exact_ends = [body.shape.hull_is_shape for body in bodies]
-        rows = []
+        kept = np.nonzero(keep)[0]
+        cs, cb, co = cs[kept], cb[kept], co[kept]
+        # Candidates answered from the pair's contacts at the segment's ends and midpoint,
+        # without FCL: a separating axis along a contact normal, or a contact at one end that
+        # is also the swept hull's (see `_contact_certificates`).
+        answered, certified = self._contact_certificates(cs, cb, co, poses, moved, stacked, discrete, midpoints,
+                                                         query_distance)
+        rows = list(certified)
+        order = [j for j, _ in certified]
         hulls = {}
-        for j in np.nonzero(keep)[0].tolist():
+        for j in np.nonzero(~answered)[0].tolist():
             s, b, o = int(cs[j]), int(cb[j]), int(co[j])
             fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - self._obs_pose[o, :3, 3]
             key = (s, b)
@@ -601,34 +592,114 @@ class CollisionWorld:
             if hull is None:  # the body did not move
                 d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
                 if d < query_distance:
-                    rows.append((s, b, -1, o, d, pa, pb, self._normal(d, pa, pb, fallback), 1.0, pa))
+                    rows.append((j, (s, b, -1, o, d, pa, pb, self._normal(d, pa, pb, fallback), 1.0, pa)))
                 continue
-            if hull.capsule is not None:
-                d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
-                n = self._normal(d, pa, pb, fallback) if d < query_distance else None
-            else:
-                entries = near.get((s, b, o), ())
-                if entries:
-                    normals = np.array([e[0] for e in entries])  # (G, 3)
-                    heights = hull.points @ normals.T  # (2V, G)
-                    lowest = heights.min(axis=0)
-                    # A separating axis along a contact normal: no FCL needed beyond the query.
-                    if float((lowest - self._support_many(o, normals)).max()) >= query_distance:
-                        continue
-                    end = self._swept_from_end(hull, discrete[0], entries, heights) if exact_ends[b] else None
-                    if end is not None:  # the hull reaches no closer than the body at one end
-                        if end[0] < query_distance:
-                            rows.append((s, b, -1, o, *end))
-                        continue
-                    select = (heights <= lowest + _SWEPT_BAND).any(axis=1)
-                else:
-                    select = self._near_box(hull.points, o)
-                d, pa, pb, n = self._swept_exact(hull, o, select, fallback)
+            d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
             if d >= query_distance:
                 continue
+            n = self._normal(d, pa, pb, fallback)
             alpha, w0, w1 = hull.split(pa, n)
-            rows.append((s, b, -1, o, d, w0, pb, n, alpha, w1))
-        return _rows_to_set(rows, swept=True)
+            rows.append((j, (s, b, -1, o, d, w0, pb, n, alpha, w1)))
+        rows.sort(key=lambda r: r[0])
+        return _rows_to_set([r for _, r in rows], swept=True)
+
+    def _contact_certificates(self, cs, cb, co, poses, moved, stacked, discrete, midpoints, query_distance):
+        """Swept candidates (segment cs, body cb, obstacle co; arrays (K,)) answered from the
+        discrete contacts of the same pair at the segment's ends (`discrete`) and midpoint
+        (`midpoints`), in one pass over all candidates without FCL. `moved` (S, B): which
+        bodies move over which segment; `stacked`: body -> (segments, hull points (K, 2V, 3)).
+
+        For every contact normal n of the pair, the hull's points (both poses, `stacked`)
+        give min_p n.p; with the obstacle's support max_x n.x that is a separating axis, a
+        lower bound on the hull's distance: at least the query distance, the pair is
+        answered (no row). Else, for a polytope body, a contact (d, n) at one end is the
+        hull's own answer when no point of the other end reaches further along -n than the
+        body at that end (the subset test: both hulls share the supporting plane, and for a
+        penetrating pair EPA's depth along n is attained by both); the witness then lies at
+        that end (alpha 1 at q_k, 0 at q_{k+1}). The lowest such distance of the pair is
+        taken (contacts in the order discrete, midpoint, each by row). Returns (answered (K,)
+        bool, [(candidate, row)]) with the rows of the answered pairs within the query.
+        """
+        K = len(cs)
+        answered = np.zeros(K, dtype=bool)
+        certified = []
+        sources = [(discrete[0] if discrete is not None else None, ((0, 0), (-1, 1))),
+                   (midpoints[1] if midpoints is not None else None, ((0, -1),))]
+        parts = []  # per contact entry: segment, body, obstacle, row, side (-1: midpoint), source
+        for src, (contacts, offsets) in enumerate(sources):
+            if contacts is None or not K:
+                continue
+            w = np.nonzero(contacts.obstacle >= 0)[0]
+            for off, side in offsets:
+                parts.append(np.stack([contacts.config[w] + off, contacts.body[w], contacts.obstacle[w], w,
+                                       np.full(len(w), side), np.full(len(w), src)], axis=1))
+        if not parts:
+            return answered, certified
+        entries = np.concatenate(parts).astype(np.int64)
+        # Entry order within a pair as the contacts come: discrete before midpoint, then by row.
+        entries = entries[np.lexsort((entries[:, 3], entries[:, 5]))]
+        B, O = len(self.robot.collision_bodies), len(self.obstacles)
+        cand_key = (cs.astype(np.int64) * B + cb) * O + co
+        by_key = np.argsort(cand_key, kind="stable")
+        e_key = (entries[:, 0] * B + entries[:, 1]) * O + entries[:, 2]
+        pos = np.clip(np.searchsorted(cand_key[by_key], e_key), 0, max(K - 1, 0))
+        hit = (entries[:, 0] >= 0) & (cand_key[by_key][pos] == e_key)
+        # Only candidates whose hull points are at hand (polytope bodies that moved).
+        e_cand = by_key[pos]
+        hit[hit] = moved[entries[hit, 0], entries[hit, 1]] & np.isin(entries[hit, 1], list(stacked))
+        entries, e_cand = entries[hit], e_cand[hit]
+        if not len(entries):
+            return answered, certified
+        normal = np.empty((len(entries), 3))
+        for src, (contacts, _) in enumerate(sources):
+            sel = entries[:, 5] == src
+            if sel.any():
+                normal[sel] = contacts.normal[entries[sel, 3]]
+        E = len(entries)
+        lowest = np.empty(E)
+        own = np.full(E, np.inf)
+        other = np.full(E, np.inf)
+        for b in np.unique(entries[:, 1]).tolist():
+            sel = np.nonzero(entries[:, 1] == b)[0]
+            segs, pts = stacked[b]
+            V = pts.shape[1] // 2
+            heights = np.einsum("kpj,kj->kp", pts[np.searchsorted(segs, entries[sel, 0])], normal[sel])  # (E_b, 2V)
+            first, second = heights[:, :V].min(axis=1), heights[:, V:].min(axis=1)
+            lowest[sel] = np.minimum(first, second)
+            side = entries[sel, 4]
+            own[sel] = np.where(side == 1, second, first)
+            other[sel] = np.where(side == 1, first, second)
+        support = np.empty(E)
+        for o in np.unique(entries[:, 2]).tolist():
+            sel = np.nonzero(entries[:, 2] == o)[0]
+            support[sel] = self._support_many(o, normal[sel])
+        separation = np.full(K, -np.inf)
+        np.maximum.at(separation, e_cand, lowest - support)
+        answered |= separation >= query_distance
+        # Contacts at one end that are the hull's answer, lowest distance first per pair.
+        exact_end = np.array([self.robot.collision_bodies[b].shape.hull_is_shape for b in entries[:, 1].tolist()])
+        ok = exact_end & (entries[:, 4] >= 0) & (other >= own - _SWEPT_CERTIFICATE) & ~answered[e_cand]
+        idx = np.nonzero(ok)[0]
+        if len(idx):
+            contacts = discrete[0]
+            dist = contacts.distance[entries[idx, 3]]
+            idx = idx[np.lexsort((idx, dist, e_cand[idx]))]  # by candidate, distance, entry order
+            first_of = np.ones(len(idx), dtype=bool)
+            first_of[1:] = e_cand[idx[1:]] != e_cand[idx[:-1]]
+            for e in idx[first_of].tolist():
+                j, i, side = int(e_cand[e]), int(entries[e, 3]), int(entries[e, 4])
+                answered[j] = True
+                d = contacts.distance[i]
+                if d >= query_distance:
+                    continue
+                s, b = int(cs[j]), int(cb[j])
+                pa = contacts.point[i]
+                Ta, Tb = (poses[s, b], poses[s + 1, b]) if side == 0 else (poses[s + 1, b], poses[s, b])
+                there = Tb[:3, :3] @ (Ta[:3, :3].T @ (pa - Ta[:3, 3])) + Tb[:3, 3]
+                w0, w1 = (pa, there) if side == 0 else (there, pa)
+                certified.append((j, (s, b, -1, int(co[j]), d, w0, contacts.other_point[i], contacts.normal[i],
+                                      1.0 - side, w1)))
+        return answered, certified
 
     def _support(self, o, n) -> float:
         """Support value max_x n.x of obstacle o over its shape, for a world direction n (3,)."""
@@ -641,69 +712,6 @@ class CollisionWorld:
         T = self._obs_pose[o]
         u = directions @ T[:3, :3]  # the directions in the obstacle's frame
         return directions @ T[:3, 3] + self.obstacles[o].shape.support(u)
-
-    @staticmethod
-    def _swept_from_end(hull, contacts, entries, heights):
-        """The swept row of a hull from a discrete contact of the same pair at one of its ends,
-        when that contact is also the hull's answer; else None.
-
-        The body at that end is a subset of the hull's points, so the subset test of
-        `_swept_exact` applies with FCL's discrete answer (d, n): when no point of the other
-        end reaches further along -n, the hull's distance, witnesses and normal are the
-        body's, and the witness lies wholly at that end (alpha 1 at q_k, 0 at q_{k+1}).
-        `entries` are the pair's (normal, end, row) and `heights` (2V, G) the hull's points
-        along each normal. Returns (d, point, other_point, normal, alpha, point_next).
-        """
-        V = len(hull.points) // 2
-        ends = sorted((contacts.distance[i], g, side, i) for g, (_, side, i) in enumerate(entries) if side is not None)
-        for _, g, side, i in ends:
-            own, other = (heights[:V, g], heights[V:, g]) if side == 0 else (heights[V:, g], heights[:V, g])
-            if other.min() >= own.min() - _SWEPT_CERTIFICATE:
-                pa = contacts.point[i]
-                there = hull.at_other_pose(pa, side)
-                w0, w1 = (pa, there) if side == 0 else (there, pa)
-                return contacts.distance[i], w0, contacts.other_point[i], contacts.normal[i], 1.0 - side, w1
-        return None
-
-    def _near_box(self, points, o):
-        """Mask of the points (P, 3) within `_SWEPT_BAND` of the one nearest obstacle o's box."""
-        T = self._obs_pose[o]
-        local = (points - T[:3, 3]) @ T[:3, :3]
-        lo, hi = self._obs_bounds[o]
-        outside = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
-        inside = np.minimum((local - lo).min(axis=1), (hi - local).min(axis=1))
-        signed = np.where(outside > 0, outside, -inside)
-        return signed <= signed.min() + _SWEPT_BAND
-
-    def _swept_exact(self, hull, o, select, fallback):
-        """FCL distance, witnesses and normal of a swept hull and obstacle o, from the subset
-        `select` (mask) of the hull's points, certified to give the same answer.
-
-        The subset holds the points near the obstacle: within `_SWEPT_BAND` of the lowest
-        along one of the pair's contact normals at the segment's ends and midpoint (or, with
-        none, of the point nearest the obstacle's box). The answer (d, n) on the subset's hull
-        is that of the whole hull when the whole set reaches no further along -n than the
-        subset (same support value h(-n)): for separated bodies the plane through the witness
-        then supports both hulls, and for penetrating ones EPA's depth along n is attained by
-        both while the whole hull cannot penetrate less than its subset's. Otherwise the band
-        is widened around the normal found and FCL is asked again; the last resort is the
-        whole set.
-        """
-        points = hull.points
-        for _ in range(3):
-            if select.sum() >= 0.75 * len(points):
-                break
-            obj = fcl.CollisionObject(fcl_convex_points(points[select]), fcl.Transform())
-            d, pa, pb = self._exact(obj, self._obs_fcl[o])
-            if np.linalg.norm(pa - pb) < 1e-9:  # touching: no normal to certify with
-                break
-            n = self._normal(d, pa, pb, fallback)
-            h = points @ n
-            if h.min() >= h[select].min() - _SWEPT_CERTIFICATE:
-                return d, pa, pb, n
-            select |= h <= h.min() + _SWEPT_BAND
-        d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
-        return d, pa, pb, self._normal(d, pa, pb, fallback)
 
     def _swept_model(self, b):
         """The vertices (V, 3) of the hull of body b's `hull_points` (shape frame); () for a
@@ -840,9 +848,11 @@ class _SweptHull:
     """The convex hull of one body at two poses, as an FCL object, with the bookkeeping to
     split a witness point on it between the two poses.
 
-    `points` are the body's hull vertices at both poses; FCL gets them (or a certified
-    subset, see `CollisionWorld._swept_exact`) as a bare point set, since GJK and EPA need
-    only the support function, so no triangulation is ever built.
+    `points` are the body's hull vertices at both poses; FCL gets them all as a bare point
+    set, since GJK and EPA need only the support function, so no triangulation is ever built.
+    (A subset near the contact would be cheaper to build, but GJK stops differently on fewer
+    points: answers differed by up to 2e-5 m and, through the optimizer's sensitivity, lost
+    scenes/panda_cage.yaml.)
 
     Splitting (TrajOpt, Schulman et al. 2014, sec. V, with support points): the witness p on
     the hull lies in the hull's face whose outward normal is -n (n: the contact normal, from
