@@ -444,7 +444,10 @@ def distance_gradients(kinematics, config_rows, contacts, link_of) -> np.ndarray
     return g
 
 
-_QUERY_CACHE_SIZE = 3  # trajectories whose collision queries CollisionPenalty keeps
+#: trajectories whose collision queries CollisionPenalty keeps, the least recently used
+#: dropped first: the SQP's kept iterate is asked again after up to a few rejected
+#: candidates (for the next linearization, and at the end for the result's values)
+_QUERY_CACHE_SIZE = 6
 
 
 class CollisionPenalty(HingePenalty):
@@ -473,14 +476,16 @@ class CollisionPenalty(HingePenalty):
         self.goal = None if goal is None else np.asarray(goal, float)
         self.requirement = EndpointClearance(world, self.start, self.goal, num_waypoints, self.margin,
                                              self_collision, self.ramp)
-        # The last few queries by trajectory bytes: the SQP evaluates a candidate, may reject
-        # it, and then asks again about the iterate it kept (for the linearization, the result).
+        # The last few queries by trajectory bytes (LRU): the SQP evaluates a candidate, may
+        # reject it, and then asks again about the iterate it kept (for the linearization,
+        # the result).
         self._cache: dict = {}
 
     # -- queries
     def _query(self, trajectory: np.ndarray):
         key = trajectory.tobytes()
         if key in self._cache:
+            self._cache[key] = self._cache.pop(key)  # now the most recently used
             return self._cache[key]
         world = self.world
         N1 = len(trajectory)
@@ -505,7 +510,7 @@ class CollisionPenalty(HingePenalty):
                 m = world.distances_from_frames(kin.frames[N1:], query, world=False, self_collision=True)
                 parts.append(("midpoint", m))
         if len(self._cache) >= _QUERY_CACHE_SIZE:
-            self._cache.pop(next(iter(self._cache)))  # the oldest
+            self._cache.pop(next(iter(self._cache)))  # the least recently used
         self._cache[key] = (kin, parts)
         return kin, parts
 
