@@ -20,6 +20,7 @@ under its own `name` in `Result.metrics["costs"]`.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -125,6 +126,17 @@ def reduced_smoothness(num_waypoints: int, weights: dict, free_goal: bool = Fals
     interior = np.arange(1, num_waypoints if free_goal else num_waypoints - 1)
     ends = np.array([0]) if free_goal else np.array([0, num_waypoints - 1])
     return H[interior][:, interior].tocsc(), H[interior][:, ends].toarray()
+
+
+@functools.lru_cache(maxsize=16)
+def _smoothness_blocks(num_waypoints: int, dof: int, weights: tuple, free_goal: bool):
+    """(H_int (x) I_dof (csc), H_ie) of `reduced_smoothness`, read-only and kept: every plan
+    of the same size and weights needs the same ones (about 10 ms of scipy calls each)."""
+    H_int, H_ie = reduced_smoothness(num_waypoints, dict(weights), free_goal)
+    H = sp.kron(H_int, sp.identity(dof, format="csc"), format="csc")
+    for a in (H.data, H.indices, H.indptr, H_ie):
+        a.setflags(write=False)
+    return H, H_ie
 
 
 def smoothness_value(positions: np.ndarray, weights: dict) -> float:
@@ -326,9 +338,7 @@ class SmoothnessCost(QuadraticCost):
         self.free_goal = goal is None
         self.start = np.asarray(start, float)
         self.goal = None if goal is None else np.asarray(goal, float)
-        H_int, H_ie = reduced_smoothness(num_waypoints, self.weights, self.free_goal)
-        eye = sp.identity(dof, format="csc")
-        self._H = sp.kron(H_int, eye, format="csc")
+        self._H, H_ie = _smoothness_blocks(num_waypoints, dof, tuple(sorted(self.weights.items())), self.free_goal)
         ends = np.stack([self.start] if self.free_goal else [self.start, self.goal])  # (1 or 2, n)
         self._g = (H_ie @ ends).reshape(-1)  # waypoint-major
         if self.free_goal:
