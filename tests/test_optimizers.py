@@ -168,3 +168,29 @@ def test_registry_lists_the_builtins_and_takes_a_new_optimizer():
         from scopt.optimizers import base
 
         base._REGISTRY.pop("test_identity")
+
+
+def test_trust_region_shrinks_past_boxes_that_contain_the_rejected_step():
+    """A box that still contains the rejected step has the same QP optimum (the QP is strictly
+    convex, only the box changes), so the shrink goes on until the step is outside it."""
+    from scopt.optimizers.scp import _shrunk_trust_region
+
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel")
+    layout = TrajectoryLayout(M, 2, problem.start, problem.goal)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), Floor(at=[4, 7], height=0.2)])
+    terms.setup(layout)
+    scp = SCP(problem, terms, opts)
+    scp.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}  # as `run` starts them
+    it = scp.evaluate(np.linspace(problem.start, problem.goal, M))
+    sub = scp.convexify(it, 20.0, opts.qp_regularization, 1.0)
+    wide = scp.solve(sub, 1.0).z[:scp.nx]
+    step = float(np.abs(wide - sub.x0).max())
+    assert 0.01 < step < 0.9
+    same = scp.solve(sub, 1.01 * step).z[:scp.nx]  # the box still contains the step: same optimum
+    np.testing.assert_allclose(same, wide, atol=1e-7)
+    tight = scp.solve(sub, 0.5 * step).z[:scp.nx]  # a box without it: a different step
+    assert np.abs(tight - wide).max() > 0.1 * step
+    delta = _shrunk_trust_region(1.0, step, 0.3, 1e-4)
+    assert delta <= step < delta / 0.3  # the first box of the sequence 0.3, 0.09, ... inside the step
+    assert _shrunk_trust_region(1.0, 0.5, 0.3, 1e-4) == pytest.approx(0.3)  # a step outside 0.3: one shrink

@@ -21,6 +21,10 @@ import scipy.sparse as sp
 from ..qp import QP, QPSolution, solve_qp
 from .base import Optimizer, OptimizerOutcome, register
 
+#: relative slack below which a step counts as strictly inside a trust region (the solver
+#: puts a step on an active bound to about 1e-9 of it)
+_INSIDE_TOLERANCE = 1e-6
+
 
 def _hinge(v):
     return np.maximum(0.0, v)
@@ -114,6 +118,19 @@ class ConvexSubproblem:
         if self.me:
             v += float(np.abs(self.equality.A @ x + self.equality.b).sum())
         return v
+
+
+def _shrunk_trust_region(delta: float, step: float, shrink: float, smallest: float) -> float:
+    """The trust region after a rejected step of size `step` (inf-norm, rad) within `delta`.
+
+    The box shrinks by `shrink`, and on while the rejected step still lies strictly inside
+    it: the QP is strictly convex and only its box changes, so a box that contains its
+    optimum has the same optimum, and solving it again would return the rejected step.
+    """
+    delta *= shrink
+    while delta >= smallest and step < delta * (1.0 - _INSIDE_TOLERANCE):
+        delta *= shrink
+    return delta
 
 
 @register
@@ -312,7 +329,8 @@ class SCP(Optimizer):
                         sol.solve_time, "accept" if accepted else "reject"))
             if accepted:
                 return None, "", candidate, min(delta * opts.trust_expand, opts.trust_region_max), False, last
-            delta *= opts.trust_shrink
+            delta = _shrunk_trust_region(delta, float(np.abs(x_new - sub.x0).max()), opts.trust_shrink,
+                                         opts.trust_region_min)
             if delta < opts.trust_region_min:
                 return None, "", it, delta, True, last
 
