@@ -194,3 +194,81 @@ def test_trust_region_shrinks_past_boxes_that_contain_the_rejected_step():
     delta = _shrunk_trust_region(1.0, step, 0.3, 1e-4)
     assert delta <= step < delta / 0.3  # the first box of the sequence 0.3, 0.09, ... inside the step
     assert _shrunk_trust_region(1.0, 0.5, 0.3, 1e-4) == pytest.approx(0.3)  # a step outside 0.3: one shrink
+
+
+class DiscClearance(HingePenalty):
+    """|q_k - centre| >= radius at every free waypoint (h = radius - |q_k - centre| <= 0), rows
+    reported only within `reach` of the disc: like the collision term, which linearizes only
+    the contacts within its query distance."""
+
+    name = "disc"
+
+    def __init__(self, centre, radius, reach):
+        self.centre, self.radius, self.reach = np.asarray(centre, float), float(radius), float(reach)
+
+    def _near(self, trajectory):
+        q = np.asarray(trajectory)[1:-1]
+        gap = np.linalg.norm(q - self.centre, axis=1)
+        return q, gap, np.nonzero(gap < self.radius + self.reach)[0]
+
+    def residuals(self, trajectory):
+        _, gap, near = self._near(trajectory)
+        return self.radius - gap[near]
+
+    def linearize(self, trajectory):
+        q, gap, near = self._near(trajectory)
+        n = (q[near] - self.centre) / gap[near, None]  # outward unit normals
+        cols = (near[:, None] * self.layout.dof + np.arange(self.layout.dof)).ravel()
+        A = sp.csr_matrix((-n.ravel(), (np.repeat(np.arange(len(near)), self.layout.dof), cols)),
+                          shape=(len(near), self.layout.size))
+        return Linearization(A, self.radius - gap[near] + np.einsum("ij,ij->i", n, q[near]))
+
+
+def test_a_rejected_steps_violations_become_cuts_that_hold_at_the_iterate():
+    """The rows violated at a rejected candidate, linearized there, join the QP: they are
+    satisfied at the iterate (no violation it does not have) and violated at the candidate."""
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel")
+    layout = TrajectoryLayout(M, 2, problem.start, problem.goal)
+    disc = DiscClearance(centre=(0.5, 0.3), radius=0.2, reach=0.02)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), disc])
+    terms.setup(layout)
+    scp = SCP(problem, terms, opts)
+    scp.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
+    line = np.linspace(problem.start, problem.goal, M)  # 0.1 m below the disc: no rows at all
+    it = scp.evaluate(line)
+    sub = scp.convexify(it, 20.0, opts.qp_regularization, 1.0)
+    assert sub.mh == 0
+    through = line.copy()
+    through[1:-1, 1] += 0.3 * np.sin(np.linspace(0, np.pi, M))[1:-1]  # bulges through the disc
+    candidate = scp.evaluate(through)
+    assert candidate.violation > 0.1
+    cut = scp._with_cuts(sub, candidate)
+    assert cut is not None and cut.mh == len(disc.residuals(through)[disc.residuals(through) > 0])
+    assert cut.model_violation(it.x) == 0.0  # the iterate is feasible, and so in the model
+    # At the candidate the cuts carry its violation, less what they were lowered by to hold
+    # at the iterate (h is concave here: its tangents lie above it).
+    assert 0.1 < cut.model_violation(candidate.x) <= candidate.violation + 1e-12
+    assert scp._with_cuts(sub, it) is None  # nothing violated: no cut
+
+
+def test_scp_steers_around_what_a_rejected_step_hit():
+    """The disc is 0.1 m above the straight line and its rows reach 2 cm: the smoothing
+    steps of a bent start swing into it unseen; the plan still ends clear of it."""
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel")
+    layout = TrajectoryLayout(M, 2, problem.start, problem.goal)
+    disc = DiscClearance(centre=(0.5, 0.25), radius=0.2, reach=0.02)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), disc])
+    terms.setup(layout)
+    start = np.linspace(problem.start, problem.goal, M)
+    start[1:-1, 1] += 0.5 * np.sin(np.linspace(0, np.pi, M))[1:-1]  # over the disc
+    scp = SCP(problem, terms, opts)
+    added = []
+    with_cuts = scp._with_cuts
+    scp._with_cuts = lambda sub, candidate: added.append(with_cuts(sub, candidate)) or added[-1]
+    outcome = scp.run(start, deadline=np.inf)
+    assert outcome.status == "converged", outcome.message
+    assert any(a is not None for a in added)  # a step was rejected for the disc, and cut
+    gap = np.linalg.norm(outcome.positions[1:-1] - disc.centre, axis=1)
+    assert gap.min() >= disc.radius - opts.constraint_tolerance

@@ -24,6 +24,8 @@ from .base import Optimizer, OptimizerOutcome, register
 #: relative slack below which a step counts as strictly inside a trust region (the solver
 #: puts a step on an active bound to about 1e-9 of it)
 _INSIDE_TOLERANCE = 1e-6
+#: rejected steps per convexification whose violated rows are added to its QP (`SCP._with_cuts`)
+_MAX_CUTS = 2
 
 
 def _hinge(v):
@@ -56,6 +58,7 @@ class ConvexSubproblem:
         nx = len(x0)
         mh, me = len(hinge.b), len(equality.b)
         self.nx, self.mh, self.me, self.x0 = nx, mh, me, x0
+        self.rho, self.mu = rho, mu
         self.hinge, self.equality = hinge, equality
         ns = mh + 2 * me
         # Assembled as one set of (row, column, value) triplets: scipy's hstack/vstack of the
@@ -211,6 +214,31 @@ class SCP(Optimizer):
         self.timings["qp_build_s"] += time.perf_counter() - t1
         return sub
 
+    def _with_cuts(self, sub: ConvexSubproblem, candidate: _Iterate) -> ConvexSubproblem | None:
+        """The subproblem plus the hinge rows violated at a rejected candidate, linearized there
+        and shifted to hold at the iterate (cuts); None when the candidate violates none.
+
+        A step is mostly rejected for a contact the linearization at the iterate did not have
+        (the path swung into an obstacle beyond the query distance): shrinking the box finds
+        a step short enough to miss it, one QP and one collision query per try; with the
+        contact in the model, the QP steers around it in the same box."""
+        t0 = time.perf_counter()
+        cut = _stack([p.linearize(candidate.trajectory) for p in self.terms.penalties], self.nx)
+        t1 = time.perf_counter()
+        self.timings["collision_s"] += t1 - t0
+        if not len(cut.b):
+            return None
+        rows = np.nonzero(cut.A @ candidate.x + cut.b > self.options.constraint_tolerance)[0]
+        if not len(rows):
+            return None
+        A, b = cut.A[rows], cut.b[rows]
+        b = b - np.maximum(0.0, A @ sub.x0 + b)  # no violation at the iterate that it does not have
+        hinge = type(sub.hinge)(sp.vstack([sub.hinge.A, A], format="csr"), np.concatenate([sub.hinge.b, b]))
+        augmented = ConvexSubproblem(self.H, self.g, sub.rho, sub.x0, hinge, sub.equality, self.G_hard, self.h_hard,
+                                     self.lower, self.upper, sub.mu)
+        self.timings["qp_build_s"] += time.perf_counter() - t1
+        return augmented
+
     def solve(self, sub: ConvexSubproblem, delta: float) -> QPSolution:
         """Solve the subproblem's QP; when the solver fails, ask the fallback solver once."""
         t0 = time.perf_counter()
@@ -294,6 +322,7 @@ class SCP(Optimizer):
         opts = self.options
         merit0 = it.merit(mu)
         failures = 0
+        cuts = 0
         last = None
         while True:
             if time.perf_counter() > deadline:
@@ -329,6 +358,11 @@ class SCP(Optimizer):
                         sol.solve_time, "accept" if accepted else "reject"))
             if accepted:
                 return None, "", candidate, min(delta * opts.trust_expand, opts.trust_region_max), False, last
+            if cuts < _MAX_CUTS:
+                augmented = self._with_cuts(sub, candidate)
+                if augmented is not None:  # the same box again, now steering clear of what the step hit
+                    sub, cuts = augmented, cuts + 1
+                    continue
             delta = _shrunk_trust_region(delta, float(np.abs(x_new - sub.x0).max()), opts.trust_shrink,
                                          opts.trust_region_min)
             if delta < opts.trust_region_min:
