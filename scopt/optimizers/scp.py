@@ -8,6 +8,9 @@ Each convexification linearizes the hinge rows h and equality rows e once and as
 one QP (`ConvexSubproblem`): the costs (plus a proximal term), one slack per row, the
 hard linear rows; across trust-region retries only the box bounds change. A step is
 accepted when the true merit improvement is a fair share of the model's (`accept_ratio`).
+A rejected step's violated rows, linearized at the step, join the QP as cuts before the
+box shrinks (`SCP._with_cuts`): most rejections are a path swung into a contact the
+linearization at the iterate did not have.
 """
 
 from __future__ import annotations
