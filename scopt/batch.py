@@ -25,6 +25,7 @@ Executors:
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 import time
@@ -40,6 +41,12 @@ _MOVEIT_SCENE = re.compile(r"^scene(\d+)\.ya?ml$")
 
 #: a problem still running this long past its own wall-time limit is stopped (s)
 HARD_LIMIT_GRACE = 30.0
+
+#: Ray tasks kept in flight per CPU of the cluster (the running one and the next, queued at the
+#: driver, so no CPU waits for the driver's next submission between problems)
+RAY_TASKS_PER_CPU = 2
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -347,18 +354,23 @@ def _ray_map(jobs, workers, address, runner):
         raise SolverNotFound("the Ray executor needs Ray: pip install 'scopt[ray]'") from None
     address = address or os.environ.get("RAY_ADDRESS")
     started_here = not ray.is_initialized()
+    t0 = time.perf_counter()
     if started_here:
         kwargs = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
         if address:
             ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=workers, **kwargs)
+        else:  # "local": a new instance, even when another cluster runs on this machine (address=None
+            # would join the one /tmp/ray/ray_current_cluster names, and refuse num_cpus)
+            ray.init(address="local", num_cpus=workers, **kwargs)
+    cpus = max(1, int(ray.cluster_resources().get("CPU", workers)))
+    if started_here:
+        logger.info("Ray: %s with %d CPUs in %.1f s", f"connected to {address}" if address else "started a local "
+                    "instance", cpus, time.perf_counter() - t0)
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-    # A sliding window of two tasks per CPU: one running, one queued behind it, so no CPU
-    # waits for the driver's next submission; a task's clock starts at most one task late.
-    window = 2 * max(1, int(ray.cluster_resources().get("CPU", workers)))
+    window = RAY_TASKS_PER_CPU * cpus
     queue = list(jobs)[::-1]
     futures: dict = {}
+    first = None
     try:
         while futures or queue:
             while queue and len(futures) < window:
@@ -373,6 +385,9 @@ def _ray_map(jobs, workers, address, runner):
                 except Exception as exc:  # noqa: BLE001 - a crashed worker is a failed problem
                     kind = "crash" if "Worker" in type(exc).__name__ or "died" in str(exc) else "error"
                     outcome = Failure(job.name, kind, f"{type(exc).__name__}: {_one_line(exc)[:300]}", now - started)
+                if first is None:
+                    first = now
+                    logger.info("Ray: first result %.1f s after the start", now - t0)
                 yield job.name, outcome
             for ref, (job, started) in list(futures.items()):
                 if now - started > _hard_limit(job):
@@ -384,7 +399,9 @@ def _ray_map(jobs, workers, address, runner):
         for ref in futures:
             ray.cancel(ref, force=True)
         if started_here:
+            t1 = time.perf_counter()
             ray.shutdown()
+            logger.info("Ray: shut down in %.1f s", time.perf_counter() - t1)
 
 
 def _ray_task(job, runner):

@@ -143,13 +143,36 @@ def test_bad_options_and_executors_fail_before_anything_runs(tmp_path):
     assert main(["batch", str(SCENES / "lesson_2r.yaml"), "--out", str(tmp_path / "o"), "--set", "seed=-1"]) == 2
 
 
-def test_ray_executor_gives_the_same_trajectories(tmp_path):
+def _crash_on_point_and_report_cache(job):
+    """run_job that crashes its worker on lesson_point and reports, for the others, which worker
+    planned them and how many robot models that worker had parsed before and after."""
+    from scopt import urdf
+
+    before = len(urdf._ROBOT_CACHE)
+    outcome = _crash_on_point(job)
+    outcome.metrics["test_worker"] = (os.getpid(), before, len(urdf._ROBOT_CACHE))
+    return outcome
+
+
+def test_ray_executor_same_trajectories_robot_once_per_worker_crash_recorded(tmp_path, monkeypatch):
     pytest.importorskip("ray", reason="the Ray executor needs pip install 'scopt[ray]'")
-    paths = [SCENES / n for n in ("lesson_2r.yaml", "planar2r_links.yaml")]
-    local = dict(plan_many(paths, workers=1))
-    remote = dict(plan_many(paths, workers=2, executor="ray"))
+    # the runner below must be importable in the Ray workers, which inherit this environment
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(REPO / "tests"), str(REPO),
+                                                                  os.environ.get("PYTHONPATH")])))
+    folder = _copy_scenes(tmp_path / "in", ["lesson_point.yaml", "planar2r_links.yaml"])
+    for copy in ("a", "b", "c", "d"):  # more problems of one robot than there are workers
+        (folder / f"{copy}.yaml").write_text((SCENES / "lesson_2r.yaml").read_text())
+    local = dict(plan_many([folder], workers=1))
+    remote = dict(plan_many([folder], workers=2, executor="ray", runner=_crash_on_point_and_report_cache))
     assert set(local) == set(remote)
-    for name in local:
+    assert isinstance(remote["lesson_point"], Failure) and remote["lesson_point"].kind == "crash", remote["lesson_point"].reason
+    parses, planned = {}, {}
+    for name in set(local) - {"lesson_point"}:
         assert remote[name].success and np.array_equal(local[name].positions, remote[name].positions), name
-    summary = run_batch(paths, tmp_path / "out", workers=2, executor="ray")
-    assert summary["succeeded"] == 2 and (tmp_path / "out" / "planar2r_links.json").is_file()
+        pid, before, after = remote[name].metrics["test_worker"]
+        parses[pid] = parses.get(pid, 0) + (after > before)
+        planned[pid] = planned.get(pid, 0) + 1
+    # planar2r parsed once per worker process, which plans several problems (5 on 2 CPUs)
+    assert max(planned.values()) >= 2 and all(n == 1 for n in parses.values()), (planned, parses)
+    summary = run_batch([folder], tmp_path / "out", workers=2, executor="ray")
+    assert summary["succeeded"] == 6 and (tmp_path / "out" / "planar2r_links.json").is_file()
