@@ -15,12 +15,21 @@ Executors:
   a time; a worker that dies (a segfault in a native library) is replaced and only its
   problem is marked failed. Problem objects reach the workers by fork (Linux), paths as paths.
 - "ray": a Ray cluster (`pip install 'scopt[ray]'`): an existing one at `ray_address` (or
-  `RAY_ADDRESS`, "auto" for the local node's cluster), else a local instance with `workers`
-  CPUs. Problems are shipped as file paths, not pickled `Problem`s: a `Problem` holds FCL
+  `RAY_ADDRESS`, "auto" for the local node's cluster), else a new local instance with
+  `workers` CPUs. Problems are shipped as file paths, not pickled `Problem`s: a `Problem` holds FCL
   objects, which do not pickle, and a path is a few bytes, so every node must see the input
-  files at the same path (a shared filesystem, as Ray expects for data). Each Ray worker
-  process keeps its robot models (the URDF cache of `scopt.urdf`), so a robot is loaded once
-  per worker, not once per problem.
+  files at the same path (a shared filesystem, as Ray expects for data). Each problem is one
+  Ray task (a `Job` of paths and options out, a `Result` of about 9 kB back); Ray reuses its
+  worker processes, and each keeps its robot models (the URDF cache of `scopt.urdf`), so a
+  robot is loaded once per worker, not once per problem.
+
+Where a Ray batch's time goes (measured with `benchmarks/batch.py` on a 2-core machine; the
+phases are logged on the "scopt.batch" logger): per problem, 10-20 ms between a worker's
+tasks; per batch, the workers' start (a new Python importing Ray, scopt and its dependencies,
+3-5 s, which forked process workers do not pay), and, when the batch starts Ray itself, Ray's
+own start-up (its GCS, raylet, dashboard head and agents: 8-15 s before `ray.init` returns)
+and shut-down (1.5 s). So a self-started Ray instance pays off only for long batches; for
+repeated batches start a cluster once (`ray start --head`) and pass its address.
 """
 
 from __future__ import annotations

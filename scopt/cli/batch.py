@@ -59,6 +59,25 @@ class Progress:
         self.stream.flush()
 
 
+class _RayPhases:
+    """Prints the Ray executor's start-up and shut-down times on stderr while a batch runs, so
+    the seconds before the first result (Ray starting, its workers importing) are explained."""
+
+    def __init__(self):
+        import logging
+
+        self.logger = logging.getLogger("scopt.batch")
+        self.handler = logging.StreamHandler(sys.stderr)
+        self.handler.setFormatter(logging.Formatter("batch: %(message)s"))
+        self.level = self.logger.level
+        self.logger.addHandler(self.handler)
+        self.logger.setLevel(logging.INFO)
+
+    def close(self) -> None:
+        self.logger.removeHandler(self.handler)
+        self.logger.setLevel(self.level)
+
+
 def run(args) -> int:
     export_package_path(args)
     from .. import batch
@@ -71,6 +90,7 @@ def run(args) -> int:
     if args.optimizer not in optimizer_names():
         raise UsageError(f"--optimizer {args.optimizer}: expected one of {', '.join(optimizer_names())}")
     progress = None if args.quiet else Progress()
+    phases = _RayPhases() if args.executor == "ray" and not args.quiet else None
     try:
         summary = batch.run_batch(args.inputs, args.out, workers=args.workers, executor=args.executor,
                                   ray_address=args.ray_address, force=args.force, urdf=args.urdf, srdf=args.srdf,
@@ -79,6 +99,9 @@ def run(args) -> int:
         print(f"\nbatch: interrupted; finished problems are kept in {args.out} (run again to resume)",
               file=sys.stderr)
         return 130
+    finally:
+        if phases is not None:
+            phases.close()
     if not args.quiet:
         rate = summary["problems_per_s"]
         print(f"batch: {summary['succeeded']}/{summary['problems']} succeeded, {summary['failed']} failed "
