@@ -27,9 +27,10 @@ Where a Ray batch's time goes (measured with `benchmarks/batch.py` on a 2-core m
 phases are logged on the "scopt.batch" logger): per problem, 10-20 ms between a worker's
 tasks; per batch, the workers' start (a new Python importing Ray, scopt and its dependencies,
 3-5 s, which forked process workers do not pay), and, when the batch starts Ray itself, Ray's
-own start-up (its GCS, raylet, dashboard head and agents: 8-15 s before `ray.init` returns)
-and shut-down (1.5 s). So a self-started Ray instance pays off only for long batches; for
-repeated batches start a cluster once (`ray start --head`) and pass its address.
+own start-up (its GCS, raylet, dashboard head and agents: 9-22 s before `ray.init` returns,
+depending on the load) and shut-down (1.5 s). So a self-started Ray instance pays off only
+for long batches; for repeated batches start a cluster once (`ray start --head`) and pass its
+address.
 """
 
 from __future__ import annotations
