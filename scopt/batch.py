@@ -15,16 +15,27 @@ Executors:
   a time; a worker that dies (a segfault in a native library) is replaced and only its
   problem is marked failed. Problem objects reach the workers by fork (Linux), paths as paths.
 - "ray": a Ray cluster (`pip install 'scopt[ray]'`): an existing one at `ray_address` (or
-  `RAY_ADDRESS`, "auto" for the local node's cluster), else a local instance with `workers`
-  CPUs. Problems are shipped as file paths, not pickled `Problem`s: a `Problem` holds FCL
+  `RAY_ADDRESS`, "auto" for the local node's cluster), else a new local instance with
+  `workers` CPUs. Problems are shipped as file paths, not pickled `Problem`s: a `Problem` holds FCL
   objects, which do not pickle, and a path is a few bytes, so every node must see the input
-  files at the same path (a shared filesystem, as Ray expects for data). Each Ray worker
-  process keeps its robot models (the URDF cache of `scopt.urdf`), so a robot is loaded once
-  per worker, not once per problem.
+  files at the same path (a shared filesystem, as Ray expects for data). Each problem is one
+  Ray task (a `Job` of paths and options out, a `Result` of about 9 kB back); Ray reuses its
+  worker processes, and each keeps its robot models (the URDF cache of `scopt.urdf`), so a
+  robot is loaded once per worker, not once per problem.
+
+Where a Ray batch's time goes (measured with `benchmarks/batch.py` on a 2-core machine; the
+phases are logged on the "scopt.batch" logger): per problem, 10-20 ms between a worker's
+tasks; per batch, the workers' start (a new Python importing Ray, scopt and its dependencies,
+3-5 s, which forked process workers do not pay), and, when the batch starts Ray itself, Ray's
+own start-up (its GCS, raylet, dashboard head and agents: 9-22 s before `ray.init` returns,
+depending on the load) and shut-down (1.5 s). So a self-started Ray instance pays off only
+for long batches; for repeated batches start a cluster once (`ray start --head`) and pass its
+address.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 import time
@@ -40,6 +51,12 @@ _MOVEIT_SCENE = re.compile(r"^scene(\d+)\.ya?ml$")
 
 #: a problem still running this long past its own wall-time limit is stopped (s)
 HARD_LIMIT_GRACE = 30.0
+
+#: Ray tasks kept in flight per CPU of the cluster (the running one and the next, queued at the
+#: driver, so no CPU waits for the driver's next submission between problems)
+RAY_TASKS_PER_CPU = 2
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -347,18 +364,23 @@ def _ray_map(jobs, workers, address, runner):
         raise SolverNotFound("the Ray executor needs Ray: pip install 'scopt[ray]'") from None
     address = address or os.environ.get("RAY_ADDRESS")
     started_here = not ray.is_initialized()
+    t0 = time.perf_counter()
     if started_here:
         kwargs = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
         if address:
             ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=workers, **kwargs)
+        else:  # "local": a new instance, even when another cluster runs on this machine (address=None
+            # would join the one /tmp/ray/ray_current_cluster names, and refuse num_cpus)
+            ray.init(address="local", num_cpus=workers, **kwargs)
+    cpus = max(1, int(ray.cluster_resources().get("CPU", workers)))
+    if started_here:
+        logger.info("Ray: %s with %d CPUs in %.1f s", f"connected to {address}" if address else "started a local "
+                    "instance", cpus, time.perf_counter() - t0)
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-    # A sliding window of two tasks per CPU: one running, one queued behind it, so no CPU
-    # waits for the driver's next submission; a task's clock starts at most one task late.
-    window = 2 * max(1, int(ray.cluster_resources().get("CPU", workers)))
+    window = RAY_TASKS_PER_CPU * cpus
     queue = list(jobs)[::-1]
     futures: dict = {}
+    first = None
     try:
         while futures or queue:
             while queue and len(futures) < window:
@@ -373,6 +395,9 @@ def _ray_map(jobs, workers, address, runner):
                 except Exception as exc:  # noqa: BLE001 - a crashed worker is a failed problem
                     kind = "crash" if "Worker" in type(exc).__name__ or "died" in str(exc) else "error"
                     outcome = Failure(job.name, kind, f"{type(exc).__name__}: {_one_line(exc)[:300]}", now - started)
+                if first is None:
+                    first = now
+                    logger.info("Ray: first result %.1f s after the start", now - t0)
                 yield job.name, outcome
             for ref, (job, started) in list(futures.items()):
                 if now - started > _hard_limit(job):
@@ -384,7 +409,9 @@ def _ray_map(jobs, workers, address, runner):
         for ref in futures:
             ray.cancel(ref, force=True)
         if started_here:
+            t1 = time.perf_counter()
             ray.shutdown()
+            logger.info("Ray: shut down in %.1f s", time.perf_counter() - t1)
 
 
 def _ray_task(job, runner):
