@@ -1,16 +1,18 @@
 """Convex collision pieces of a URDF link's mesh: its hull, or a decomposition, cached on disk.
 
 FCL gives penetration depths only for convex bodies, so every collision mesh becomes convex
-pieces. By default a mesh becomes its convex hull and the hull's protrusion (how far it sticks out
-of the real mesh) is measured and reported (`scopt inspect`). With decomposition on
-(SCOPT_MESH_DECOMPOSITION=on), a mesh whose hull sticks out more than `MAX_PROTRUSION`
-(1 mm) is decomposed with CoACD and every piece is trimmed until no piece sticks out of the
-real mesh by more than 1 mm (the rule of the shipped Panda's link6, `tools/convert_panda.py`).
-It is off by default because it is slow the first time (minutes per mesh: 30 min for the
-UR5 of example-robot-data on a loaded 2-core machine) and multiplies the collision bodies
-(UR5: 62 bodies, 1144 self pairs, against 8 and 28); once cached a load takes 0.2 s. Pieces with more than `MAX_PIECE_VERTICES` vertices are
-simplified to a hull of a subset of their vertices (inside the piece, so never further
-out). The under-coverage (mesh surface left outside every piece) is measured and reported.
+pieces. A mesh whose convex hull sticks out of it by at most `MAX_PROTRUSION` (1 mm) becomes its
+hull. Any other mesh is decomposed (on by default; SCOPT_MESH_DECOMPOSITION=off keeps the hulls):
+CoACD (seeded, concavity threshold in m, at most 8 pieces, on a decimated copy of a large mesh)
+gives the cuts; each piece is rebuilt from the real mesh's surface inside it and trimmed with
+planes until no point of it lies more than 1 mm outside the real mesh, the rule of the shipped
+Panda's link6 (`tools/convert_panda.py`). The rule is measured with exact signed distances
+(libigl: AABB tree, generalised winding number) at the piece's vertices, along its edges every
+0.5 mm and on its faces about every 2 mm²; a piece that still breaks it after a second round of
+cuts is dropped. Pieces with more than `MAX_PIECE_VERTICES` vertices become the hull of a subset
+of their vertices (inside the piece, so never further out). What the pieces leave uncovered
+(mesh surface outside every piece, where a shallow contact can be missed) is measured and
+reported (`MeshConversion.describe`, `scopt inspect`).
 
 Conversions are cached in `cache_dir()` keyed by the mesh file's content, the scale and the
 parameters here, so a second load reads a small file instead of converting again. All
@@ -28,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy import ndimage
 from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection, cKDTree
 
@@ -36,27 +37,25 @@ from scipy.spatial import HalfspaceIntersection, cKDTree
 MAX_PROTRUSION = 1e-3
 #: most vertices of one convex piece (more cost time in every FCL query)
 MAX_PIECE_VERTICES = 200
-#: CoACD settings for the automatic decomposition (CoACD scales the mesh into a unit box,
-#: so `threshold`, the concavity allowed, is relative to the mesh's size); seeded
-COACD_SETTINGS = {"threshold": 0.05, "max_convex_hull": 12, "preprocess_mode": "auto", "preprocess_resolution": 30,
-                  "resolution": 1000, "mcts_nodes": 10, "mcts_iterations": 50, "mcts_max_depth": 2, "pca": False,
-                  "merge": True, "seed": 0}
+#: CoACD settings of the automatic decomposition, seeded. `real_metric`: the concavity `threshold`
+#: is in m (the trimming to MAX_PROTRUSION removes what is left of it, so a coarse threshold
+#: trades coverage for speed and few pieces); `max_convex_hull`: at most that many pieces per mesh
+#: (CoACD merges the closest ones); small `resolution` and MCTS settings keep CoACD to seconds.
+COACD_SETTINGS = {"threshold": 0.01, "real_metric": True, "max_convex_hull": 8, "preprocess_mode": "auto",
+                  "preprocess_resolution": 30, "resolution": 500, "mcts_nodes": 5, "mcts_iterations": 20,
+                  "mcts_max_depth": 1, "pca": False, "merge": True, "seed": 0}
+#: meshes with more triangles are decimated to about this many before CoACD (its run time grows with them)
+MAX_DECOMPOSITION_FACES = 3000
 #: bump when the conversion changes: older cache entries are then not read
-CACHE_VERSION = 1
-VOXEL = 0.5e-3  # m: finest voxel of the inside/outside classification of an open mesh
-MAX_VOXELS_PER_AXIS = 400  # a coarser voxel for large meshes keeps the grid small
-CLOSE = 2  # crack-sealing dilation, voxels
-N_SAMPLES = 20000  # surface samples per piece in the final check
+CACHE_VERSION = 2
+N_SAMPLES = 4000  # surface samples per piece in the last round of cuts
+FINAL_SAMPLES = 20000  # most surface samples of the final protrusion check of one piece
 SNAP = 0.2e-3  # m: vertex snapping radius when simplifying decomposed pieces
-HULL_SAMPLES = 1000  # hull surface samples deciding whether the hull is close enough to the mesh
+EDGE_STEP = 0.5e-3  # m: spacing of the points checked along a piece's edges
+SIGN_WITHIN = 0.5e-3  # m: nearer the surface a point's protrusion is taken as its distance (an upper bound)
 
 
 # --------------------------------------------------------------------------- geometry
-
-
-def _chunk(triangles: int) -> int:
-    """Points per block of a points x triangles computation: about 2 million pairs a block."""
-    return int(max(1, min(256, 2_000_000 // max(1, triangles))))
 
 
 def _closest_on_triangles(p, a, b, c):
@@ -94,6 +93,7 @@ def point_triangle_distance(points, tris, return_closest=False, block=2000, max_
 
     Exact. Only the triangles that can be nearest are evaluated: those whose bounding sphere
     (around the centroid) comes within the distance to the nearest vertex, an upper bound.
+    (A numpy reference; the conversion itself uses libigl's AABB tree, `Original`.)
     """
     points = np.asarray(points, float).reshape(-1, 3)
     tris = np.asarray(tris, float).reshape(-1, 3, 3)
@@ -124,95 +124,93 @@ def point_triangle_distance(points, tris, return_closest=False, block=2000, max_
     return (dist, closest) if return_closest else dist
 
 
-def winding_number(points, tris, chunk=None):
-    """Generalised winding number of a triangle mesh at points (van Oosterom-Strackee)."""
-    points = np.asarray(points, float)
-    chunk = chunk or _chunk(len(tris))
-    out = np.empty(len(points))
-    for s in range(0, len(points), chunk):
-        p = points[s:s + chunk, None, :]
-        a = tris[None, :, 0] - p
-        b = tris[None, :, 1] - p
-        c = tris[None, :, 2] - p
-        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
-        det = (a * np.cross(b, c)).sum(-1)
-        den = la * lb * lc + (a * b).sum(-1) * lc + (b * c).sum(-1) * la + (c * a).sum(-1) * lb
-        out[s:s + chunk] = np.arctan2(det, den).sum(1) / (2 * np.pi)
-    return out
-
-
-class VoxelSolid:
-    """Inside/outside classification of an open triangle soup on a voxel grid."""
-
-    def __init__(self, mesh, h=VOXEL, close=CLOSE):
-        pad = 4 * close + 4
-        self.h = h
-        self.lo = mesh.bounds[0] - pad * h
-        self.shape = np.ceil((mesh.bounds[1] + pad * h - self.lo) / h).astype(int) + 1
-        wall = np.zeros(self.shape, bool)
-        for t in mesh.triangles:  # rasterise by barycentric sampling, spacing < h/3
-            L = max(np.linalg.norm(t[1] - t[0]), np.linalg.norm(t[2] - t[0]), np.linalg.norm(t[2] - t[1]))
-            k = int(np.ceil(L / (h / 3))) + 1
-            i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-            m = i + j <= k
-            p = t[0] + np.outer(i[m] / k, t[1] - t[0]) + np.outer(j[m] / k, t[2] - t[0])
-            idx = np.floor((p - self.lo) / h).astype(int)
-            wall[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-        sealed = ndimage.binary_dilation(wall, iterations=close) if close else wall
-        lab, _ = ndimage.label(~sealed)
-        border = np.unique(np.concatenate([lab[0].ravel(), lab[-1].ravel(), lab[:, 0].ravel(),
-                                           lab[:, -1].ravel(), lab[:, :, 0].ravel(), lab[:, :, -1].ravel()]))
-        outside = np.isin(lab, border[border > 0])
-        if close:
-            outside = ndimage.binary_dilation(outside, iterations=close)
-        self.interior = ~wall & ~outside
-        self.volume = self.interior.sum() * h ** 3
-
-    def inside(self, points):
-        idx = np.floor((np.asarray(points) - self.lo) / self.h).astype(int)
-        ok = ((idx >= 0) & (idx < self.shape)).all(1)
-        idx = np.clip(idx, 0, self.shape - 1)
-        return ok & self.interior[idx[:, 0], idx[:, 1], idx[:, 2]]
-
-
 class Original:
-    """The original collision mesh: surface distance and inside test."""
+    """The original collision mesh: signed distance to its surface (negative inside), m.
+
+    libigl's AABB tree gives the exact distance to the nearest triangle, its fast winding number
+    the side (inside where the generalised winding number is >= 1/2), which also classifies the
+    open triangle soups that many URDF meshes are (.dae exports with cracks)."""
 
     def __init__(self, mesh):
         self.mesh = mesh
         self.tris = mesh.triangles
+        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         self.watertight = bool(mesh.is_watertight and mesh.is_winding_consistent)
-        if self.watertight:
-            self.solid = None
-        else:  # a voxel no finer than VOXEL, and at most MAX_VOXELS_PER_AXIS across
-            self.solid = VoxelSolid(mesh, h=max(VOXEL, float(np.max(mesh.extents)) / MAX_VOXELS_PER_AXIS))
+
+    def signed_distance(self, points, exact_within: float = 0.0) -> tuple:
+        """(signed distance (N,), closest surface points (N, 3)) of points (N, 3), m.
+
+        The distance is exact (libigl's AABB tree); the side is the generalised winding number
+        (libigl's fast winding number), right for overlapping shells and cracked exports alike,
+        where the nearest triangle's normal is not. Points nearer the surface than
+        `exact_within` keep a positive sign (their distance is an upper bound of their protrusion
+        either way), which spares their winding numbers."""
+        import igl
+
+        points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
+        if not len(points):
+            return np.zeros(0), np.zeros((0, 3))
+        sq, face, closest = igl.point_mesh_squared_distance(points, self.vertices, self.faces)
+        d = np.sqrt(np.maximum(sq, 0.0))
+        sign = np.ones(len(points))
+        todo = np.flatnonzero(d > exact_within)
+        if len(todo):
+            wn = igl.fast_winding_number(self.vertices, self.faces, points[todo])
+            sign[todo] = np.where(wn >= 0.5, -1.0, 1.0)
+        return sign * d, np.asarray(closest, float)
 
     def inside(self, points):
-        if self.watertight:
-            return winding_number(points, self.tris) >= 0.5
-        return self.solid.inside(points)
+        return self.signed_distance(points)[0] < 0
 
-    def protrusion(self, points, return_closest=False):
-        """Distance of each point to the original surface if not inside it, else 0."""
-        points = np.asarray(points, float)
-        d = np.zeros(len(points))
-        q = points.copy()
-        out = ~self.inside(points)
-        if out.any():
-            d[out], q[out] = point_triangle_distance(points[out], self.tris, return_closest=True)
+    def protrusion(self, points, return_closest=False, exact_within: float = SIGN_WITHIN):
+        """Distance of each point to the original surface if not inside it, else 0 (m); points
+        nearer the surface than `exact_within` get their distance (an upper bound)."""
+        s, closest = self.signed_distance(points, exact_within=exact_within)
+        d = np.maximum(s, 0.0)
+        q = np.where((s > 0)[:, None], closest, np.asarray(points, float).reshape(-1, 3))
         return (d, q) if return_closest else d
 
 
+def hull_mesh(points) -> trimesh.Trimesh:
+    """The convex hull of points (P, 3) as a closed trimesh with outward faces (scipy's qhull,
+    oriented by its facet normals; no repair pass)."""
+    from scipy.spatial import ConvexHull
+
+    pts = np.asarray(points, float)
+    ch = ConvexHull(pts)
+    used, faces = np.unique(ch.simplices, return_inverse=True)
+    faces = faces.reshape(-1, 3)
+    vertices = pts[used]
+    t = vertices[faces]
+    flip = (np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * ch.equations[:, :3]).sum(1) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
 def planes_of(h):
-    A = h.face_normals.copy()
-    return A, (A * h.triangles[:, 0]).sum(1)
+    """(A (F, 3), b (F,)): the piece h as {x : A x <= b}, one row per non-degenerate face."""
+    A = np.asarray(h.face_normals, float).copy()
+    keep = np.linalg.norm(A, axis=1) > 0.5
+    return A[keep], (A * h.triangles[:, 0]).sum(1)[keep]
 
 
-def contains(h, points, tol=1e-7, chunk=20000):
+def contains(h, points, tol=1e-7, block=32):
+    """Which points (N, 3) lie in the convex hull h (a trimesh), within tol (m). The planes of the
+    largest faces go first, in blocks, and each block tests only the points still inside."""
     A, b = planes_of(h)
-    out = np.empty(len(points), bool)
-    for s in range(0, len(points), chunk):
-        out[s:s + chunk] = (points[s:s + chunk] @ A.T - b <= tol).all(1)
+    area = np.asarray(h.area_faces)[np.linalg.norm(h.face_normals, axis=1) > 0.5]
+    order = np.argsort(-area)
+    A, b = A[order], b[order]
+    points = np.asarray(points, float)
+    lo, hi = h.bounds
+    alive = np.flatnonzero(((points >= lo - tol) & (points <= hi + tol)).all(1))
+    for s in range(0, len(A), block):
+        if not len(alive):
+            break
+        alive = alive[(points[alive] @ A[s:s + block].T - b[s:s + block] <= tol).all(1)]
+    out = np.zeros(len(points), bool)
+    out[alive] = True
     return out
 
 
@@ -230,21 +228,41 @@ def convex_from_halfspaces(A, b):
     except QhullError:  # nearly degenerate input (coplanar faces repeat): dedupe, then joggle
         H = np.unique(np.round(np.c_[A / norm[:, None], -b / norm], 12), axis=0)
         hs = HalfspaceIntersection(H, res.x[:3], qhull_options="QJ")
-    return trimesh.convex.convex_hull(hs.intersections)
+    try:
+        return hull_mesh(hs.intersections)
+    except QhullError:  # flat: no volume left
+        return None
 
 
 def distance_to_union(points, pieces):
-    """Distance from each point to the union of convex pieces (0 inside one)."""
+    """Distance (m) from each point (N, 3) to the union of convex pieces (trimesh hulls; 0 inside one)."""
+    import igl
+
+    points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
     d = np.zeros(len(points))
     out = ~np.any([contains(h, points) for h in pieces], axis=0)
     if out.any():
-        d[out] = np.min([point_triangle_distance(points[out], h.triangles) for h in pieces], axis=0)
+        d[out] = np.sqrt(np.min([igl.point_mesh_squared_distance(
+            points[out], np.ascontiguousarray(h.vertices, dtype=float), np.ascontiguousarray(h.faces, dtype=np.int64))[0]
+            for h in pieces], axis=0))
     return d
 
 
-def sample_piece(h, n, seed):
+def sample_piece(h, n, seed, edge_step: float | None = None):
+    """(points, normals) on the convex piece h: n seeded surface samples, its vertices and, with
+    `edge_step` (m), points along every edge at that spacing (where a cut piece sticks out most)."""
     pts, fid = trimesh.sample.sample_surface(h, n, seed=seed)
-    return np.vstack([pts, h.vertices]), np.vstack([h.face_normals[fid], h.vertex_normals])
+    points, normals = [pts, h.vertices], [h.face_normals[fid], h.vertex_normals]
+    if edge_step:
+        edges, faces = h.face_adjacency_edges, h.face_adjacency
+        a, b = h.vertices[edges[:, 0]], h.vertices[edges[:, 1]]
+        steps = np.clip(np.ceil(np.linalg.norm(b - a, axis=1) / edge_step), 1, 400).astype(int)
+        t = np.concatenate([np.arange(k) / k for k in steps])
+        points.append(np.repeat(a, steps, 0) + t[:, None] * np.repeat(b - a, steps, 0))
+        nrm = h.face_normals[faces[:, 0]] + h.face_normals[faces[:, 1]]
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+        normals.append(np.repeat(nrm, steps, 0))
+    return np.vstack(points), np.vstack(normals)
 
 
 # --------------------------------------------------------------------------
@@ -262,8 +280,8 @@ def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth
     A, b = planes_of(h)
     cut = []
     for it in range(iters):
-        s, sn = sample_piece(h, n, seed=it)
-        d, q = orig.protrusion(s, return_closest=True)
+        s, sn = sample_piece(h, n, seed=it, edge_step=2 * EDGE_STEP)
+        d, q = orig.protrusion(s, return_closest=True, exact_within=0.75 * target)
         done = d.max() <= target or (it > 0 and not cut and d.max() <= limit)
         if done:
             if n >= n_final:
@@ -317,7 +335,7 @@ def snap_vertices(h, r=SNAP):
         nb = tree.query_ball_point(v[i], r)
         keep[nb] = False
         rep.append(v[nb].mean(0))
-    return trimesh.convex.convex_hull(np.array(rep))
+    return hull_mesh(np.array(rep))
 
 
 def bounded_hull(points: np.ndarray, max_vertices: int = MAX_PIECE_VERTICES) -> np.ndarray:
@@ -352,40 +370,67 @@ def bounded_hull(points: np.ndarray, max_vertices: int = MAX_PIECE_VERTICES) -> 
     return verts[chosen]
 
 
-def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_samples: int = 150000,
-              final_samples: int = N_SAMPLES, cut_samples: int = 4000, log=lambda *a: None) -> list:
-    """Convex pieces (trimesh.Trimesh) of `mesh`, none sticking out of it by more than ~0.95 mm.
+def piece_protrusion(orig: Original, piece, seed: int = 0) -> float:
+    """How far (m) the convex piece (a trimesh hull) gets outside the original mesh: the largest
+    protrusion over its vertices, points along its edges every EDGE_STEP and surface samples about
+    one per 2 mm² (at least 2000, at most FINAL_SAMPLES)."""
+    n = int(np.clip(piece.area / 2e-6, 2000, FINAL_SAMPLES))
+    return float(orig.protrusion(sample_piece(piece, n, seed, edge_step=EDGE_STEP)[0]).max())
 
-    1. CoACD (seeded `settings`); 2. each piece replaced by the hull of the original surface
-    (samples and vertices) inside it, which removes CoACD's inflation; 3. remaining
-    protrusions cut off with planes (`cut_protrusions`); 4. vertices closer than SNAP merged
-    when that keeps the piece within the limit; pieces that others cover are dropped.
+
+def coacd_input(mesh, max_faces: int = MAX_DECOMPOSITION_FACES):
+    """The mesh CoACD decomposes: `mesh` itself, or with more than `max_faces` triangles a quadric
+    decimation to about that many (fast-simplification, through trimesh). Only the cut planes come
+    from it: the pieces are rebuilt from, trimmed against and measured on the original mesh."""
+    if len(mesh.faces) <= max_faces:
+        return mesh
+    try:
+        small = mesh.simplify_quadric_decimation(face_count=max_faces)
+    except (ImportError, ValueError):
+        return mesh
+    return small if len(small.faces) and small.volume > 0 else mesh
+
+
+def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_samples: int = 30000,
+              final_samples: int = N_SAMPLES, cut_samples: int = 2000, log=lambda *a: None) -> list:
+    """Convex pieces (trimesh.Trimesh) of `mesh`, none sticking out of it by more than MAX_PROTRUSION.
+
+    1. CoACD (seeded `settings`) on `coacd_input(mesh)`; 2. each piece replaced by the hull of the
+    original surface (samples and vertices) inside it, which removes CoACD's inflation; 3. remaining
+    protrusions cut off with planes (`cut_protrusions`); 4. each piece measured (`piece_protrusion`): one more
+    round of cuts with a lower target when it sticks out more than MAX_PROTRUSION, dropped if it
+    still does; pieces that others cover are dropped.
     """
     import coacd
 
     coacd.set_log_level("error")
-    t0 = time.time()
-    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), **settings)
-    log(f"  coacd: {len(parts)} pieces in {time.time() - t0:.0f} s")
+    t0 = time.perf_counter()
+    work = coacd_input(mesh)
+    parts = coacd.run_coacd(coacd.Mesh(work.vertices, work.faces), **settings)
+    log(f"  coacd: {len(parts)} pieces in {time.perf_counter() - t0:.1f} s ({len(work.faces)} faces)")
     surf = np.vstack([trimesh.sample.sample_surface(mesh, surface_samples, seed=0)[0], mesh.vertices])
     pieces = []
     for k, (v, _) in enumerate(parts):
-        c = trimesh.convex.convex_hull(np.asarray(v))
+        c = hull_mesh(np.asarray(v))
         w = surf[contains(c, surf, tol=1e-6)]
         if len(w) < 4 or np.linalg.matrix_rank(w - w.mean(0), tol=1e-6) < 3:  # no volume
             continue
-        h = trimesh.convex.convex_hull(w)  # step 2: hull of the original surface inside the piece
-        t1 = time.time()
+        h = hull_mesh(w)  # step 2: hull of the original surface inside the piece
+        t1 = time.perf_counter()
         h = cut_protrusions(h, w, orig, n=cut_samples, n_final=final_samples)
-        log(f"  piece {k}: trimmed in {time.time() - t1:.1f} s")
+        if h is not None:
+            h.metadata["protrusion"] = piece_protrusion(orig, h, seed=1000 + k)
+            if h.metadata["protrusion"] > MAX_PROTRUSION:  # the samples of the cuts missed a spot
+                h = cut_protrusions(h, w, orig, target=0.5e-3, limit=0.7e-3, n=final_samples, n_final=final_samples)
+                if h is not None:
+                    h.metadata["protrusion"] = piece_protrusion(orig, h, seed=2000 + k)
+                    if h.metadata["protrusion"] > MAX_PROTRUSION:
+                        h = None
         if h is None:
-            log(f"  piece {k}: vanished")
+            log(f"  piece {k}: dropped (could not be trimmed to {MAX_PROTRUSION * 1e3:g} mm)")
             continue
-        s = snap_vertices(h)
-        if orig.protrusion(sample_piece(s, final_samples, seed=1000 + k)[0]).max() <= 0.95e-3:
-            h = s
         log(f"  piece {k}: coacd {len(c.vertices)} verts {c.volume * 1e6:.1f} cm3 -> "
-            f"{len(h.vertices)} verts {h.volume * 1e6:.1f} cm3")
+            f"{len(h.vertices)} verts {h.volume * 1e6:.1f} cm3 in {time.perf_counter() - t1:.1f} s")
         pieces.append(h)
     # drop pieces whose share of the original surface is covered by the others
     for k in range(len(pieces) - 1, -1, -1):
@@ -454,14 +499,15 @@ def cache_dir() -> Path:
 
 
 def decomposition_enabled() -> bool:
-    """True when the environment variable SCOPT_MESH_DECOMPOSITION is 1, on, yes or true (off by default)."""
-    return os.environ.get("SCOPT_MESH_DECOMPOSITION", "off").strip().lower() in ("1", "on", "yes", "true")
+    """False when the environment variable SCOPT_MESH_DECOMPOSITION is 0, off, no or false (on by default)."""
+    return os.environ.get("SCOPT_MESH_DECOMPOSITION", "on").strip().lower() not in ("0", "off", "no", "false")
 
 
 def _cache_key(content: bytes, scale) -> str:
     params = {"version": CACHE_VERSION, "scale": [round(float(s), 12) for s in scale],
               "decompose": decomposition_enabled(),
-              "max_protrusion": MAX_PROTRUSION, "max_piece_vertices": MAX_PIECE_VERTICES, "coacd": COACD_SETTINGS}
+              "max_protrusion": MAX_PROTRUSION, "max_piece_vertices": MAX_PIECE_VERTICES, "coacd": COACD_SETTINGS,
+              "max_decomposition_faces": MAX_DECOMPOSITION_FACES}
     h = hashlib.sha256(content)
     h.update(json.dumps(params, sort_keys=True).encode())
     return h.hexdigest()
@@ -516,16 +562,23 @@ def convex_pieces(path: str | Path, scale=(1.0, 1.0, 1.0), log=lambda *a: None) 
     return conversion
 
 
-def _hull_protrusion(mesh, hull) -> float:
-    """How far (m) the hull's surface gets from the mesh's surface (sampled): 0 for a convex mesh."""
-    n = int(max(200, min(HULL_SAMPLES, 3e7 // max(1, len(mesh.faces)))))
-    samples = trimesh.sample.sample_surface(hull, n, seed=0)[0]
-    return float(point_triangle_distance(samples, mesh.triangles).max())
+def _hull_protrusion(orig: Original, hull) -> float:
+    """How far (m) the mesh's hull sticks out of the mesh. The hull holds the mesh, so no point of
+    its surface is inside it: the protrusion is the unsigned distance. 2000 samples decide when
+    they find more than MAX_PROTRUSION (the figure is then a lower bound), else the full check."""
+    n = 2000
+    for edge_step in (None, EDGE_STEP):
+        points = sample_piece(hull, n, seed=0, edge_step=edge_step)[0]
+        found = float(orig.signed_distance(points, exact_within=np.inf)[0].max())
+        if found > MAX_PROTRUSION:
+            return found
+        n = int(np.clip(hull.area / 2e-6, 2000, FINAL_SAMPLES))
+    return found
 
 
 def _coverage(mesh, pieces) -> tuple:
     """(max, 99th percentile) distance (m) of mesh surface samples and vertices outside every piece."""
-    points = np.vstack([trimesh.sample.sample_surface(mesh, 5000, seed=3)[0], mesh.vertices])
+    points = np.vstack([trimesh.sample.sample_surface(mesh, 20000, seed=3)[0], mesh.vertices])
     gap = distance_to_union(points, pieces)
     return float(gap.max()), float(np.percentile(gap, 99))
 
@@ -535,22 +588,24 @@ def _convert(mesh, source: str, log) -> MeshConversion:
 
     ConvexMesh.from_points(mesh.vertices)  # ModelError (a ValueError) when the mesh spans no volume
     hull = mesh.convex_hull
-    hull_protrusion = _hull_protrusion(mesh, hull) if len(mesh.faces) else 0.0
-    method, pieces, protrusion = "hull", [hull], hull_protrusion
+    orig = Original(mesh)
+    hull_protrusion = _hull_protrusion(orig, hull) if len(mesh.faces) else 0.0
+    method, pieces = "hull", [hull]
     if hull_protrusion > MAX_PROTRUSION and decomposition_enabled():
         try:
             import coacd  # noqa: F401
         except ImportError:
             log(f"{source}: the convex hull sticks out {hull_protrusion * 1e3:.1f} mm, but CoACD is missing "
-                "(pip install 'scopt[decompose]' or pip install coacd): the hull is used")
+                "(pip install coacd): the hull is used")
         else:
-            orig = Original(mesh)
-            found = decompose(mesh, orig, surface_samples=30000, final_samples=4000, cut_samples=1000, log=log)
+            found = decompose(mesh, orig, log=log)
             if found:
                 method, pieces = "decomposition", found
-                protrusion = max(float(orig.protrusion(sample_piece(p, 8000, seed=77 + k)[0]).max())
-                                 for k, p in enumerate(pieces))
-    bounded = [trimesh.convex.convex_hull(bounded_hull(p.vertices)) for p in pieces]
+    bounded = [hull_mesh(bounded_hull(p.vertices)) for p in pieces]
+    protrusion = hull_protrusion
+    if method == "decomposition":  # a piece cut to its vertex budget lies inside the measured piece
+        protrusion = max(piece_protrusion(orig, b, seed=77 + k) if len(b.vertices) < len(p.vertices)
+                         else p.metadata["protrusion"] for k, (p, b) in enumerate(zip(pieces, bounded)))
     gap, p99 = _coverage(mesh, bounded)
     return MeshConversion(source=source, method=method, pieces=tuple(np.asarray(p.vertices, float) for p in bounded),
                           mesh_vertices=len(mesh.vertices), hull_vertices=len(hull.vertices),

@@ -78,3 +78,61 @@ def test_the_example_robot_data_panda_groups_subgroups_and_default_state():
     bare = scopt.load_robot(urdf, joints=["panda_finger_joint1"], package_path=[ROBOTS_DIR.parent])
     assert bare.fixed_positions["panda_joint4"] == pytest.approx(0.5 * (-3.0718 - 0.0698), abs=1e-4)
     assert bare.fixed_positions["panda_joint1"] == 0.0
+
+
+#: A folded UR5 wrist (rad), found by a seeded search: the forearm's hull swallows wrist_2, the real
+#: meshes are 14 mm apart (the case that refused 4 of 14 MotionBenchMaker UR5 problems).
+FOLDED_WRIST = [1.009, -2.53, -2.209, -3.776, 5.556, -1.695]
+
+
+def _fcl_object(geometry, pose):
+    import fcl
+
+    return fcl.CollisionObject(geometry, fcl.Transform(pose[:3, :3], pose[:3, 3]))
+
+
+def _exact_mesh(path):
+    """The real triangle mesh as an FCL BVH (FCL's exact triangle-triangle distance)."""
+    import fcl
+
+    from scopt.geometry import read_mesh_file
+
+    mesh = read_mesh_file(path, (1.0, 1.0, 1.0))
+    model = fcl.BVHModel()
+    model.beginModel(len(mesh.vertices), len(mesh.faces))
+    model.addSubModel(mesh.vertices, mesh.faces)
+    model.endModel()
+    return model
+
+
+def test_the_folded_ur5_wrist_is_free_with_the_decomposition_as_with_the_real_meshes(monkeypatch):
+    import fcl
+
+    from scopt.geometry import ConvexMesh
+    from scopt.meshes import MAX_PROTRUSION, convex_pieces
+
+    robot = third_party.load("ur5_srdf", ROBOTS_DIR)  # the suite's hulls (decomposition off in conftest)
+    frames = robot.forward_kinematics(np.array([FOLDED_WRIST]))[0]
+    bodies = {b.link: b for b in robot.collision_bodies}
+    pose = {link: frames[robot.link_index(link)] @ bodies[link].origin for link in ("forearm_link", "wrist_2_link")}
+    files = {"forearm_link": "forearm.stl", "wrist_2_link": "wrist2.stl"}
+    folder = ROBOTS_DIR / "ur_description" / "meshes" / "ur5" / "collision"
+    signed = fcl.DistanceRequest(enable_signed_distance=True)
+
+    hulls = fcl.distance(*(_fcl_object(bodies[k].shape.to_fcl(), pose[k]) for k in files), signed, fcl.DistanceResult())
+    assert hulls < -0.005  # the hull model calls it a collision (7.9 mm deep)
+    exact = [_fcl_object(_exact_mesh(folder / f), pose[k]) for k, f in files.items()]
+    assert not fcl.collide(*exact, fcl.CollisionRequest(), fcl.CollisionResult())
+    real = fcl.distance(*exact, fcl.DistanceRequest(), fcl.DistanceResult())
+    assert real > 0.01  # the real meshes are 14 mm apart
+
+    monkeypatch.setenv("SCOPT_MESH_DECOMPOSITION", "on")
+    conversions = {k: convex_pieces(folder / f) for k, f in files.items()}
+    for c in conversions.values():
+        assert c.method == "decomposition" and c.protrusion <= MAX_PROTRUSION, c.describe()
+    pieces = {k: [_fcl_object(ConvexMesh.from_points(v).to_fcl(), pose[k]) for v in c.pieces]
+              for k, c in conversions.items()}
+    nearest = min(fcl.distance(a, b, signed, fcl.DistanceResult())
+                  for a in pieces["forearm_link"] for b in pieces["wrist_2_link"])
+    # free, as the real meshes are, and no nearer than they are less the 1 mm each piece may stick out
+    assert nearest > 0 and nearest >= real - 2 * MAX_PROTRUSION - 1e-6, (nearest, real)

@@ -47,17 +47,26 @@ def collision_model_lines(robot, world) -> list:
                    + ", ".join(f"{name} {d * 1000:.1f} mm" for name, d in static[:3]))
     from ..meshes import MAX_PROTRUSION, decomposition_enabled
 
-    loose = []
+    loose, decomposed = [], []
     for link, conversions in robot.mesh_conversions.items():
         for c in conversions:
             if c.method == "decomposition" or c.simplified:
                 out.append(f"mesh of {link}: {c.describe()}")
-            elif c.method == "hull" and c.hull_protrusion > MAX_PROTRUSION:
+            if c.method == "decomposition":
+                decomposed.append(c)
+            elif c.hull_protrusion > MAX_PROTRUSION:
                 loose.append(f"{link} {c.hull_protrusion * 1000:.1f} mm")
-    if loose and not decomposition_enabled():
+    if decomposed:
+        out.append(f"decomposed meshes: {len(decomposed)} ({sum(len(c.pieces) for c in decomposed)} convex pieces); "
+                   f"at most {max(c.protrusion for c in decomposed) * 1000:.2f} mm outside their meshes; under-coverage "
+                   f"(mesh surface outside every piece, where a shallow contact can be missed): max "
+                   f"{max(c.coverage_gap for c in decomposed) * 1000:.1f} mm, p99 "
+                   f"{max(c.coverage_p99 for c in decomposed) * 1000:.1f} mm")
+    if loose:
+        why = ("SCOPT_MESH_DECOMPOSITION is off" if not decomposition_enabled()
+               else "CoACD found no pieces within 1 mm, or coacd/libigl are missing")
         out.append("convex hulls that stick out of their non-convex meshes (valid states near them may read as "
-                   "collisions): " + ", ".join(loose) + "; SCOPT_MESH_DECOMPOSITION=on decomposes them "
-                   "(slow the first time, cached after; see docs/your_robot.md)")
+                   f"collisions; {why}): " + ", ".join(loose))
     return out
 
 
