@@ -145,18 +145,34 @@ def problems(robot: scopt.Robot, scene: str, count: int, seed: int = 0, walk: in
     return out
 
 
+def mesh_summary(robot: scopt.Robot) -> str:
+    """Decomposed meshes, their worst protrusion and under-coverage (mm), the conversion time (s)."""
+    conversions = [c for cs in robot.mesh_conversions.values() for c in cs]
+    parts = [c for c in conversions if c.method == "decomposition"]
+    if not parts:
+        return f"{len(conversions)} hulls"
+    return (f"{len(parts)}/{len(conversions)} decomposed, protrusion max {max(c.protrusion for c in parts) * 1e3:.2f}, "
+            f"uncovered max {max(c.coverage_gap for c in parts) * 1e3:.1f} p99 {max(c.coverage_p99 for c in parts) * 1e3:.1f}, "
+            f"conversion {sum(c.seconds for c in conversions):.0f} s of CPU per process (cached or not)")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--problems", type=int, default=4, help="problems per robot and scene (default 4)")
     parser.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated (default: all)")
     parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated (default: all)")
+    parser.add_argument("--hulls", action="store_true", help="convex hulls only (SCOPT_MESH_DECOMPOSITION=off)")
     args = parser.parse_args(argv)
+    if args.hulls:
+        import os
+
+        os.environ["SCOPT_MESH_DECOMPOSITION"] = "off"
     robots = robots_dir()
     if robots is None:
         print("example-robot-data is not installed (pip install example-robot-data)", file=sys.stderr)
         return 2
     print(f"{'robot':<10} {'dof':>3} {'load s':>7} {'reach m':>8} {'success':>8} {'line hits':>9} "
-          f"{'median s':>8} {'max s':>6}  clearance min mm")
+          f"{'median s':>8} {'max s':>6} {'bodies':>6}  clearance min mm; meshes", flush=True)
     for name in args.robots.split(","):
         t0 = time.perf_counter()
         robot = load(name, robots)
@@ -178,7 +194,8 @@ def main(argv=None) -> int:
             print(f"{name:<10} no collision-free states found")
             continue
         print(f"{name:<10} {robot.dof:>3} {load_s:>7.2f} {reach(robot):>8.2f} {ok:>4}/{total:<3} {blocked:>9} "
-              f"{statistics.median(times):>8.2f} {max(times):>6.2f}  {min(clearances) if clearances else float('nan'):.1f}")
+              f"{statistics.median(times):>8.2f} {max(times):>6.2f} {len(robot.collision_bodies):>6}  "
+              f"{min(clearances) if clearances else float('nan'):.1f}; {mesh_summary(robot)}", flush=True)
     return 0
 
 

@@ -548,8 +548,7 @@ def convex_pieces(path: str | Path, scale=(1.0, 1.0, 1.0), log=lambda *a: None) 
     from .geometry import read_mesh_file
 
     path = Path(path)
-    content = path.read_bytes()
-    entry = cache_dir() / "meshes" / f"{_cache_key(content, scale)}.npz"
+    entry = _entry(path, scale)
     if entry.is_file():
         found = _read_cache(entry)
         if found is not None:
@@ -560,6 +559,47 @@ def convex_pieces(path: str | Path, scale=(1.0, 1.0, 1.0), log=lambda *a: None) 
     conversion = MeshConversion(**{**asdict(conversion), "seconds": time.perf_counter() - t0})
     _write_cache(entry, conversion)
     return conversion
+
+
+def _entry(path: Path, scale) -> Path:
+    return cache_dir() / "meshes" / f"{_cache_key(path.read_bytes(), scale)}.npz"
+
+
+def _convert_into_cache(item) -> None:
+    """Worker of `prepare`: convert one (path, scale) into the cache; errors are left to the caller's
+    own `convex_pieces`, which raises them with the URDF field."""
+    try:
+        convex_pieces(*item)
+    except Exception:  # noqa: BLE001 - reported again, properly, by the sequential pass
+        pass
+
+
+def prepare(items, workers: int | None = None) -> int:
+    """Convert the meshes of `items` ((path, scale) pairs) that are not in the cache yet, over up to
+    `workers` processes (default: one per CPU), so that the `convex_pieces` calls that follow read
+    the cache. Each mesh's result is the same as converted alone (each is seeded on its own). Uses
+    fork, so only where the platform has it (elsewhere, and for one mesh, nothing is done here).
+    Returns the number of meshes converted."""
+    import multiprocessing
+
+    pending, seen = [], set()
+    for path, scale in items:
+        try:
+            path = Path(path)
+            key = _entry(path, scale)
+        except OSError:
+            continue
+        if key not in seen and not key.is_file():
+            seen.add(key)
+            pending.append((path, tuple(float(s) for s in scale)))
+    workers = min(workers or os.cpu_count() or 1, len(pending))
+    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return 0
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        list(pool.map(_convert_into_cache, pending))
+    return len(pending)
 
 
 def _hull_protrusion(orig: Original, hull) -> float:

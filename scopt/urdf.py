@@ -219,6 +219,29 @@ def _mesh_pieces(attributes: dict, resolve, path: str, field: str) -> tuple:
         raise RobotModelError(f"mesh {mesh_file} is not usable as a convex body: {exc}", path=path, field=field) from None
 
 
+def _prepare_meshes(link_elems: dict, order: list, resolve, path: str) -> None:
+    """Convert the robot's meshes that are not in the cache over the CPUs (`scopt.meshes.prepare`)
+    before the sequential pass reads them; references that do not resolve are left to that pass,
+    which reports them with their field."""
+    from .meshes import prepare
+
+    items = []
+    for lname in order:
+        for ci, ce in enumerate(link_elems[lname].findall("collision")):
+            g = ce.find("geometry")
+            m = g.find("mesh") if g is not None else None
+            if m is None or not m.get("filename"):
+                continue
+            try:
+                mesh_file = Path(resolve(m.get("filename"), f"link[{lname}]/collision[{ci}]/mesh[@filename]"))
+                scale = [float(v) for v in m.get("scale", "1 1 1").split()]
+            except (RobotModelError, SceneError, ValueError):
+                continue
+            if len(scale) == 3 and ROBOTS_DIR.resolve() not in mesh_file.resolve().parents:
+                items.append((mesh_file, scale))
+    prepare(items)
+
+
 def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None,
                package_path=None) -> Robot:
     """Robot from a URDF file (and optionally an SRDF); group, package_path: see `load_robot`."""
@@ -313,6 +336,7 @@ def _parse(urdf_path: str | Path, srdf_path: str | Path | None, package_path) ->
 
     bodies, conversions = [], {}
     resolve = PackageResolver(urdf_path.parent, package_path, source=path)
+    _prepare_meshes(link_elems, order, resolve, path)
     for lname in order:
         for ci, ce in enumerate(link_elems[lname].findall("collision")):
             field = f"link[{lname}]/collision[{ci}]"

@@ -18,8 +18,9 @@ SCENES = REPO / "scenes"
 
 @pytest.fixture(scope="session", autouse=True)
 def _mesh_cache(tmp_path_factory):
-    """Mesh conversions go to a fresh folder (never the user's cache); decomposition is off
-    unless a test turns it on (tests/test_meshes.py): the upstream Panda's link6 would take minutes."""
+    """Mesh conversions go to a fresh folder (never the user's cache). Decomposition, on by default,
+    is off here unless a test turns it on (tests/test_meshes.py, the UR5 wrist test of
+    tests/test_third_party_robots.py): the third-party robots' meshes would take minutes each session."""
     saved = {k: os.environ.get(k) for k in ("SCOPT_CACHE_DIR", "SCOPT_MESH_DECOMPOSITION")}
     os.environ["SCOPT_CACHE_DIR"] = str(tmp_path_factory.mktemp("scopt_cache"))
     os.environ["SCOPT_MESH_DECOMPOSITION"] = "off"
