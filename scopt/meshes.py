@@ -50,7 +50,6 @@ MAX_DECOMPOSITION_FACES = 3000
 CACHE_VERSION = 2
 N_SAMPLES = 4000  # surface samples per piece in the last round of cuts
 FINAL_SAMPLES = 20000  # most surface samples of the final protrusion check of one piece
-SNAP = 0.2e-3  # m: vertex snapping radius when simplifying decomposed pieces
 EDGE_STEP = 0.5e-3  # m: spacing of the points checked along a piece's edges
 SIGN_WITHIN = 0.5e-3  # m: nearer the surface a point's protrusion is taken as its distance (an upper bound)
 
@@ -151,7 +150,7 @@ class Original:
         points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
         if not len(points):
             return np.zeros(0), np.zeros((0, 3))
-        sq, face, closest = igl.point_mesh_squared_distance(points, self.vertices, self.faces)
+        sq, _, closest = igl.point_mesh_squared_distance(points, self.vertices, self.faces)
         d = np.sqrt(np.maximum(sq, 0.0))
         sign = np.ones(len(points))
         todo = np.flatnonzero(d > exact_within)
@@ -321,21 +320,6 @@ def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth
         h = h2
         A, b = planes_of(h)
     return h
-
-
-def snap_vertices(h, r=SNAP):
-    """Hull of the vertices after greedy clustering within radius r."""
-    v = h.vertices
-    tree = cKDTree(v)
-    keep = np.ones(len(v), bool)
-    rep = []
-    for i in range(len(v)):
-        if not keep[i]:
-            continue
-        nb = tree.query_ball_point(v[i], r)
-        keep[nb] = False
-        rep.append(v[nb].mean(0))
-    return hull_mesh(np.array(rep))
 
 
 def bounded_hull(points: np.ndarray, max_vertices: int = MAX_PIECE_VERTICES) -> np.ndarray:
@@ -571,7 +555,7 @@ def _convert_into_cache(item) -> None:
     try:
         convex_pieces(*item)
     except Exception:  # noqa: BLE001 - reported again, properly, by the sequential pass
-        pass
+        return
 
 
 def prepare(items, workers: int | None = None) -> int:
