@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import time
 from dataclasses import asdict, dataclass
@@ -33,10 +34,17 @@ import trimesh
 from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection, cKDTree
 
+_LOG = logging.getLogger(__name__)
+
 #: m: no piece may lie further than this outside the real mesh (and the hull is kept within it)
 MAX_PROTRUSION = 1e-3
 #: most vertices of one convex piece (more cost time in every FCL query)
 MAX_PIECE_VERTICES = 200
+#: m: a decomposition that leaves more of the real surface than this outside every piece is not
+#: used, the hull is kept: the validation certifies against the model, and a real surface
+#: this far outside it could touch an obstacle that the check never sees (the default
+#: safety margin is 1 cm); the hull errs only on the side of false collisions
+MAX_UNCOVERED = 0.01
 #: CoACD settings of the automatic decomposition, seeded. `real_metric`: the concavity `threshold`
 #: is in m (the trimming to MAX_PROTRUSION removes what is left of it, so a coarse threshold
 #: trades coverage for speed and few pieces); `max_convex_hull`: at most that many pieces per mesh
@@ -47,7 +55,7 @@ COACD_SETTINGS = {"threshold": 0.01, "real_metric": True, "max_convex_hull": 8, 
 #: meshes with more triangles are decimated to about this many before CoACD (its run time grows with them)
 MAX_DECOMPOSITION_FACES = 3000
 #: bump when the conversion changes: older cache entries are then not read
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 N_SAMPLES = 4000  # surface samples per piece in the last round of cuts
 FINAL_SAMPLES = 20000  # most surface samples of the final protrusion check of one piece
 EDGE_STEP = 0.5e-3  # m: spacing of the points checked along a piece's edges
@@ -539,6 +547,8 @@ def convex_pieces(path: str | Path, scale=(1.0, 1.0, 1.0), log=lambda *a: None) 
             return found
     t0 = time.perf_counter()
     mesh = read_mesh_file(path, scale)
+    if decomposition_enabled():
+        _LOG.info("converting %s into convex pieces (once: the result is cached in %s)", path, cache_dir())
     conversion = _convert(mesh, str(path), log)
     conversion = MeshConversion(**{**asdict(conversion), "seconds": time.perf_counter() - t0})
     _write_cache(entry, conversion)
@@ -576,6 +586,9 @@ def prepare(items, workers: int | None = None) -> int:
         if key not in seen and not key.is_file():
             seen.add(key)
             pending.append((path, tuple(float(s) for s in scale)))
+    if pending and decomposition_enabled():
+        _LOG.warning("converting %d collision mesh(es) into convex pieces, once (a minute or more for an arm; "
+                     "cached in %s; SCOPT_MESH_DECOMPOSITION=off keeps convex hulls)", len(pending), cache_dir())
     workers = min(workers or os.cpu_count() or 1, len(pending))
     if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return 0
@@ -631,6 +644,15 @@ def _convert(mesh, source: str, log) -> MeshConversion:
         protrusion = max(piece_protrusion(orig, b, seed=77 + k) if len(b.vertices) < len(p.vertices)
                          else p.metadata["protrusion"] for k, (p, b) in enumerate(zip(pieces, bounded)))
     gap, p99 = _coverage(mesh, bounded)
+    if method == "decomposition" and gap > MAX_UNCOVERED:
+        log(f"{source}: the decomposition leaves {gap * 1e3:.1f} mm of the mesh uncovered (more than "
+            f"{MAX_UNCOVERED * 1e3:g} mm): the hull is kept")
+        _LOG.warning("%s: its convex hull sticks out %.1f mm, but a decomposition within %g mm of the mesh "
+                     "leaves up to %.1f mm of it uncovered (more than %g mm): the hull is used, so states "
+                     "near that link may be called collisions", source, hull_protrusion * 1e3,
+                     MAX_PROTRUSION * 1e3, gap * 1e3, MAX_UNCOVERED * 1e3)
+        method, bounded, protrusion = "hull", [hull_mesh(bounded_hull(hull.vertices))], hull_protrusion
+        gap, p99 = _coverage(mesh, bounded)
     return MeshConversion(source=source, method=method, pieces=tuple(np.asarray(p.vertices, float) for p in bounded),
                           mesh_vertices=len(mesh.vertices), hull_vertices=len(hull.vertices),
                           hull_protrusion=hull_protrusion, protrusion=protrusion, coverage_gap=gap,

@@ -133,3 +133,19 @@ def test_large_hulls_are_simplified_inside_the_hull():
     small = trimesh.convex.convex_hull(kept)
     gap = point_triangle_distance(full.vertices, small.triangles)
     assert gap.max() < 0.004 and small.volume > 0.95 * full.volume
+
+
+def test_a_decomposition_that_leaves_too_much_uncovered_gives_way_to_the_hull(tmp_path, monkeypatch, caplog):
+    """The U's pieces leave a few mm of its surface uncovered; with the limit below that, the
+    hull (which covers everything, so errs only towards false collisions) is used and said so."""
+    import scopt.meshes as meshes
+
+    u_mesh().export(tmp_path / "u.stl")
+    monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("SCOPT_MESH_DECOMPOSITION", "on")
+    monkeypatch.setattr(meshes, "MAX_UNCOVERED", 1e-6)
+    with caplog.at_level("WARNING", logger="scopt.meshes"):
+        conversion = convex_pieces(tmp_path / "u.stl")
+    assert conversion.method == "hull" and len(conversion.pieces) == 1
+    assert conversion.coverage_gap < 1e-6 and conversion.protrusion > 0.02  # the hull bridges the notch
+    assert "uncovered" in caplog.text and "u.stl" in caplog.text
