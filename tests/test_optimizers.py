@@ -224,16 +224,20 @@ class DiscClearance(HingePenalty):
         return Linearization(A, self.radius - gap[near] + np.einsum("ij,ij->i", n, q[near]))
 
 
+def _disc_problem(centre):
+    """The point robot with smoothness and a 0.2 m disc at `centre` whose rows reach 2 cm: (problem, options, disc, SCP)."""
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel")
+    disc = DiscClearance(centre=centre, radius=0.2, reach=0.02)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), disc])
+    terms.setup(TrajectoryLayout(M, 2, problem.start, problem.goal))
+    return problem, opts, disc, SCP(problem, terms, opts)
+
+
 def test_a_rejected_steps_violations_become_cuts_that_hold_at_the_iterate():
     """The rows violated at a rejected candidate, linearized there, join the QP: they are
     satisfied at the iterate (no violation it does not have) and violated at the candidate."""
-    problem = free_point_problem()
-    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel")
-    layout = TrajectoryLayout(M, 2, problem.start, problem.goal)
-    disc = DiscClearance(centre=(0.5, 0.3), radius=0.2, reach=0.02)
-    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), disc])
-    terms.setup(layout)
-    scp = SCP(problem, terms, opts)
+    problem, opts, disc, scp = _disc_problem(centre=(0.5, 0.3))
     scp.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
     line = np.linspace(problem.start, problem.goal, M)  # 0.1 m below the disc: no rows at all
     it = scp.evaluate(line)
@@ -255,15 +259,9 @@ def test_a_rejected_steps_violations_become_cuts_that_hold_at_the_iterate():
 def test_scp_steers_around_what_a_rejected_step_hit():
     """The disc is 0.1 m above the straight line and its rows reach 2 cm: the smoothing
     steps of a bent start swing into it unseen; the plan still ends clear of it."""
-    problem = free_point_problem()
-    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel")
-    layout = TrajectoryLayout(M, 2, problem.start, problem.goal)
-    disc = DiscClearance(centre=(0.5, 0.25), radius=0.2, reach=0.02)
-    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), disc])
-    terms.setup(layout)
+    problem, opts, disc, scp = _disc_problem(centre=(0.5, 0.25))
     start = np.linspace(problem.start, problem.goal, M)
     start[1:-1, 1] += 0.5 * np.sin(np.linspace(0, np.pi, M))[1:-1]  # over the disc
-    scp = SCP(problem, terms, opts)
     added = []
     with_cuts = scp._with_cuts
     scp._with_cuts = lambda sub, candidate: added.append(with_cuts(sub, candidate)) or added[-1]
