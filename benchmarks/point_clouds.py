@@ -1,7 +1,8 @@
 """Benchmark: MotionBenchMaker problems planned against simulated depth clouds of their obstacles.
 
     python benchmarks/point_clouds.py [--data ../shared/data/mbm-dev] [--limit N] [--ids 0003,0007]
-                                      [--resolution 0.01] [--noise 0.0] [--fit points] [--json out.json]
+                                      [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
+                                      [--json out.json]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
@@ -9,12 +10,15 @@ For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`,
 pixels, 60 degrees, 1.6 m from the obstacles' centroid on a 100 degree arc facing the robot:
 the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
 undersides of tables are seen) see the obstacles and the robot at its start; the cloud
-(thinned to one point per 5 mm) becomes a `scopt.PointCloud` at `--resolution`, self-filtered
-(1 cm padding) at the start,
-and replaces the primitives. The plan is made against the cloud and checked with the dense
-check against the true primitives. Prints valid % (against the truth), false successes
-(success against the cloud while penetrating the truth by more than the resolution), and
-the median planning time against the primitives in the same run, with their ratio.
+(thinned to one point per 5 mm) gets the unobserved cells within `--unseen` (default one
+cell) of an obstacle cell (`scopt.sensors.unseen_points`; none where the robot stands at
+the start or the goal), becomes a `scopt.PointCloud` at `--resolution` (whole cells by
+default), self-filtered (1 cm padding) at the start, and replaces the primitives. The plan
+is made against the cloud and checked with the dense check against the true primitives.
+Prints valid % (against the truth), false successes (success against the cloud while
+penetrating the truth by more than the resolution), and the median planning time against
+the primitives in the same run, with their ratio, in wall time and in this process's CPU
+time (less disturbed by other jobs on a shared machine).
 """
 
 from __future__ import annotations
@@ -32,25 +36,37 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import scopt  # noqa: E402
-from scopt.point_cloud import PointCloud  # noqa: E402
+from scopt.point_cloud import PointCloud, robot_mask  # noqa: E402
 from scopt.problem import Problem  # noqa: E402
 from scopt.scenes import load_scene  # noqa: E402
-from scopt.sensors import cameras_around, simulate_cloud, thin_cloud  # noqa: E402
+from scopt.sensors import cameras_around, simulate_cloud, thin_cloud, unseen_points  # noqa: E402
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 from mbm import find_problems  # noqa: E402
 
+#: unobserved cells within this many cells (of the resolution) of an observed obstacle cell are occupied
+UNSEEN_CELLS = 1
 
-def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="points", padding=0.01, spacing=0.005,
-                 shadow=0.0, spread=100.0, elevation=(1.3, 0.3, 1.3)) -> PointCloud:
+
+def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
+                 shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3)) -> PointCloud:
     """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
-    self-filtered) as a PointCloud."""
+    self-filtered) as a PointCloud; the unobserved cells within `unseen` (m; default
+    UNSEEN_CELLS cells) of an obstacle cell are occupied too (`scopt.sensors.unseen_points`)."""
+    unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
     frames = problem.robot.kinematics(problem.start[None]).frames[0]
     robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
     centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
     cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
-    points = thin_cloud(simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow), spacing)
+    points, origins = simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow, with_origins=True)
+    points, kept = thin_cloud(points, spacing, return_index=True)
+    if unseen > 0:
+        obstacle = ~robot_mask(problem.robot, problem.start, points, padding)
+        fill = unseen_points(points, origins[kept], resolution, unseen, obstacle)
+        if problem.pose_goal is None:  # an inferred cell never overrules the task: the robot at its goal is free
+            fill = fill[~robot_mask(problem.robot, problem.goal, fill, padding)]
+        points = np.concatenate([points[obstacle], fill])
     return PointCloud(points, resolution, "cloud", fit=fit).without_robot(problem.robot, problem.start, padding)
 
 
@@ -63,18 +79,26 @@ def cloud_problem(problem, cloud: PointCloud) -> Problem:
 def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
-    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow)
+    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen)
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
+    cpu = time.process_time()
     primitive = scopt.plan(truth)
+    primitive_cpu = time.process_time() - cpu
+    cpu = time.process_time()
     result = scopt.plan(sensed)
+    cloud_cpu = time.process_time() - cpu
     check = scopt.validate(truth, result.positions)
     return {
         "scenario": scenario, "problem": scene.stem, "points": len(cloud.points), "boxes": len(cloud.boxes()),
         "cloud_build_s": build_s, "cloud_success": result.success, "cloud_time_s": result.metrics["planning_time_s"],
+        "cloud_cpu_s": cloud_cpu, "cloud_qp_solves": result.metrics.get("qp_solves_all_attempts", 0),
+        "cloud_attempts": result.metrics.get("attempts", 0), "cloud_exact_calls": result.metrics.get("exact_distance_calls", 0),
         "true_valid": bool(result.success and check.valid), "true_min_distance_m": check.min_distance,
         "false_success": bool(result.success and check.min_distance < -args.resolution),
         "primitive_success": primitive.success, "primitive_time_s": primitive.metrics["planning_time_s"],
+        "primitive_cpu_s": primitive_cpu, "primitive_qp_solves": primitive.metrics.get("qp_solves_all_attempts", 0),
+        "primitive_attempts": primitive.metrics.get("attempts", 0),
     }
 
 
@@ -83,23 +107,28 @@ def speed_check(args) -> int:
     problems = find_problems(args.data, ids={"0001"})
     scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
     truth = load_scene(scene, request=request)
-    cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow)
+    cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit)
     rng = np.random.default_rng(0)
     points = cloud.points[rng.choice(len(cloud.points), 100_000, replace=len(cloud.points) < 100_000)]
-    cloud = PointCloud(points, args.resolution, "cloud")
+    cloud = PointCloud(points, args.resolution, "cloud", fit=args.fit)
     sensed = cloud_problem(truth, cloud)
+    cpu = time.process_time()
     primitive = scopt.plan(truth)
+    primitive_cpu, cpu = time.process_time() - cpu, time.process_time()
     result = scopt.plan(sensed)
+    cloud_cpu = time.process_time() - cpu
     ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
     print(f"{scenario}/{scene.stem}: {len(points)} points, {len(cloud.boxes())} boxes; primitives "
           f"{primitive.metrics['planning_time_s']:.2f} s ({primitive.success}), cloud "
-          f"{result.metrics['planning_time_s']:.2f} s ({result.success}), ratio {ratio:.2f} (target <= 3)")
+          f"{result.metrics['planning_time_s']:.2f} s ({result.success}), ratio {ratio:.2f} (target <= 3); "
+          f"CPU {primitive_cpu:.2f} s and {cloud_cpu:.2f} s, ratio {cloud_cpu / primitive_cpu:.2f}")
     return 0
 
 
 def octree_check(args) -> int:
     """fcl.OcTree against the merged boxes: distance queries of the Panda's bodies at 30
-    configurations around the start of box_panda/0001, against that problem's cloud."""
+    configurations around the start of box_panda/0001, against that problem's cloud (the
+    boxes through the world's nearest-box query)."""
     import fcl
 
     from scopt.octomap import encode_octree
@@ -132,7 +161,7 @@ def octree_check(args) -> int:
     print(f"{scenario}/{scene.stem}: {len(cloud.points)} points, {len(cells)} cells, {len(world.obstacles)} boxes; "
           f"octree built in {build_s:.2f} s")
     print(f"fcl.OcTree: {tree_ms:.3f} ms per body query (nearest cell only; -1 and no normal when penetrating)")
-    print(f"boxes     : {boxes_ms:.3f} ms per body query (every box within 5 cm: {len(pairs)} pairs, exact depth)")
+    print(f"boxes     : {boxes_ms:.3f} ms per body query (the nearest box within 5 cm: {len(pairs)} rows, exact depth)")
     return 0
 
 
@@ -143,8 +172,11 @@ def main(argv=None) -> int:
     parser.add_argument("--ids", default=None, help="only these problem numbers, comma-separated")
     parser.add_argument("--resolution", type=float, default=0.01)
     parser.add_argument("--noise", type=float, default=0.0, help="depth noise, standard deviation, m")
-    parser.add_argument("--fit", default="points", choices=("points", "cells"))
+    parser.add_argument("--fit", default="cells", choices=("points", "cells"))
     parser.add_argument("--shadow", type=float, default=0.0, help="occupied depth behind each seen point, m")
+    parser.add_argument("--unseen", type=float, default=None,
+                        help="unobserved space within this of an obstacle cell is occupied, m (default: one cell, the "
+                             "resolution; 0: unobserved space is free)")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")
@@ -177,6 +209,13 @@ def main(argv=None) -> int:
     print(f"median planning time: cloud {t_cloud:.2f} s, primitives {t_prim:.2f} s, ratio {t_cloud / t_prim:.2f} "
           f"(target <= 3); median boxes {np.median([r['boxes'] for r in rows]):.0f}, points "
           f"{np.median([r['points'] for r in rows]):.0f}")
+    c_cloud = np.median([r["cloud_cpu_s"] for r in rows])
+    c_prim = np.median([r["primitive_cpu_s"] for r in rows])
+    ratios = np.array([r["cloud_cpu_s"] / r["primitive_cpu_s"] for r in rows])
+    print(f"median CPU time (this process; robust to other load): cloud {c_cloud:.2f} s, primitives {c_prim:.2f} s, "
+          f"ratio {c_cloud / c_prim:.2f}; per-problem CPU ratio median {np.median(ratios):.2f}, p90 "
+          f"{np.percentile(ratios, 90):.2f}; QP solves median cloud {np.median([r['cloud_qp_solves'] for r in rows]):.0f}, "
+          f"primitives {np.median([r['primitive_qp_solves'] for r in rows]):.0f}")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0

@@ -184,12 +184,9 @@ class CollisionWorld:
         self._body_centre = np.array([b.sphere_center for b in bodies]).reshape(-1, 3)
         self._body_radius = np.array([b.sphere_radius for b in bodies])
         # Obstacles: FCL objects (static) and oriented bounding boxes.
-        self._obs_fcl = []
-        for o in self.obstacles:
-            obj = fcl.CollisionObject(o.shape.to_fcl(), fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
-            self._obs_fcl.append(obj)
+        self._obs_fcl = _FclObjects(self.obstacles)
         self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
-        self._obs_bounds = np.array([o.shape.local_bounds() for o in self.obstacles]).reshape(-1, 2, 3)
+        self._obs_bounds = _local_bounds([o.shape for o in self.obstacles])
         # No ball larger than half an obstacle's thinnest box side fits inside it (`_engulfed`).
         self._obs_inradius = 0.5 * (self._obs_bounds[:, 1] - self._obs_bounds[:, 0]).min(axis=1)
         self._clusters = (self._cluster_obstacles(self._obs_pose, self._obs_bounds)
@@ -198,9 +195,13 @@ class CollisionWorld:
         # joint moves is "static": its distance cannot change, so it is neither optimized nor
         # checked, only reported (`static_distances`).
         moving = {link for link in self.links if robot.moves_with_group(link)}
-        pairs = [(b, oi) for b in self.body_indices for oi, o in enumerate(self.obstacles)
-                 if frozenset((bodies[b].link, o.name)) not in allowed
-                 and frozenset((bodies[b].link, group[oi])) not in allowed]
+        obstacle_names, group_names = np.array(names, dtype=object), np.array(group, dtype=object)
+        pairs = []
+        for b in self.body_indices.tolist():  # an allowed pair names the obstacle or its sensor obstacle
+            link = bodies[b].link
+            blocked = [next(iter(p - {link}), link) for p in allowed if link in p]
+            free = ~(np.isin(obstacle_names, blocked) | np.isin(group_names, blocked)) if blocked else np.ones(len(names), bool)
+            pairs += [(b, oi) for oi in np.nonzero(free)[0].tolist()]
         self.world_pairs = np.array([p for p in pairs if bodies[p[0]].link in moving], dtype=int).reshape(-1, 2)
         #: (body, obstacle) pairs of static links, and (body, body) pairs of two static links
         self.static_world_pairs = np.array([p for p in pairs if bodies[p[0]].link not in moving],
@@ -218,7 +219,8 @@ class CollisionWorld:
         self._hull_excess = np.array([b.shape.hull_excess() for b in bodies])
         # GJK stops within ~1e-5 m on curved shapes; a sphere body against an obstacle with a
         # closed form (`Shape.sphere_distance`) is done exactly.
-        closed_form = np.array([o.shape.sphere_distance(np.zeros(3), 1.0) is not None for o in self.obstacles], bool)
+        closed_form = np.array([g >= 0 or o.shape.sphere_distance(np.zeros(3), 1.0) is not None  # a cloud's boxes have one
+                                for o, g in zip(self.obstacles, self._obs_group)], bool)
         sphere_body = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
         self._analytic = np.zeros((len(bodies), max(1, len(self.obstacles))), dtype=bool)
         self._analytic[:, :len(self.obstacles)] = sphere_body[:, None] & closed_form[None, :]
@@ -233,6 +235,12 @@ class CollisionWorld:
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
                              for b in bodies]
         self.exact_calls = 0  # running count of exact FCL distance calls
+        # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
+        self._cloud = None
+        if self._group_names:
+            from .cloud_collision import CloudQueries
+
+            self._cloud = CloudQueries(self)
 
     def with_obstacles(self, obstacles) -> "CollisionWorld":
         """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
@@ -283,7 +291,12 @@ class CollisionWorld:
         return self.distances_from_frames(frames, query_distance, world, self_collision)
 
     def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True) -> ContactSet:
-        """As `distances`, from precomputed link frames (M, L, 4, 4)."""
+        """As `distances`, from precomputed link frames (M, L, 4, 4).
+
+        A sensor obstacle (point cloud, octree) gives one row per waypoint and body: its
+        nearest box (`scopt.cloud_collision`)."""
+        if self._cloud is not None:
+            return self._cloud.distances(frames, query_distance, world, self_collision)
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
         # python-fcl converts contiguous arrays three times faster than strided views.
@@ -509,7 +522,10 @@ class CollisionWorld:
         ContactSet, its query distance). The swept hull of a body lies within D of the body
         at either end and within D_m of it at the midpoint (D, D_m: largest displacements of
         its hull points), so its distance is at least max(d_k - D, d_{k+1} - D, d_mid - D_m).
+        A sensor obstacle gives one row per segment and body: its nearest box.
         """
+        if self._cloud is not None:
+            return self._cloud.swept(frames, query_distance, discrete, midpoints)
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
         M = poses.shape[0]
@@ -752,7 +768,11 @@ class CollisionWorld:
             centres = self._sphere_centres(poses[None])[0]
             bodies = self.robot.collision_bodies
             found: dict = {}
-            for b, o in self.static_world_pairs:
+            static_pairs = self.static_world_pairs
+            if self._cloud is not None:  # a sensor obstacle: its nearest box to each static body
+                found.update(self._cloud.static_distances(poses, _STATIC_QUERY))
+                static_pairs = static_pairs[self._obs_group[static_pairs[:, 1]] < 0]
+            for b, o in static_pairs:
                 box = self._obs_bounds[o]
                 T = self._obs_pose[o]
                 local = T[:3, :3].T @ (centres[b] - T[:3, 3])
@@ -784,6 +804,42 @@ class CollisionWorld:
         ok = np.ones(len(q), dtype=bool)
         ok[contacts.config[contacts.distance < margin]] = False
         return ok
+
+
+class _FclObjects:
+    """The obstacles' FCL collision objects, each made on first use (a point cloud's thousands
+    of boxes are mostly never near the robot)."""
+
+    __slots__ = ("_obstacles", "_made")
+
+    def __init__(self, obstacles):
+        self._obstacles = obstacles
+        self._made = [None] * len(obstacles)
+
+    def __len__(self) -> int:
+        return len(self._made)
+
+    def __getitem__(self, i):
+        obj = self._made[i]
+        if obj is None:
+            o = self._obstacles[i]
+            obj = self._made[i] = fcl.CollisionObject(o.shape.to_fcl(), fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
+        return obj
+
+
+def _local_bounds(shapes) -> np.ndarray:
+    """`Shape.local_bounds` (S, 2, 3) of many shapes, boxes (a point cloud's) in one go."""
+    from .geometry import Box
+
+    out = np.empty((len(shapes), 2, 3))
+    boxes = [i for i, s in enumerate(shapes) if type(s) is Box]
+    if boxes:
+        half = 0.5 * np.array([shapes[i].size for i in boxes], float)
+        out[boxes, 0], out[boxes, 1] = -half, half
+    for i, s in enumerate(shapes):
+        if type(s) is not Box:
+            out[i] = s.local_bounds()
+    return out
 
 
 def _normals(d, pa, pb, fallback) -> np.ndarray:

@@ -1,16 +1,18 @@
 """Point-cloud obstacles: a sensor's points, voxelized and merged into axis-aligned boxes.
 
-A `PointCloud` becomes ordinary `Box` obstacles (`PointCloud.as_obstacles`), so every query
-of `scopt.collision` (signed distance with real penetration depth, witnesses, normals,
-swept hulls) and the dense validation work on it unchanged. The boxes come from the occupied
-cells of a grid of `resolution` (m): runs of cells along one axis, joined into slabs along a
-second and into blocks along the third (`merge_cells`, the axis order with the fewest boxes).
-Each box covers every point of its cells and lies inside their union: with
-`fit="points"` (the default) a box is the tight bounding box of those points, reaching to a
-cell's wall wherever an occupied neighbour cell lies beyond it (so that the surface between
-two cells' points stays covered), at least `MIN_THICKNESS` thick; with `fit="cells"` it is
-the whole cells (each occupied cell a
-solid cube of the resolution, as an OctoMap treats it).
+A `PointCloud` becomes `Box` obstacles (`PointCloud.as_obstacles`) with real penetration
+depth, witnesses and normals; a `CollisionWorld` queries them as one obstacle, the nearest
+box per robot body (`scopt.cloud_collision`), discrete and swept, and the dense validation
+certifies against every box. The boxes come from the occupied cells of a grid of
+`resolution` (m): runs of cells along one axis, joined into slabs along a second and into
+blocks along the third (`merge_cells`, the axis order with the fewest boxes). Each box
+covers every point of its cells and lies inside their union: with `fit="cells"` (the
+default) it is the whole cells, each occupied cell a solid cube of the resolution, as an
+OctoMap treats it (conservative: the validation certifies against every occupied cell);
+with `fit="points"` a box is the tight bounding box of those points, reaching to a cell's
+wall wherever an occupied neighbour cell lies beyond it (so that the surface between two
+cells' points stays covered), at least `MIN_THICKNESS` thick (for grasps closer to a sensed
+object than a cell).
 
 All lengths are meters; quaternions are (x, y, z, w), ROS order.
 """
@@ -23,7 +25,7 @@ import numpy as np
 
 from .collision import Obstacle
 from .errors import ModelError
-from .geometry import MAX_POSITION, Box, hull_triangles
+from .geometry import MAX_EXTENT, MAX_POSITION, Box, hull_triangles
 
 #: m: thinnest side of a box fitted to its points (a flat patch of points has none)
 MIN_THICKNESS = 0.001
@@ -76,7 +78,7 @@ def merge_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return best
 
 
-def cloud_boxes(points: np.ndarray, resolution: float, fit: str = "points") -> np.ndarray:
+def cloud_boxes(points: np.ndarray, resolution: float, fit: str = "cells") -> np.ndarray:
     """Boxes (B, 2, 3), lowest and highest corner, m, covering every point (P, 3) of a cloud;
     each lies within the union of the occupied cells it was merged from (see the module)."""
     if fit not in FITS:
@@ -181,7 +183,8 @@ def _check_points(points, what: str) -> np.ndarray:
 class PointCloud:
     """An obstacle seen as points: `points` (P, 3), m, in the world frame, or in a sensor's
     frame placed by `sensor_pose` (4, 4) (a camera-frame cloud); `resolution`: grid cell
-    side, m; `fit`: "points" (boxes tight around the points) or "cells" (whole cells).
+    side, m; `fit`: "cells" (whole cells, the default) or "points" (boxes tight around the
+    points).
     Non-finite points (no return) are dropped. Goes wherever an obstacle goes: a
     `CollisionWorld` expands it into its boxes, named "<name>/<k>"."""
 
@@ -189,7 +192,7 @@ class PointCloud:
     resolution: float = 0.01
     name: str = "cloud"
     sensor_pose: np.ndarray | None = None
-    fit: str = "points"
+    fit: str = "cells"
     #: m: default padding of `without_robot` (a scene's `self_filter_padding`)
     padding: float = 0.02
     _boxes: list = field(default_factory=list, repr=False)
@@ -231,13 +234,28 @@ class PointCloud:
 
 
 def boxes_to_obstacles(name: str, boxes: np.ndarray, pose: np.ndarray | None = None) -> list:
-    """Obstacles "<name>/<k>" of axis-aligned boxes (B, 2, 3), m, in a frame placed by `pose` (4, 4)."""
-    T0 = np.eye(4) if pose is None else np.asarray(pose, float)
+    """Obstacles "<name>/<k>" of axis-aligned boxes (B, 2, 3), m, in a frame placed by `pose` (4, 4).
+
+    The boxes are checked together (sizes, positions, the pose) and built without the
+    per-obstacle checks, which cost more than the rest of a 15,000-box cloud's world."""
+    T0 = np.eye(4) if pose is None else rigid_pose(pose, f"sensor obstacle {name!r}: pose")
+    boxes = np.asarray(boxes, float).reshape(-1, 2, 3)
+    size = boxes[:, 1] - boxes[:, 0]
+    centre = (0.5 * (boxes[:, 0] + boxes[:, 1])) @ T0[:3, :3].T + T0[:3, 3]
+    if len(boxes) and not (np.all(np.isfinite(size)) and np.all(size > 0) and size.max() <= MAX_EXTENT):
+        raise ModelError(f"sensor obstacle {name!r}: box sides must be positive and at most {MAX_EXTENT:g} m")
+    if len(boxes) and not (np.all(np.isfinite(centre)) and np.abs(centre).max() <= MAX_POSITION):
+        raise ModelError(f"sensor obstacle {name!r}: a box lies beyond {MAX_POSITION:g} m from the origin")
     out = []
-    for k, (lo, hi) in enumerate(np.asarray(boxes, float)):
+    for k, (side, c) in enumerate(zip(size.tolist(), centre.tolist())):
         T = T0.copy()
-        T[:3, 3] = T0[:3, :3] @ ((lo + hi) / 2) + T0[:3, 3]
-        out.append(Obstacle(f"{name}/{k}", Box(tuple(hi - lo)), T))
+        T[:3, 3] = c
+        box = object.__new__(Box)
+        object.__setattr__(box, "size", tuple(side))
+        obstacle = object.__new__(Obstacle)
+        for attribute, value in (("name", f"{name}/{k}"), ("shape", box), ("pose", T)):
+            object.__setattr__(obstacle, attribute, value)
+        out.append(obstacle)
     return out
 
 

@@ -148,17 +148,19 @@ def shadow_points(points: np.ndarray, origin, depth: float, step: float = 0.005)
     return (points[None] + offsets[:, None, None] * ray[None]).reshape(-1, 3)
 
 
-def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, shadow: float = 0.0) -> np.ndarray:
+def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, shadow: float = 0.0,
+                   with_origins: bool = False):
     """Points (P, 3), world, m, that depth `cameras` see of the shapes ((shape, pose (4, 4))
     pairs): one point per pixel that hits a shape within the camera's range, its depth
     perturbed by Gaussian noise of standard deviation `noise` (m), from a generator seeded
     with `seed`; with `shadow` > 0 (m), also the points that far behind each hit along its
-    ray (`shadow_points`)."""
+    ray (`shadow_points`). With `with_origins`, (points, origins (P, 3)): the position of
+    the camera that saw each point (for `unseen_points`)."""
     if not (np.isfinite(noise) and 0 <= noise <= 0.1):
         raise ModelError(f"depth noise = {noise!r}: expected 0 to 0.1 m")
     rng = np.random.default_rng(seed)
     placed = [(s, np.asarray(T, float)) for s, T in placed_shapes]
-    out = []
+    out, origins = [], []
     for camera in cameras:
         origin = camera.pose[:3, 3]
         directions = camera.ray_directions()
@@ -168,15 +170,85 @@ def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, sh
         if noise > 0:
             d = d + rng.normal(0.0, noise, len(d))
         out.append(shadow_points(origin + directions[seen] * d[:, None], origin, shadow))
-    return np.concatenate(out) if out else np.zeros((0, 3))
+        origins.append(np.broadcast_to(origin, out[-1].shape))
+    points = np.concatenate(out) if out else np.zeros((0, 3))
+    if with_origins:
+        return points, (np.concatenate(origins) if origins else np.zeros((0, 3)))
+    return points
 
 
-def thin_cloud(points: np.ndarray, spacing: float) -> np.ndarray:
+def thin_cloud(points: np.ndarray, spacing: float, return_index: bool = False):
     """One point (the first) of `points` (P, 3) per cell of side `spacing` (m): a cloud of
-    even density, as a sensor driver's voxel filter gives."""
+    even density, as a sensor driver's voxel filter gives. With `return_index`, also the
+    rows kept."""
     cell = np.floor(np.asarray(points, float) / spacing).astype(np.int64)
     _, first = np.unique(cell, axis=0, return_index=True)
-    return points[np.sort(first)]
+    kept = np.sort(first)
+    return (points[kept], kept) if return_index else points[kept]
+
+
+#: most grid cells `unseen_points` works on (a 2.5 m cube at 1 cm)
+MAX_UNSEEN_CELLS = 16_000_000
+
+
+def unseen_points(points, origins, resolution: float, depth: float, occupied=None) -> np.ndarray:
+    """Centres (U, 3), m, of the grid cells (side `resolution`, the cloud's) that no sensor
+    saw and that lie within `depth` (m) of a cell holding an obstacle point: the unobserved
+    space next to what the sensors saw, which may hold more of the same object (the hidden
+    part of a shelf board behind the board above it, the back of a box seen from the front).
+    A conservative planner counts it as occupied: add these points to the cloud.
+
+    points (P, 3), world, m; origins (P, 3) or (3,): the sensor each point came from;
+    occupied (P,) bool: which points are obstacles (default all; a robot's own points carve
+    free space but occupy nothing). A cell is observed free when the segment from a point's
+    sensor to the point crosses it (sampled every half cell, up to half a cell before the
+    point), occupied when it holds an obstacle point, unknown otherwise; space no ray
+    crossed counts as unknown. Unknown space farther than `depth` from every occupied cell
+    (the robot's own shadow, say) is left free, as MoveIt's octomap leaves it."""
+    from scipy.ndimage import distance_transform_edt
+
+    p = np.asarray(points, float).reshape(-1, 3)
+    o = np.broadcast_to(np.asarray(origins, float), p.shape)
+    r = float(resolution)
+    if not (np.isfinite(depth) and 0 <= depth <= 0.5) or not (np.isfinite(r) and r > 0):
+        raise ModelError(f"unseen_points: depth = {depth!r} (0 to 0.5 m) and resolution = {resolution!r} (> 0)")
+    occupied = np.ones(len(p), bool) if occupied is None else np.asarray(occupied, bool)
+    if depth == 0 or not occupied.any():
+        return np.zeros((0, 3))
+    reach = int(np.ceil(depth / r))
+    cells = np.floor(p[occupied] / r).astype(np.int64)
+    base = cells.min(axis=0) - reach - 1
+    shape = cells.max(axis=0) + reach + 2 - base
+    if np.prod(shape) > MAX_UNSEEN_CELLS:
+        raise ModelError(f"unseen_points: the cloud spans {shape.tolist()} cells of {r:g} m; at most "
+                         f"{MAX_UNSEEN_CELLS} (a coarser resolution, or crop the cloud)")
+    occ = np.zeros(shape, bool)
+    occ[tuple((cells - base).T)] = True
+    free = np.zeros(shape, bool)
+    lo, hi = base * r, (base + shape) * r
+    for start in range(0, len(p), 4096):  # segments from the sensor to each point, inside the grid
+        a, b = o[start:start + 4096], p[start:start + 4096]
+        v = b - a
+        length = np.linalg.norm(v, axis=1)
+        u = v / np.maximum(length, 1e-12)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0, t1 = (lo - a) / u, (hi - a) / u
+        t0, t1 = np.where(np.isnan(t0), -np.inf, t0), np.where(np.isnan(t1), np.inf, t1)
+        enter = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
+        leave = np.minimum(np.maximum(t0, t1).min(axis=1), length - 0.5 * r)
+        steps = np.maximum(0, np.ceil((leave - enter) / (0.5 * r)).astype(np.int64))
+        if not steps.sum():
+            continue
+        row = np.repeat(np.arange(len(a)), steps)
+        k = np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps)
+        t = enter[row] + k * (0.5 * r)
+        at = np.floor((a[row] + t[:, None] * u[row]) / r).astype(np.int64) - base
+        inside = np.all((at >= 0) & (at < shape), axis=1)
+        free[tuple(at[inside].T)] = True
+    unknown = ~free & ~occ
+    near = distance_transform_edt(~occ) * r <= depth + 1e-9
+    fill = np.argwhere(unknown & near)
+    return (fill + base + 0.5) * r
 
 
 def cameras_around(target, count: int = 3, distance: float = 1.6, elevation=0.8, facing=(0.0, 0.0, 0.0),

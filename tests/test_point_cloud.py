@@ -204,7 +204,8 @@ def test_native_scene_point_cloud_entry(tmp_path):
     boxes = problem.world.obstacles
     assert len(boxes) > 1 and all(o.name.startswith("sensed/") for o in boxes)
     lo = np.min([o.pose[:3, 3] - np.array(o.shape.size) / 2 for o in boxes], axis=0)
-    np.testing.assert_allclose(lo, [0.5, -0.1, 0.2], atol=MIN_THICKNESS + 1e-9)  # placed by the sensor pose
+    # placed by the sensor pose; whole cells (the default fit) reach down to the grid's cell walls
+    assert np.all(lo <= np.array([0.5, -0.1, 0.2]) + 1e-9) and np.all(lo > np.array([0.5, -0.1, 0.2]) - 0.02 - 1e-9)
     scene["obstacles"][0]["resolution"] = 0.0001
     path.write_text(yaml.safe_dump(scene))
     with pytest.raises(SceneError, match=r"obstacles\[0\]\.resolution"):
@@ -233,7 +234,7 @@ def test_clustered_prefilter_selects_what_the_dense_one_does(tmp_path):
     near = dense < 0.05
     assert near.sum() > 50 and (~near).sum() > 50
     np.testing.assert_array_equal(clustered[near], dense[near])
-    assert np.all(clustered[~near] <= dense[~near])
+    assert np.all(clustered[~near] <= dense[~near] + 1e-12)  # the two transform orders differ in the last bit
     assert np.array_equal(clustered < 0.05, near)
 
 

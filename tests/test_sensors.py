@@ -45,3 +45,35 @@ def test_cameras_around_face_the_robot_and_take_heights():
     xs = [c.pose[0, 3] for c in cams]
     assert all(x < 1.0 for x in xs)  # on the robot's side of the target
     np.testing.assert_allclose([c.pose[2, 3] for c in cams], [1.2, 0.4, 1.2])
+
+
+def test_unseen_cells_next_to_what_a_camera_saw_are_filled_and_observed_free_space_is_not():
+    # One camera sees a box from the -x side: the cells behind the seen faces (inside the box)
+    # and just past the silhouette are unobserved and next to occupied cells; the space
+    # between the camera and the box was seen free; an occluder marked as no obstacle (a
+    # robot) carves but fills nothing of its own.
+    from scopt.sensors import unseen_points
+
+    r = 0.01
+    camera = DepthCamera.looking_at([-1.0, 0.05, 0.3], [0.0, 0.0, 0.0], width=160, height=120)
+    box = (Box((0.2, 0.2, 0.2)), np.eye(4))
+    points, origins = simulate_cloud([box], [camera], with_origins=True)
+    assert np.allclose(origins, camera.pose[:3, 3])
+    fill = unseen_points(points, origins, r, 0.01)
+    cells = {tuple(c) for c in np.floor(points / r).astype(int)}
+    filled = {tuple(c) for c in np.floor(fill / r).astype(int)}
+    assert filled and not (filled & cells)
+    # each filled cell is within one cell of an occupied one
+    occupied = np.array(sorted(cells))
+    assert all(np.abs(occupied - np.array(c)).sum(axis=1).min() <= 1 for c in filled)
+    # the box's inside, one cell behind the seen face x = -0.1, is filled; the space in front is not
+    face = int(np.floor(points[np.abs(points[:, 0] + 0.1) < 1e-9, 0] / r).max())  # the cells of face x = -0.1
+    assert (face, 0, 0) in cells and (face + 1, 0, 0) in filled and (face - 1, 0, 0) not in filled
+    in_front = fill[:, 0] < -0.1 - r
+    assert not np.any(in_front & (np.abs(fill[:, 1]) < 0.08) & (np.abs(fill[:, 2]) < 0.08))
+    # deeper filling reaches further into the hidden inside
+    assert len(unseen_points(points, origins, r, 0.03)) > 2 * len(fill)
+    # points that are no obstacle carve and occupy nothing: no fill at all
+    assert len(unseen_points(points, origins, r, 0.03, occupied=np.zeros(len(points), bool))) == 0
+    with pytest.raises(ModelError, match="depth"):
+        unseen_points(points, origins, r, -0.01)

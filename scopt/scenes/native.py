@@ -414,7 +414,7 @@ class _NativeScene:
                       if "resolution" in value else 0.01)
         if resolution < RESOLUTION_RANGE[0]:
             raise f.error(f"{field}.resolution", f"expected at least {RESOLUTION_RANGE[0]:g} m, got {resolution:g}")
-        fit = f.string(value["fit"], f"{field}.fit") if "fit" in value else "points"
+        fit = f.string(value["fit"], f"{field}.fit") if "fit" in value else "cells"
         if fit not in FITS:
             raise f.error(f"{field}.fit", f"expected one of {', '.join(FITS)}, got {fit!r}")
         padding = (f.number(value["self_filter_padding"], f"{field}.self_filter_padding", nonnegative=True,

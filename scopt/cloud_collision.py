@@ -1,0 +1,634 @@
+"""Distance queries against sensor obstacles (point clouds, octrees): one nearest box per
+robot body and sensor obstacle.
+
+A point cloud is thousands of merged boxes (`scopt.point_cloud`). Treated as that many
+independent obstacles, a body near a sensed surface meets dozens of them, each an exact FCL
+call and a row of the QP, and every query pays for dense (states x bodies x obstacles)
+prefilter arrays (the previous design: 19x the primitives' planning time). Here a sensor
+obstacle is one obstacle, as a primitive is: for each configuration (or swept segment) and
+body the query reports the one box nearest to the body. The distance to a union of boxes is
+the smallest of the boxes' distances (when apart; inside, the deepest box's penetration),
+so that row is the distance to the cloud, with FCL's witnesses and normal as its gradient
+wherever the nearest box stays the same (tests/test_cloud_collision.py checks it against
+every box and by finite differences).
+
+The nearest box is found by branch and bound, per (configuration, body, cloud):
+
+1. candidates: the clusters (`CLUSTER_CELL` cells of the box centres) and then the boxes
+   within the query distance of the body's bounding sphere;
+2. bounds without FCL: below, the separation of the body's 26-DOP (the extent of its hull
+   vertices along 13 fixed axes, one matrix product per body and pose) from the box; above,
+   the distance to the box of the body point attaining that extent;
+3. exact FCL calls: first the candidate of least upper bound, then, lowest lower bound
+   first, every candidate whose bound is below the best distance d found less
+   `NEAREST_TOLERANCE` + `NEAREST_RELATIVE` d (exact near contact, where the QP's hinge
+   acts; looser for the look-ahead rows), and every one not above zero while d is positive,
+   so that the sign is always exact: the dense validation's certificate rests on it.
+
+A swept segment works the same way on the convex hull of the body at both ends, whose 26-DOP
+is the union of the two ends' DOPs, with two more bounds from the discrete rows at the ends
+(the hull lies within the body's motion of either end; the contact normals there are
+separating axes) and two shortcuts: an end's nearest box whose discrete answer is also the
+hull's (`CloudQueries._from_end`) needs no hull, and a hull goes to FCL as the certified
+subset of its points near the box (`CloudQueries._swept_exact`): building FCL's convex costs
+~7 us a point, the distance far less.
+
+Queries without sensor obstacles never come here; the primitive obstacles of a world with
+clouds go through an ordinary `CollisionWorld` of their own (`CloudQueries.base`), so the
+two kinds of obstacle share nothing but the result. All lengths are meters.
+"""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+
+from .errors import ModelError
+from .geometry import Sphere
+
+#: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE d of the true
+#: smallest distance over the boxes (never below it; the sign always exact): exact near
+#: contact, where the hinge of the QP acts, looser for the rows that only look ahead
+NEAREST_TOLERANCE = 1e-4
+NEAREST_RELATIVE = 0.1
+#: m: side of the cells whose boxes (by centre) form one cluster of the prefilter
+CLUSTER_CELL = 0.15
+#: m: a swept hull's FCL object holds its points within this of its nearest point to a box
+SUBSET_BAND = 0.03
+#: hulls of at most this many points go to FCL whole
+SUBSET_MIN = 40
+
+
+def _dop_axes() -> np.ndarray:
+    """The 13 unit axes of a 26-DOP: coordinate axes, face and body diagonals."""
+    a = np.array([(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, -1, 0), (1, 0, 1), (1, 0, -1),
+                  (0, 1, 1), (0, 1, -1), (1, 1, 1), (1, 1, -1), (1, -1, 1), (1, -1, -1)], float)
+    return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+_AXES = _dop_axes()
+_ABS_AXES = np.abs(_AXES)
+
+
+class _Group:
+    """One sensor obstacle's boxes: outer obstacle indices (K,), the frame in which they are
+    axis-aligned (rotation R: local = R^T world), their local corners lo, hi (K, 3), the
+    clusters of the prefilter and which bodies are checked against which box."""
+
+    def __init__(self, world, g: int):
+        idx = np.nonzero(world._obs_group == g)[0]
+        R = world._obs_pose[idx, :3, :3]
+        if not np.allclose(R, R[0], atol=1e-9):
+            raise ModelError(f"sensor obstacle {world._group_names[g]!r}: its boxes must share one frame")
+        self.name = world._group_names[g]
+        self.index = idx
+        self.R = np.ascontiguousarray(R[0])
+        centre = world._obs_pose[idx, :3, 3] @ self.R
+        self.lo = centre + world._obs_bounds[idx, 0]
+        self.hi = centre + world._obs_bounds[idx, 1]
+        self.centre = 0.5 * (self.lo + self.hi)
+        self.half = 0.5 * (self.hi - self.lo)
+        # The boxes' extent along the DOP axes (K, 13): centre . a -+ half . |a|.
+        along = self.centre @ _AXES.T
+        spread = self.half @ _ABS_AXES.T
+        self.low, self.high = along - spread, along + spread
+        key = np.floor(self.centre / CLUSTER_CELL).astype(np.int64)
+        _, cluster = np.unique(key, axis=0, return_inverse=True)
+        cluster = cluster.reshape(-1)
+        self.members = np.argsort(cluster, kind="stable")
+        counts = np.bincount(cluster)
+        self.starts = np.concatenate([[0], np.cumsum(counts)])
+        self.cluster_lo = np.minimum.reduceat(self.lo[self.members], self.starts[:-1], axis=0)
+        self.cluster_hi = np.maximum.reduceat(self.hi[self.members], self.starts[:-1], axis=0)
+        self.all_lo, self.all_hi = self.lo.min(axis=0), self.hi.max(axis=0)
+        # coordinate-major copies: numpy's loops are slow on a last axis of 3
+        self.lo_t, self.hi_t = np.ascontiguousarray(self.lo.T), np.ascontiguousarray(self.hi.T)
+        self.cluster_lo_t, self.cluster_hi_t = np.ascontiguousarray(self.cluster_lo.T), np.ascontiguousarray(self.cluster_hi.T)
+        #: (B, K) whether body b is checked against box k (a moving link, no allowed pair)
+        self.checked = world._pair_id[:, idx] >= 0 if len(world._pair_id) else np.zeros((0, len(idx)), bool)
+        self.bodies = np.nonzero(self.checked.any(axis=1))[0]
+        #: the same for the static pairs (links no planning joint moves: `static_distances`)
+        self.static_checked = np.zeros_like(self.checked)
+        static = world.static_world_pairs[world._obs_group[world.static_world_pairs[:, 1]] == g]
+        self.static_checked[static[:, 0], np.searchsorted(idx, static[:, 1])] = True
+        self.static_bodies = np.nonzero(self.static_checked.any(axis=1))[0]
+
+    def candidates(self, centres, radius, limit):
+        """Boxes that may lie within `limit` (m) of balls (centres (Q, 3) local, radii (Q,)):
+        (query row (C,), box (C,), lower bound on the ball-box distance (C,))."""
+        reach2 = (radius + limit) ** 2
+        out = np.maximum(self.all_lo - centres, 0.0) + np.maximum(centres - self.all_hi, 0.0)
+        near = np.nonzero(np.einsum("qi,qi->q", out, out) < reach2)[0]  # the whole cloud's box first
+        if not len(near):
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+        gap2 = np.zeros((len(near), len(self.cluster_lo)))  # (Q', clusters), axis by axis (numpy is slow on a last axis of 3)
+        for a in range(3):
+            c = centres[near, a][:, None]
+            out = np.maximum(self.cluster_lo_t[a] - c, 0.0)
+            out += np.maximum(c - self.cluster_hi_t[a], 0.0)
+            out *= out
+            gap2 += out
+        q, cl = np.nonzero(gap2 < reach2[near, None])
+        if not len(q):
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+        q = near[q]
+        size = self.starts[cl + 1] - self.starts[cl]
+        k = self.members[np.repeat(self.starts[cl], size) + np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)]
+        q = np.repeat(q, size)
+        gap2 = np.zeros(len(k))
+        for a in range(3):
+            c = centres[q, a]
+            out = np.maximum(self.lo_t[a][k] - c, 0.0)
+            out += np.maximum(c - self.hi_t[a][k], 0.0)
+            gap2 += out * out
+        keep = gap2 < reach2[q]
+        q, k = q[keep], k[keep]
+        return q, k, np.sqrt(gap2[keep]) - radius[q]
+
+
+class CloudQueries:
+    """The queries of a `CollisionWorld` that holds sensor obstacles: its primitives through an
+    ordinary `CollisionWorld` (`base`), its sensor obstacles one nearest box per body each.
+    Results index the outer world's obstacles (every box of every cloud)."""
+
+    def __init__(self, world):
+        from .collision import CollisionWorld
+
+        self.world = world
+        self.prim = np.nonzero(world._obs_group < 0)[0]  # base obstacle -> world obstacle
+        self.to_base = np.full(len(world.obstacles), -1, dtype=int)
+        self.to_base[self.prim] = np.arange(len(self.prim))
+        links, self_collision, allowed = world._settings
+        self.base = CollisionWorld(world.robot, [world.obstacles[i] for i in self.prim], links=links,
+                                   self_collision=self_collision, allowed_pairs=allowed)
+        self.groups = [_Group(world, g) for g in range(len(world._group_names))]
+        bodies = world.robot.collision_bodies
+        self.sphere = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
+        self.nearest_calls = 0  # exact calls made by the cloud queries (also counted in world.exact_calls)
+        self._dop_cache = (None, None)
+
+    # ----------------------------------------------------------------- helpers
+
+    def _from_base(self, c):
+        """A base ContactSet with its obstacles renumbered to the world's."""
+        world_rows = c.obstacle >= 0
+        if world_rows.any():
+            c.obstacle = c.obstacle.copy()
+            c.obstacle[world_rows] = self.prim[c.obstacle[world_rows]]
+        return c
+
+    def _to_base(self, c):
+        """The rows of a world ContactSet that the base world knows (self pairs, primitives),
+        renumbered to the base's obstacles."""
+        world_rows = c.obstacle >= 0
+        keep = ~world_rows
+        keep[world_rows] = self.to_base[c.obstacle[world_rows]] >= 0
+        out = c.select(keep)
+        world_rows = out.obstacle >= 0
+        out.obstacle[world_rows] = self.to_base[out.obstacle[world_rows]]
+        return out
+
+    def _base_call(self, method, *args, **kwargs):
+        before = self.base.exact_calls
+        out = getattr(self.base, method)(*args, **kwargs)
+        self.world.exact_calls += self.base.exact_calls - before
+        return self._from_base(out)
+
+    def _dop(self, grp, poses, m, b):
+        """The 26-DOP of body b[i] at waypoint m[i] in the group's frame: (low, high) (I, 13)
+        and the body points attaining them, (I, 13, 3) each, cloud frame. Computed for every
+        waypoint and checked body at once, and kept for the next query of the same poses (the
+        swept query follows the discrete one)."""
+        key = (id(grp), poses.shape, poses.tobytes())
+        if self._dop_cache[0] != key:
+            self._dop_cache = (key, self._dop_all(grp, poses))
+        low, high, at_low, at_high = self._dop_cache[1]
+        return low[m, b], high[m, b], at_low[m, b], at_high[m, b]
+
+    def _dop_all(self, grp, poses):
+        """(low, high) (M, B, 13) of every checked body (static ones included) at every pose,
+        and the points attaining them (M, B, 13, 3) in the cloud's frame."""
+        W = self.world
+        M, B = poses.shape[:2]
+        low, high = np.zeros((M, B, 13)), np.zeros((M, B, 13))
+        at_low, at_high = np.zeros((M, B, 13, 3)), np.zeros((M, B, 13, 3))
+        A = _AXES @ grp.R.T  # (13, 3): the axes in the world frame, as rows
+        for body in np.union1d(grp.bodies, grp.static_bodies).tolist():
+            T = poses[:, body]  # (M, 4, 4)
+            offset = T[:, :3, 3] @ A.T  # (M, 13)
+            if self.sphere[body]:
+                c = T[:, :3, :3] @ W.robot.collision_bodies[body].sphere_center + T[:, :3, 3]
+                r = W.robot.collision_bodies[body].shape.radius
+                along = c @ A.T
+                low[:, body], high[:, body] = along - r, along + r
+                cl = c @ grp.R
+                at_low[:, body] = cl[:, None] - r * _AXES
+                at_high[:, body] = cl[:, None] + r * _AXES
+                continue
+            V = W._hull_models[body]
+            local_axes = A @ T[:, :3, :3]  # (M, 13, 3): the axes in the body's frame
+            h = local_axes @ V.T  # (M, 13, V)
+            i_low, i_high = h.argmin(axis=2), h.argmax(axis=2)
+            low[:, body] = np.take_along_axis(h, i_low[..., None], 2)[..., 0] + offset
+            high[:, body] = np.take_along_axis(h, i_high[..., None], 2)[..., 0] + offset
+            to_local = np.einsum("ji,mjk->mik", grp.R, T[:, :3, :3])  # R_g^T R_body
+            t_local = T[:, :3, 3] @ grp.R
+            at_low[:, body] = np.einsum("mik,mjk->mji", to_local, V[i_low]) + t_local[:, None]
+            at_high[:, body] = np.einsum("mik,mjk->mji", to_local, V[i_high]) + t_local[:, None]
+        return low, high, at_low, at_high
+
+    @staticmethod
+    def _separation(low, high, at_low, at_high, grp, k):
+        """Bounds (C,) on the signed distance between a convex body of DOP (low, high) (C, 13)
+        and box k (C,). Lower: the largest gap along the axes (negative: the smallest
+        overlap). Upper: the distance to the box of the body point attaining that axis's
+        extent (the body holds it), or minus its depth inside."""
+        above, below = low - grp.high[k], grp.low[k] - high  # (C, 13): body above / below the box
+        j_above, j_below = above.argmax(axis=1), below.argmax(axis=1)
+        r = np.arange(len(k))
+        a, b = above[r, j_above], below[r, j_below]
+        point = np.where((a >= b)[:, None], at_low[r, j_above], at_high[r, j_below])  # (C, 3)
+        lo, hi = grp.lo[k], grp.hi[k]
+        out = np.maximum(lo - point, 0.0) + np.maximum(point - hi, 0.0)
+        outside = np.sqrt(np.einsum("ci,ci->c", out, out))
+        depth = np.minimum(point - lo, hi - point).min(axis=1)
+        return np.maximum(a, b), np.where(outside > 0, outside, -np.maximum(depth, 0.0))
+
+    @staticmethod
+    def _search(key, bound, exact, first=None, limit=np.inf):
+        """Branch and bound over candidates grouped by `key` (C,) with lower bounds `bound`
+        (C,) on their distances: `exact(i)` -> (distance, ...) of candidate i. Per key, the
+        candidates are measured lowest bound first while a bound is below the best distance d
+        found less NEAREST_TOLERANCE + NEAREST_RELATIVE d, or not above zero while d is
+        positive (so that the sign is exact), or below `limit` (the query distance) while d
+        is not (so that every key nearer than the limit is reported); candidates marked
+        `first` (C,) bool go before the others of their key. Returns {key: (distance, i, result)}, each key's nearest."""
+        if not len(key):
+            return {}
+        priority = first
+        order = np.lexsort((bound, key) if priority is None else (bound, ~priority, key))
+        key, bound = key[order], bound[order]
+        starts = np.nonzero(np.r_[True, key[1:] != key[:-1]])[0]
+        ends = np.r_[starts[1:], len(key)]
+        # The least bound of each key's remaining candidates: the bounds themselves, sorted,
+        # but where some go first the suffix minimum.
+        rest = bound.copy()
+        if priority is not None:
+            for a in np.unique(np.searchsorted(starts, np.nonzero(priority[order])[0], side="right") - 1).tolist():
+                j0, j1 = starts[a], ends[a]
+                rest[j0:j1] = np.minimum.accumulate(bound[j0:j1][::-1])[::-1]
+        ptr = starts.copy()
+        best = np.full(len(starts), np.inf)
+        found: dict = {}
+        active = np.arange(len(starts))
+        while len(active):
+            active = active[ptr[active] < ends[active]]
+            lb, b = rest[ptr[active]], best[active]
+            with np.errstate(invalid="ignore"):  # inf - inf before a key's first call
+                below = lb < np.where(np.isinf(b), np.inf, b - NEAREST_TOLERANCE - NEAREST_RELATIVE * np.maximum(b, 0.0))
+            active = active[below | ((b > 0) & (lb <= 0)) | ((b >= limit) & (lb < limit))]
+            for a in active.tolist():
+                i = int(order[ptr[a]])
+                result = exact(i)
+                if result[0] < best[a]:
+                    best[a] = result[0]
+                    found[int(key[ptr[a]])] = (result[0], i, result)
+            ptr[active] += 1
+        return found
+
+    # ----------------------------------------------------------------- discrete
+
+    def distances(self, frames, query_distance, world, self_collision):
+        """`CollisionWorld.distances_from_frames` of the outer world."""
+        from .collision import ContactSet
+
+        base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision)
+        if not world or not self.groups:
+            return base
+        cloud = self._nearest(self.world.body_poses(frames), query_distance)
+        return _concat(base, cloud) if len(cloud) else base if len(base) else ContactSet.empty(False)
+
+    def static_distances(self, poses, query_distance) -> dict:
+        """{pair name: distance} of the static bodies (posed by `poses` (B, 4, 4)) within
+        `query_distance` of a sensor obstacle: its nearest box each."""
+        c = self._nearest(poses[None], query_distance, static=True)
+        W, found = self.world, {}
+        for b, o, d in zip(c.body.tolist(), c.obstacle.tolist(), c.distance.tolist()):
+            name = f"{W.robot.collision_bodies[b].link} - {W.obstacles[o].name} (static)"
+            found[name] = min(found.get(name, np.inf), d)
+        return found
+
+    def _nearest(self, poses, query_distance, static=False):
+        """The nearest box of each cloud to each checked body (with `static`, each static
+        body) at each waypoint, within `query_distance`: a ContactSet."""
+        from .collision import _normals
+
+        W = self.world
+        centres = W._sphere_centres(poses)  # (M, B, 3)
+        rot = np.ascontiguousarray(poses[..., :3, :3])
+        trans = np.ascontiguousarray(poses[..., :3, 3])
+        M, B = poses.shape[:2]
+        rows = []
+        for grp in self.groups:
+            checked, checked_bodies = (grp.static_checked, grp.static_bodies) if static else (grp.checked, grp.bodies)
+            if not len(checked_bodies):
+                continue
+            mb = np.stack(np.meshgrid(np.arange(M), checked_bodies, indexing="ij"), -1).reshape(-1, 2)
+            local = centres[mb[:, 0], mb[:, 1]] @ grp.R
+            q, k, sphere_gap = grp.candidates(local, W._body_radius[mb[:, 1]], query_distance)
+            m, b = mb[q, 0], mb[q, 1]
+            ok = checked[b, k]
+            m, b, k, sphere_gap = m[ok], b[ok], k[ok], sphere_gap[ok]
+            if not len(m):
+                continue
+            # The DOP once per (waypoint, body) with candidates.
+            pair = m * B + b
+            low, high, at_low, at_high = self._dop(grp, poses, m, b)
+            separation, upper = self._separation(low, high, at_low, at_high, grp, k)
+            bound = np.maximum(sphere_gap, separation)
+            keep = bound < query_distance
+            m, b, k, bound, pair, upper = m[keep], b[keep], k[keep], bound[keep], pair[keep], upper[keep]
+            key = pair
+            o = grp.index[k]
+            fits = W._fits_inside(centres[m, b], W._body_radius[b], o)
+            posed = {}
+
+            def exact(i, m=m, b=b, o=o, fits=fits, posed=posed):
+                mi, bi, oi = int(m[i]), int(b[i]), int(o[i])
+                W.exact_calls += 1
+                self.nearest_calls += 1
+                if W._analytic[bi, oi]:
+                    from .collision import _sphere_to_primitive
+                    return _sphere_to_primitive(centres[mi, bi], W._body_radius[bi], W.obstacles[oi].shape, W._obs_pose[oi])
+                if fits[i]:
+                    inside = W._engulfed(centres[mi, bi], W._body_radius[bi], oi)
+                    if inside is not None:
+                        return inside
+                obj = W._body_fcl[bi]
+                if posed.get(bi) != mi:
+                    obj.setRotation(rot[mi, bi])
+                    obj.setTranslation(trans[mi, bi])
+                    posed[bi] = mi
+                result = fcl.DistanceResult()
+                d = fcl.distance(obj, W._obs_fcl[oi], _REQUEST, result)
+                return d, np.array(result.nearest_points[0]), np.array(result.nearest_points[1]), None
+
+            for d, i, (_, pa, pb, n) in self._search(key, bound, exact, _least(key, upper), query_distance).values():
+                if d < query_distance:
+                    rows.append((int(m[i]), int(b[i]), int(o[i]), d, pa, pb, n,
+                                 centres[m[i], b[i]] - W._obs_pose[o[i], :3, 3]))
+        if not rows:
+            from .collision import ContactSet
+            return ContactSet.empty(False)
+        from .collision import ContactSet
+        mm, bb, oo, d, pa, pb, nn, fb = zip(*rows)
+        d, pa, pb = np.array(d, float), np.array(pa, float), np.array(pb, float)
+        n = _normals(d, pa, pb, np.array(fb, float))
+        for i, ni in enumerate(nn):
+            if ni is not None:
+                n[i] = ni
+        return ContactSet(np.array(mm), np.array(bb), np.full(len(d), -1), np.array(oo), d, pa, pb, n,
+                          np.ones(len(d)), pa.copy(), False)
+
+    # ----------------------------------------------------------------- swept
+
+    def swept(self, frames, query_distance, discrete=None, midpoints=None):
+        """`CollisionWorld.swept_distances_from_frames` of the outer world."""
+        base_discrete = None if discrete is None else (self._to_base(discrete[0]), discrete[1])
+        base_mid = None if midpoints is None else (midpoints[0], self._to_base(midpoints[1]), midpoints[2])
+        base = self._base_call("swept_distances_from_frames", frames, query_distance, base_discrete, base_mid)
+        poses = self.world.body_poses(frames)
+        if poses.shape[0] < 2 or not self.groups:
+            return base
+        cloud = self._nearest_swept(poses, query_distance, discrete)
+        return _concat(base, cloud) if len(cloud) else base
+
+    def _nearest_swept(self, poses, query_distance, discrete):
+        """The nearest box of each cloud to each checked body's swept hull on each
+        segment, within `query_distance`: a swept ContactSet."""
+        from .collision import ContactSet, _rows_to_set
+
+        W = self.world
+        centres = W._sphere_centres(poses)
+        M, B = poses.shape[:2]
+        S = M - 1
+        moved = np.abs(poses[1:] - poses[:-1]).max(axis=(2, 3)) >= 1e-12  # (S, B)
+        motion = W._hull_motion(poses[:-1], poses[1:])  # (S, B)
+        rows = []
+        hulls: dict = {}
+        for g, grp in enumerate(self.groups):
+            if not len(grp.bodies):
+                continue
+            sb = np.stack(np.meshgrid(np.arange(S), grp.bodies, indexing="ij"), -1).reshape(-1, 2)
+            s, b = sb[:, 0], sb[:, 1]
+            keep = moved[s, b]
+            lower = np.full(len(s), -np.inf)
+            normals: dict = {}  # (waypoint, body) -> the discrete row's normal
+            at_end: dict = {}  # (waypoint, body, obstacle) -> the discrete row
+            if discrete is not None:  # the hull lies within the body's motion of the body at either end
+                contacts, used_query = discrete
+                mine = contacts.obstacle >= 0
+                mine[mine] = W._obs_group[contacts.obstacle[mine]] == g
+                near = np.full((M, B), used_query)
+                cm, cb, co = contacts.config[mine], contacts.body[mine], contacts.obstacle[mine]
+                np.minimum.at(near, (cm, cb), contacts.distance[mine])
+                for row, key, n, obstacle in zip(np.nonzero(mine)[0].tolist(), zip(cm.tolist(), cb.tolist()),
+                                                 contacts.normal[mine], co.tolist()):
+                    normals[key] = n
+                    at_end[key[0], key[1], obstacle] = row
+                lower = np.maximum(near[s, b], near[s + 1, b]) - motion[s, b] - W._hull_excess[b]
+                keep &= lower < query_distance
+            s, b, lower = s[keep], b[keep], lower[keep]
+            if not len(s):
+                continue
+            mid = 0.5 * (centres[s, b] + centres[s + 1, b])
+            radius = W._body_radius[b] + 0.5 * np.linalg.norm(centres[s + 1, b] - centres[s, b], axis=1)
+            q, k, sphere_gap = grp.candidates(mid @ grp.R, radius, query_distance)
+            s, b, lower = s[q], b[q], lower[q]
+            ok = grp.checked[b, k]
+            s, b, k, sphere_gap, lower = s[ok], b[ok], k[ok], sphere_gap[ok], lower[ok]
+            if not len(s):
+                continue
+            low0, high0, at_low0, at_high0 = self._dop(grp, poses, s, b)
+            low1, high1, at_low1, at_high1 = self._dop(grp, poses, s + 1, b)
+            h_low, h_high = np.minimum(low0, low1), np.maximum(high0, high1)
+            at_low = np.where((low0 <= low1)[..., None], at_low0, at_low1)
+            at_high = np.where((high0 >= high1)[..., None], at_high0, at_high1)
+            separation, upper = self._separation(h_low, h_high, at_low, at_high, grp, k)
+            bound = np.maximum(np.maximum(sphere_gap, lower), separation)
+            if normals:  # a separating axis along the body's contact normals at the ends
+                bound = np.maximum(bound, self._normal_separation(grp, poses, s, b, k, normals))
+            keep = bound < query_distance
+            s, b, k, bound, upper = s[keep], b[keep], k[keep], bound[keep], upper[keep]
+            key = s * B + b
+            o = grp.index[k]
+            # A candidate that is an end's nearest box goes first: its discrete answer may be
+            # the hull's (`_from_end`), and then no hull is built for the others either when
+            # their bounds are no lower.
+            ends_of = [[at_end.get((si, bi, oi)), at_end.get((si + 1, bi, oi))]
+                       for si, bi, oi in zip(s.tolist(), b.tolist(), o.tolist())] if at_end else None
+            first = _least(key, upper)  # and each key's candidate of least upper bound
+            if ends_of is not None:
+                first |= np.array([e[0] is not None or e[1] is not None for e in ends_of], bool)
+
+            def exact(i, s=s, b=b, o=o, k=k, ends_of=ends_of, grp=grp):
+                si, bi, oi = int(s[i]), int(b[i]), int(o[i])
+                if ends_of is not None and (ends_of[i][0] is not None or ends_of[i][1] is not None):
+                    found = self._from_end(poses, si, bi, ends_of[i], discrete[0])
+                    if found is not None:
+                        return found
+                return self._swept_exact(grp, hulls, poses, si, bi, oi, int(k[i]), centres)
+
+            for d, i, (_, pa, pb, n, split) in self._search(key, bound, exact, first, query_distance).values():
+                if d >= query_distance:
+                    continue
+                alpha, w0, w1 = split()
+                rows.append((int(s[i]), int(b[i]), -1, int(o[i]), d, w0, pb, n, alpha, w1))
+        if not rows:
+            return ContactSet.empty(True)
+        return _rows_to_set(rows, swept=True)
+
+    def _normal_separation(self, grp, poses, s, b, k, normals) -> np.ndarray:
+        """Lower bounds (C,) on the distance of the swept hull of body b[i] over segment s[i]
+        to box k[i]: its gap along the body's contact normals with the cloud at the segment's
+        ends (-inf without any)."""
+        W = self.world
+        B = poses.shape[1]
+        uniq, first, inverse = np.unique(s * B + b, return_index=True, return_inverse=True)
+        n = np.full((len(uniq), 2, 3), np.nan)  # each key's normals at the segment's two ends
+        for u, i in enumerate(first.tolist()):
+            for end in (0, 1):
+                found = normals.get((int(s[i]) + end, int(b[i])))
+                if found is not None:
+                    n[u, end] = found
+        has = ~np.isnan(n[..., 0])  # (U, 2)
+        if not has.any():
+            return np.full(len(s), -np.inf)
+        n0 = np.where(has[..., None], n, 0.0)
+        lowest = np.full((len(uniq), 2), -np.inf)  # the hull's lowest point along each normal
+        us, ub = s[first], b[first]
+        for body in np.unique(ub).tolist():
+            rows = np.nonzero(ub == body)[0]
+            T = np.stack([poses[us[rows], body], poses[us[rows] + 1, body]], axis=1)  # (U, 2 poses, 4, 4)
+            along_t = np.einsum("ugi,upi->upg", n0[rows], T[..., :3, 3])  # (U, poses, normals)
+            if self.sphere[body]:
+                c = np.einsum("upij,j->upi", T[..., :3, :3], W.robot.collision_bodies[body].sphere_center) + T[..., :3, 3]
+                low = np.einsum("ugi,upi->upg", n0[rows], c) - W.robot.collision_bodies[body].shape.radius
+            else:
+                local = np.einsum("upji,ugj->upgi", T[..., :3, :3], n0[rows])  # the normals in the body frame
+                low = (local @ W._hull_models[body].T).min(axis=3) + along_t
+            lowest[rows] = low.min(axis=1)
+        nl = n0 @ grp.R  # (U, 2, 3) in the cloud's frame
+        u = inverse.reshape(-1)
+        support = np.einsum("ci,cgi->cg", grp.centre[k], nl[u]) + np.einsum("ci,cgi->cg", grp.half[k], np.abs(nl[u]))
+        gap = np.where(has[u], lowest[u] - support, -np.inf)
+        return gap.max(axis=1)
+
+    def _from_end(self, poses, s, b, rows, contacts):
+        """The swept answer of body b over segment s against a box from that box's discrete
+        row at one end (rows: [row at s or None, row at s + 1 or None] of `contacts`), when
+        it is also the hull's: no point of the body at the other end reaches further along
+        -n than the body at that end (the subset test of `CollisionWorld._swept_exact`, the
+        body at one end being a subset of the hull). Needs a body whose shape is the hull of
+        its points (a polytope; a sphere, whose hull is the capsule). Else None."""
+        W = self.world
+        body = W.robot.collision_bodies[b]
+        if not (self.sphere[b] or body.shape.hull_is_shape):
+            return None
+        T = (poses[s, b], poses[s + 1, b])
+        for side in sorted((side for side in (0, 1) if rows[side] is not None), key=lambda e: contacts.distance[rows[e]]):
+            i = rows[side]
+            n = contacts.normal[i]
+            if self.sphere[b]:
+                heights = [n @ (t[:3, :3] @ body.sphere_center + t[:3, 3]) for t in T]
+                ok = heights[1 - side] >= heights[side] - 1e-9
+            else:
+                V = W._hull_models[b]
+                heights = [(V @ (t[:3, :3].T @ n)).min() + n @ t[:3, 3] for t in T]
+                ok = heights[1 - side] >= heights[side] - 1e-9
+            if not ok:
+                continue
+            pa = contacts.point[i]
+            Ta, Tb = T[side], T[1 - side]
+            there = Tb[:3, :3] @ (Ta[:3, :3].T @ (pa - Ta[:3, 3])) + Tb[:3, 3]
+            w0, w1 = (pa, there) if side == 0 else (there, pa)
+            alpha = 1.0 - side
+            return contacts.distance[i], pa, contacts.other_point[i], n, lambda a=alpha, u=w0, v=w1: (a, u, v)
+        return None
+
+    def _swept_exact(self, grp, hulls, poses, s, b, o, k, centres):
+        """FCL distance (d, pa, pb, normal, hull) of body b's hull over segment s to box o
+        (cloud box k), on a certified subset of the hull's points where one serves.
+
+        The subset holds the hull points within `SUBSET_BAND` of the nearest point to the box
+        (FCL's convex costs ~7 us per point to build, its distance far less). Its answer
+        (d, n) is the whole hull's when no point of the hull reaches further along -n than
+        the subset does (the same support value): the argument of
+        `CollisionWorld._swept_exact`. Otherwise the whole hull answers."""
+        from .collision import _SweptHull
+        from .geometry import fcl_convex_points
+
+        W = self.world
+        entry = hulls.get((s, b))
+        if entry is None:
+            hull = _SweptHull.build(W.robot.collision_bodies[b], W._swept_model(b), poses[s, b], poses[s + 1, b])
+            entry = hulls[s, b] = [hull, None, None]  # hull, subset mask, subset FCL object
+        hull = entry[0]
+        if hull is None:  # a sphere turning about its centre: its discrete rows say it all
+            return np.inf, None, None, None, None
+        fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - W._obs_pose[o, :3, 3]
+        W.exact_calls += 1
+        self.nearest_calls += 1
+        result = fcl.DistanceResult()
+        if hull.capsule is None and len(hull.points) > SUBSET_MIN:
+            if entry[1] is None:
+                local = hull.points @ grp.R
+                outside = np.linalg.norm(local - np.clip(local, grp.lo[k], grp.hi[k]), axis=1)
+                inside = np.minimum((local - grp.lo[k]).min(axis=1), (grp.hi[k] - local).min(axis=1))
+                signed = np.where(outside > 0, outside, -inside)
+                mask = signed <= signed.min() + SUBSET_BAND
+                entry[1] = mask
+                entry[2] = (fcl.CollisionObject(fcl_convex_points(hull.points[mask]), fcl.Transform())
+                            if mask.sum() < 0.75 * len(mask) else None)
+            if entry[2] is not None:
+                d = fcl.distance(entry[2], W._obs_fcl[o], _REQUEST, result)
+                pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+                if np.linalg.norm(pa - pb) > 1e-9:
+                    n = W._normal(d, pa, pb, fallback)
+                    h = hull.points @ n
+                    if h.min() >= h[entry[1]].min() - 1e-9:
+                        return d, pa, pb, n, lambda: hull.split(pa, n)
+                W.exact_calls += 1
+                self.nearest_calls += 1
+                result = fcl.DistanceResult()
+        d = fcl.distance(hull.fcl_object(), W._obs_fcl[o], _REQUEST, result)
+        pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+        n = W._normal(d, pa, pb, fallback)
+        return d, pa, pb, n, lambda: hull.split(pa, n)
+
+
+_REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+
+
+def _least(key, value) -> np.ndarray:
+    """Mask (C,) of each key's candidate of least `value` (C,)."""
+    mask = np.zeros(len(key), dtype=bool)
+    if not len(key):
+        return mask
+    order = np.lexsort((value, key))
+    first = np.r_[True, key[order][1:] != key[order][:-1]]
+    mask[order[first]] = True
+    return mask
+
+
+def _concat(a, b):
+    """Two ContactSets of the same kind, one after the other."""
+    from .collision import ContactSet
+
+    if not len(a):
+        return b
+    if not len(b):
+        return a
+    return ContactSet(*(np.concatenate([getattr(a, f), getattr(b, f)]) for f in
+                        ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal",
+                         "alpha", "point_next")), a.swept)

@@ -1,0 +1,205 @@
+"""The nearest-box queries of sensor obstacles (scopt.cloud_collision) against every box as an
+ordinary obstacle: the same smallest distance (within NEAREST_TOLERANCE, the sign exact),
+discrete and swept; gradients on an arm by finite differences; the dense check's verdict."""
+
+import numpy as np
+import pytest
+from test_point_cloud import box_surface_points
+
+import scopt
+from scopt import CollisionWorld, Obstacle, PointCloud, cloud_collision
+from scopt.cloud_collision import NEAREST_RELATIVE, NEAREST_TOLERANCE
+from scopt.terms import distance_gradients
+
+READY = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return scopt.load_robot("panda")
+
+
+def sensed_cell(seed=0):
+    """A table top, a block on it and a tilted board in front of a Panda, as sampled points."""
+    rng = np.random.default_rng(seed)
+    table = box_surface_points((0.6, 0.8, 0.02), [0.55, 0.0, 0.1], 0.005)
+    block = box_surface_points((0.08, 0.12, 0.2), [0.45, 0.1, 0.22], 0.005)
+    u = np.arange(-0.15, 0.15, 0.005)
+    U, V = np.meshgrid(u, u)
+    board = np.column_stack([U.ravel(), V.ravel(), 0.3 * U.ravel()]) + [0.5, -0.25, 0.35]
+    points = np.concatenate([table, block, board])
+    return points + rng.normal(0, 0.001, points.shape)
+
+
+@pytest.fixture(scope="module")
+def worlds(panda):
+    cloud = PointCloud(sensed_cell(), 0.01, "sensed")
+    world = CollisionWorld(panda, [cloud])
+    every_box = CollisionWorld(panda, [Obstacle(o.name, o.shape, o.pose) for o in world.obstacles])
+    return world, every_box
+
+
+def configurations(n, seed, spread=0.5):
+    rng = np.random.default_rng(seed)
+    return READY + rng.normal(0, spread, (n, 7))
+
+
+def smallest(contacts, keys):
+    """{(config, body): smallest distance} of the world rows of `contacts`."""
+    out = {}
+    for m, b, d, o in zip(contacts.config.tolist(), contacts.body.tolist(), contacts.distance.tolist(),
+                          contacts.obstacle.tolist()):
+        if o >= 0:
+            out[m, b] = min(out.get((m, b), np.inf), d)
+    return {k: out[k] for k in out if keys is None or k in keys}
+
+
+def test_nearest_box_is_the_smallest_distance_over_every_box(worlds):
+    world, every_box = worlds
+    q = configurations(60, 1)
+    query = 0.05
+    nearest = world.distances(q, query_distance=query, self_collision=False)
+    brute = every_box.distances(q, query_distance=query, self_collision=False)
+    got, want = smallest(nearest, None), smallest(brute, None)
+    assert len(want) > 50 and min(want.values()) < 0 < max(want.values())  # near, touching and inside
+    assert set(got) == set(want)
+    for key, d in want.items():  # never below the smallest, within the tolerance above it, the sign exact
+        assert d - 1e-6 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * max(d, 0) + 1e-6
+        assert (got[key] > 0) == (d > 0)
+    # One row per waypoint, body and cloud, where every box gives one per box.
+    assert len(nearest) == len(got) < len(brute) / 3
+
+
+def test_swept_nearest_box_is_the_smallest_swept_distance_over_every_box(worlds):
+    world, every_box = worlds
+    q = configurations(30, 2, spread=0.4)
+    q = np.repeat(q, 2, axis=0)
+    q[1::2] += np.random.default_rng(3).normal(0, 0.08, (30, 7))  # 30 short segments (and 29 long ones)
+    query = 0.03
+    got = smallest(world.swept_distances(q, query), None)
+    want = smallest(every_box.swept_distances(q, query), None)
+    assert len(want) > 20
+    assert set(got) == set(want)
+    for key, d in want.items():  # GJK's tolerance on the hulls: 2e-5 m
+        assert d - 2e-5 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * max(d, 0) + 2e-5
+
+
+def test_nearest_distance_gradient_on_an_arm_matches_finite_differences(worlds, panda, monkeypatch):
+    # The distance to the cloud (the smallest over its boxes, asked exactly: no relative
+    # tolerance) has the reported row's n^T J as its gradient.
+    monkeypatch.setattr(cloud_collision, "NEAREST_RELATIVE", 0.0)
+    world, _ = worlds
+    checked = 0
+    for q in configurations(40, 4, spread=0.4):
+        c = world.distances(q, query_distance=0.05, self_collision=False)
+        if not len(c):
+            continue
+        i = int(np.argmin(c.distance))
+        b = int(c.body[i])
+        link_of = np.array([body.link_index for body in panda.collision_bodies])
+        grad = distance_gradients(panda.kinematics(q[None]), np.zeros(1, int), c.select([i]), link_of)[0]
+
+        def d_of(qq, b=b):
+            cc = world.distances(qq, query_distance=0.2, self_collision=False)
+            return cc.distance[cc.body == b].min()
+
+        eps = 1e-6
+        fd = np.array([(d_of(q + e) - d_of(q - e)) / (2 * eps) for e in np.eye(7) * eps])
+        if np.linalg.norm(fd - grad) > 1e-3 * max(1.0, np.linalg.norm(fd)):
+            # a change of nearest box (or feature) within eps: rare; the next configuration decides
+            continue
+        checked += 1
+    assert checked >= 8
+
+
+def test_swept_nearest_gradient_on_an_arm_matches_finite_differences(worlds, panda, monkeypatch):
+    monkeypatch.setattr(cloud_collision, "NEAREST_RELATIVE", 0.0)
+    world, _ = worlds
+    rng = np.random.default_rng(6)
+    link_of = np.array([body.link_index for body in panda.collision_bodies])
+    checked = tried = 0
+    for q0 in configurations(40, 7, spread=0.4):
+        Q = np.stack([q0, q0 + rng.normal(0, 0.05, 7)])
+        s = world.swept_distances(Q, 0.05)
+        if not len(s):
+            continue
+        tried += 1
+        i = int(np.argmin(s.distance))
+        b = int(s.body[i])
+        kin = panda.kinematics(Q)
+        J0 = kin.point_jacobians(np.array([0]), link_of[[b]], s.point[[i]])[0]
+        J1 = kin.point_jacobians(np.array([1]), link_of[[b]], s.point_next[[i]])[0]
+        grad = np.concatenate([s.alpha[i] * s.normal[i] @ J0, (1 - s.alpha[i]) * s.normal[i] @ J1])
+        direction = rng.normal(size=14)
+        direction /= np.linalg.norm(direction)
+
+        def d_of(QQ, b=b):
+            ss = world.swept_distances(QQ, 0.2)
+            return ss.distance[ss.body == b].min()
+
+        eps = 1e-6
+        fd = (d_of(Q + eps * direction.reshape(2, 7)) - d_of(Q - eps * direction.reshape(2, 7))) / (2 * eps)
+        if abs(fd - grad @ direction) < 2e-3:
+            checked += 1
+    assert tried >= 10 and checked >= 0.7 * tried
+
+
+def test_dense_check_against_a_cloud_agrees_with_every_box(worlds, panda):
+    # The dense check is the certificate behind `success`: through the nearest-box queries it
+    # finds every collision that checking each box does, and the same clearance.
+    world, every_box = worlds
+    rng = np.random.default_rng(8)
+    verdicts = set()
+    for _ in range(6):
+        a, b = READY + rng.normal(0, 0.4, 7), READY + rng.normal(0, 0.4, 7)
+        path = np.linspace(a, b, 12)
+        p_cloud = scopt.Problem(panda, world, a, b)
+        p_boxes = scopt.Problem(panda, every_box, a, b)
+        r_cloud, r_boxes = scopt.validate(p_cloud, path), scopt.validate(p_boxes, path)
+        assert r_cloud.collision_free == r_boxes.collision_free
+        slack = NEAREST_TOLERANCE + NEAREST_RELATIVE * np.maximum(r_boxes.clearance, 0) + 1e-6
+        assert np.all(r_cloud.clearance >= r_boxes.clearance - 1e-6) and np.all(r_cloud.clearance <= r_boxes.clearance + slack)
+        assert (r_cloud.clearance > 0).tolist() == (r_boxes.clearance > 0).tolist()
+        verdicts.add(r_cloud.collision_free)
+    assert verdicts == {True, False}
+
+
+def test_static_link_reports_its_nearest_box_once(panda):
+    # The base (no planning joint moves it) stands 1 cm above a sensed floor: one static row
+    # per link and cloud, the floor's nearest box, not one per box.
+    floor = box_surface_points((0.8, 0.8, 0.01), [0.0, 0.0, -0.015], 0.005)
+    world = CollisionWorld(panda, [PointCloud(floor, 0.01, "floor")])
+    static = world.static_distances()
+    base = [(name, d) for name, d in static if name.startswith("panda_link0 - floor/")]
+    assert len(base) == 1
+    every_box = CollisionWorld(panda, [Obstacle(o.name, o.shape, o.pose) for o in world.obstacles])
+    want = min(d for name, d in every_box.static_distances() if name.startswith("panda_link0 - "))
+    assert want - 1e-6 <= base[0][1] <= want + NEAREST_TOLERANCE + NEAREST_RELATIVE * want + 1e-6
+
+
+def test_dense_check_against_a_cloud_is_conservative_against_its_cells(panda):
+    # The certificate treats every occupied cell as a solid cube (fit "cells", the default):
+    # checked against each cell as a cube of its own, the verdicts are the same along every
+    # path, and the clearance is the same wherever the robot is clear of them (the merged
+    # boxes are exactly the cells' union).
+    points = sensed_cell(9)
+    r = 0.02  # coarse, to keep the cube-by-cube world small
+    world = CollisionWorld(panda, [PointCloud(points, r, "sensed")])
+    cells = np.unique(np.floor(points / r).astype(int), axis=0)
+    cubes = CollisionWorld(panda, [Obstacle.at(f"cell{i}", scopt.Box((r, r, r)), (c + 0.5) * r) for i, c in enumerate(cells)])
+    volume = sum(np.prod(o.shape.size) for o in world.obstacles)
+    assert volume == pytest.approx(len(cells) * r ** 3)  # the boxes are the cells, nothing more or less
+    rng = np.random.default_rng(10)
+    verdicts = set()
+    for _ in range(6):
+        a, b = READY + rng.normal(0, 0.4, 7), READY + rng.normal(0, 0.4, 7)
+        path = np.linspace(a, b, 12)
+        r_cloud = scopt.validate(scopt.Problem(panda, world, a, b), path)
+        r_cubes = scopt.validate(scopt.Problem(panda, cubes, a, b), path)
+        assert r_cloud.collision_free == r_cubes.collision_free
+        assert (r_cloud.clearance > 0).tolist() == (r_cubes.clearance > 0).tolist()
+        clear = r_cubes.clearance > 0
+        slack = NEAREST_TOLERANCE + NEAREST_RELATIVE * r_cubes.clearance[clear] + 1e-6
+        assert np.all(np.abs(r_cloud.clearance[clear] - r_cubes.clearance[clear]) <= slack)
+        verdicts.add(r_cloud.collision_free)
+    assert verdicts == {True, False}
