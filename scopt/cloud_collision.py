@@ -43,8 +43,10 @@ from __future__ import annotations
 import fcl
 import numpy as np
 
+from .collision import (_REQUEST, _SWEPT_CERTIFICATE, CollisionWorld, ContactSet, _carried, _normals, _rows_to_set,
+                        _sphere_to_primitive, _SweptHull)
 from .errors import ModelError
-from .geometry import Sphere
+from .geometry import Sphere, fcl_convex_points
 
 #: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE d of the true
 #: smallest distance over the boxes (never below it; the sign always exact): exact near
@@ -152,7 +154,6 @@ class CloudQueries:
     Results index the outer world's obstacles (every box of every cloud)."""
 
     def __init__(self, world):
-        from .collision import CollisionWorld
 
         self.world = world
         self.prim = np.nonzero(world._obs_group < 0)[0]  # base obstacle -> world obstacle
@@ -300,7 +301,6 @@ class CloudQueries:
 
     def distances(self, frames, query_distance, world, self_collision):
         """`CollisionWorld.distances_from_frames` of the outer world."""
-        from .collision import ContactSet
 
         base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision)
         if not world or not self.groups:
@@ -321,7 +321,6 @@ class CloudQueries:
     def _nearest(self, poses, query_distance, static=False):
         """The nearest box of each cloud to each checked body (with `static`, each static
         body) at each waypoint, within `query_distance`: a ContactSet."""
-        from .collision import _normals
 
         W = self.world
         centres = W._sphere_centres(poses)  # (M, B, 3)
@@ -358,7 +357,6 @@ class CloudQueries:
                 W.exact_calls += 1
                 self.nearest_calls += 1
                 if W._analytic[bi, oi]:
-                    from .collision import _sphere_to_primitive
                     return _sphere_to_primitive(centres[mi, bi], W._body_radius[bi], W.obstacles[oi].shape, W._obs_pose[oi])
                 if fits[i]:
                     inside = W._engulfed(centres[mi, bi], W._body_radius[bi], oi)
@@ -378,9 +376,7 @@ class CloudQueries:
                     rows.append((int(m[i]), int(b[i]), int(o[i]), d, pa, pb, n,
                                  centres[m[i], b[i]] - W._obs_pose[o[i], :3, 3]))
         if not rows:
-            from .collision import ContactSet
             return ContactSet.empty(False)
-        from .collision import ContactSet
         mm, bb, oo, d, pa, pb, nn, fb = zip(*rows)
         d, pa, pb = np.array(d, float), np.array(pa, float), np.array(pb, float)
         n = _normals(d, pa, pb, np.array(fb, float))
@@ -406,7 +402,6 @@ class CloudQueries:
     def _nearest_swept(self, poses, query_distance, discrete):
         """The nearest box of each cloud to each checked body's swept hull on each
         segment, within `query_distance`: a swept ContactSet."""
-        from .collision import ContactSet, _rows_to_set
 
         W = self.world
         centres = W._sphere_centres(poses)
@@ -528,8 +523,8 @@ class CloudQueries:
         """The swept answer of body b over segment s against a box from that box's discrete
         row at one end (rows: [row at s or None, row at s + 1 or None] of `contacts`), when
         it is also the hull's: no point of the body at the other end reaches further along
-        -n than the body at that end (the subset test of `CollisionWorld._swept_exact`, the
-        body at one end being a subset of the hull). Needs a body whose shape is the hull of
+        -n than the body at that end (the subset test of `CollisionWorld._contact_certificates`,
+        the body at one end being a subset of the hull). Needs a body whose shape is the hull of
         its points (a polytope; a sphere, whose hull is the capsule). Else None."""
         W = self.world
         body = W.robot.collision_bodies[b]
@@ -541,16 +536,15 @@ class CloudQueries:
             n = contacts.normal[i]
             if self.sphere[b]:
                 heights = [n @ (t[:3, :3] @ body.sphere_center + t[:3, 3]) for t in T]
-                ok = heights[1 - side] >= heights[side] - 1e-9
+                ok = heights[1 - side] >= heights[side] - _SWEPT_CERTIFICATE
             else:
                 V = W._hull_models[b]
                 heights = [(V @ (t[:3, :3].T @ n)).min() + n @ t[:3, 3] for t in T]
-                ok = heights[1 - side] >= heights[side] - 1e-9
+                ok = heights[1 - side] >= heights[side] - _SWEPT_CERTIFICATE
             if not ok:
                 continue
             pa = contacts.point[i]
-            Ta, Tb = T[side], T[1 - side]
-            there = Tb[:3, :3] @ (Ta[:3, :3].T @ (pa - Ta[:3, 3])) + Tb[:3, 3]
+            there = _carried(pa, T[side], T[1 - side])
             w0, w1 = (pa, there) if side == 0 else (there, pa)
             alpha = 1.0 - side
             return contacts.distance[i], pa, contacts.other_point[i], n, lambda a=alpha, u=w0, v=w1: (a, u, v)
@@ -563,11 +557,9 @@ class CloudQueries:
         The subset holds the hull points within `SUBSET_BAND` of the nearest point to the box
         (FCL's convex costs ~7 us per point to build, its distance far less). Its answer
         (d, n) is the whole hull's when no point of the hull reaches further along -n than
-        the subset does (the same support value): the argument of
-        `CollisionWorld._swept_exact`. Otherwise the whole hull answers."""
-        from .collision import _SweptHull
-        from .geometry import fcl_convex_points
-
+        the subset does (the same support value): for separated bodies the plane through the
+        witness then supports both, and for penetrating ones EPA's depth along n is attained
+        by both. Otherwise the whole hull answers."""
         W = self.world
         entry = hulls.get((s, b))
         if entry is None:
@@ -596,7 +588,7 @@ class CloudQueries:
                 if np.linalg.norm(pa - pb) > 1e-9:
                     n = W._normal(d, pa, pb, fallback)
                     h = hull.points @ n
-                    if h.min() >= h[entry[1]].min() - 1e-9:
+                    if h.min() >= h[entry[1]].min() - _SWEPT_CERTIFICATE:
                         return d, pa, pb, n, lambda: hull.split(pa, n)
                 W.exact_calls += 1
                 self.nearest_calls += 1
@@ -605,9 +597,6 @@ class CloudQueries:
         pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
-
-
-_REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
 
 def _least(key, value) -> np.ndarray:
@@ -623,7 +612,6 @@ def _least(key, value) -> np.ndarray:
 
 def _concat(a, b):
     """Two ContactSets of the same kind, one after the other."""
-    from .collision import ContactSet
 
     if not len(a):
         return b

@@ -24,9 +24,6 @@ _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distanc
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
 #: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
 _STATIC_QUERY = 0.1
-#: m: a swept hull's rows against a point cloud are the boxes that may lie within this of its
-#: nearest box (the others, behind them, add rows but no information to the QP)
-_CLOUD_BAND = 0.02
 #: obstacles beyond this many (a point cloud's boxes) are prefiltered through spatial clusters
 _CLUSTER_ABOVE = 64
 _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a subset's answer
@@ -213,6 +210,9 @@ class CollisionWorld:
         self._pair_id = np.full((len(bodies), max(1, len(self.obstacles))), -1, dtype=int)
         self._pair_id[self.world_pairs[:, 0], self.world_pairs[:, 1]] = np.arange(len(self.world_pairs))
         self._hull_excess = np.array([b.shape.hull_excess() for b in bodies])
+        # Bodies whose FCL shape is exactly the hull of their hull points (polytopes): their
+        # discrete answers are answers for those points at one pose (`_contact_certificates`).
+        self._hull_is_shape = np.array([b.shape.hull_is_shape for b in bodies], dtype=bool)
         # GJK stops within ~1e-5 m on curved shapes; a sphere body against an obstacle with a
         # closed form (`Shape.sphere_distance`) is done exactly.
         closed_form = np.array([g >= 0 or o.shape.sphere_distance(np.zeros(3), 1.0) is not None  # a cloud's boxes have one
@@ -572,18 +572,6 @@ class CollisionWorld:
             lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
             separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
             keep[sel] = separation - self._hull_excess[b] < query_distance
-            group = self._obs_group[co[sel]]
-            crowd = np.nonzero(keep[sel] & (group >= 0))[0]  # candidates among a point cloud's boxes
-            if len(crowd):
-                # Of a cloud's boxes only those that can be within _CLOUD_BAND of the nearest
-                # one matter: the hull's points bound that nearest distance from above.
-                reach = np.linalg.norm(local[crowd] - np.clip(local[crowd], lo[crowd, :, None], hi[crowd, :, None]),
-                                       axis=1).min(axis=1)
-                key = cs[sel][crowd] * (len(self._group_names) + 1) + group[crowd]
-                best = np.full(int(key.max()) + 1, np.inf)
-                np.minimum.at(best, key, reach)
-                far = separation[crowd] - self._hull_excess[b] > best[key] + _CLOUD_BAND
-                keep[sel[crowd[far]]] = False
             stacked[b] = (segs, pts)
             for g, seg in enumerate(segs.tolist()):
                 points[seg, b] = pts[g]
@@ -595,7 +583,6 @@ class CollisionWorld:
         answered, certified = self._contact_certificates(cs, cb, co, poses, moved, stacked, discrete, midpoints,
                                                          query_distance)
         rows = list(certified)
-        order = [j for j, _ in certified]
         hulls = {}
         for j in np.nonzero(~answered)[0].tolist():
             s, b, o = int(cs[j]), int(cb[j]), int(co[j])
@@ -693,8 +680,7 @@ class CollisionWorld:
         np.maximum.at(separation, e_cand, lowest - support)
         answered |= separation >= query_distance
         # Contacts at one end that are the hull's answer, lowest distance first per pair.
-        exact_end = np.array([self.robot.collision_bodies[b].shape.hull_is_shape for b in entries[:, 1].tolist()])
-        ok = exact_end & (entries[:, 4] >= 0) & (other >= own - _SWEPT_CERTIFICATE) & ~answered[e_cand]
+        ok = self._hull_is_shape[entries[:, 1]] & (entries[:, 4] >= 0) & (other >= own - _SWEPT_CERTIFICATE) & ~answered[e_cand]
         idx = np.nonzero(ok)[0]
         if len(idx):
             contacts = discrete[0]
@@ -710,8 +696,7 @@ class CollisionWorld:
                     continue
                 s, b = int(cs[j]), int(cb[j])
                 pa = contacts.point[i]
-                Ta, Tb = (poses[s, b], poses[s + 1, b]) if side == 0 else (poses[s + 1, b], poses[s, b])
-                there = Tb[:3, :3] @ (Ta[:3, :3].T @ (pa - Ta[:3, 3])) + Tb[:3, 3]
+                there = _carried(pa, *((poses[s, b], poses[s + 1, b]) if side == 0 else (poses[s + 1, b], poses[s, b])))
                 w0, w1 = (pa, there) if side == 0 else (there, pa)
                 certified.append((j, (s, b, -1, int(co[j]), d, w0, contacts.other_point[i], contacts.normal[i],
                                       1.0 - side, w1)))
@@ -991,8 +976,12 @@ class _SweptHull:
 
     def at_other_pose(self, point, side: int):
         """Where the body point at `point` (world, on pose `side`: 0 or 1) is at the other pose."""
-        Ta, Tb = self.poses if side == 0 else self.poses[::-1]
-        return Tb[:3, :3] @ (Ta[:3, :3].T @ (point - Ta[:3, 3])) + Tb[:3, 3]
+        return _carried(point, *(self.poses if side == 0 else self.poses[::-1]))
+
+
+def _carried(point: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
+    """Where the body point at world `point` with the body at pose Ta (4, 4) is with it at Tb."""
+    return Tb[:3, :3] @ (Ta[:3, :3].T @ (point - Ta[:3, 3])) + Tb[:3, 3]
 
 
 def _convex_weights(points: np.ndarray, target: np.ndarray):
