@@ -2,10 +2,13 @@
 
     python benchmarks/compare.py --old /path/to/old/checkout [--new .] [--data ../shared/data/mbm-dev]
                                  [--limit N] [--ids 0003,0007] [--json out.json]
+                                 [--set-old KEY=VALUE ...] [--set-new KEY=VALUE ...]
+    python benchmarks/compare.py --old . --set-new collision_buffer=0.08   # two settings, one checkout
 
 Starts one worker process per checkout (each imports its own scopt) and sends them the
 same problems alternately, so both see the same machine load: on a busy machine the
-ratios stay fair even when the seconds do not. Each plan uses the checkout's defaults.
+ratios stay fair even when the seconds do not. Each plan uses the checkout's defaults,
+changed by `--set-old` / `--set-new` (planner options, as `scopt plan --set`).
 Prints per scenario and overall, for each side: valid count, median / p95 / max planning
 time, and the median ratio old/new per problem; then every problem whose outcome differs.
 """
@@ -24,9 +27,10 @@ REPO = Path(__file__).resolve().parents[1]
 
 #: the worker: read "scene request" lines, plan with the defaults, print one JSON line each
 WORKER = r"""
-import json, sys, warnings
+import json, sys, time, warnings
 warnings.simplefilter("ignore")
 sys.path.insert(0, sys.argv[1])
+options = json.loads(sys.argv[2])
 import scopt
 try:
     from scopt.scenes import load_scene
@@ -35,11 +39,14 @@ except ImportError:
 for line in sys.stdin:
     scene, request = line.split()
     problem = load_scene(scene, request=request)
-    result = scopt.plan(problem)
+    cpu = time.process_time()
+    result = scopt.plan(problem, **options)
+    cpu = time.process_time() - cpu
     m = result.metrics
     print(json.dumps({"success": bool(result.success), "status": result.status,
                       "time": m["planning_time_s"], "qps": m.get("qp_solves_all_attempts", m.get("qp_solves", 0)),
-                      "clearance": m.get("min_distance_m"), "cost": m.get("smoothness_cost")}), flush=True)
+                      "clearance": m.get("min_distance_m"), "cost": m.get("smoothness_cost"),
+                      "cpu": cpu}), flush=True)
 """
 
 
@@ -51,7 +58,13 @@ def main(argv=None) -> int:
     parser.add_argument("--limit", type=int, default=None, help="first N problems of each scenario")
     parser.add_argument("--ids", default=None, help="only these problem numbers, comma-separated")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--set-old", nargs="*", default=[], metavar="KEY=VALUE", help="planner options, old side")
+    parser.add_argument("--set-new", nargs="*", default=[], metavar="KEY=VALUE", help="planner options, new side")
     args = parser.parse_args(argv)
+    sys.path.insert(0, str(REPO))
+    from scopt.options import parse_option_assignments
+
+    settings = {"old": parse_option_assignments(args.set_old), "new": parse_option_assignments(args.set_new)}
     problems = []
     for scene in sorted(args.data.glob("*/scene*.yaml")):
         request = scene.with_name(scene.name.replace("scene", "request"))
@@ -61,7 +74,7 @@ def main(argv=None) -> int:
         seen: dict = {}
         problems = [p for p in problems if seen.setdefault(p[0], []).append(p) or len(seen[p[0]]) <= args.limit]
     sides = {"old": args.old.resolve(), "new": args.new.resolve()}
-    workers = {k: subprocess.Popen([sys.executable, "-c", WORKER, str(v)], stdin=subprocess.PIPE,
+    workers = {k: subprocess.Popen([sys.executable, "-c", WORKER, str(v), json.dumps(settings[k])], stdin=subprocess.PIPE,
                                    stdout=subprocess.PIPE, text=True, cwd=str(v)) for k, v in sides.items()}
     rows = []
     for i, (scenario, scene, request) in enumerate(problems):
@@ -98,6 +111,16 @@ def main(argv=None) -> int:
         ratio = float(np.median([r["old"]["time"] / max(r["new"]["time"], 1e-9) for r in rs]))
         summary[name]["median_ratio"] = ratio
         print(line + f" {ratio:6.2f}")
+    both = [r for r in rows if r["old"]["success"] and r["new"]["success"]]
+    if both:
+        cpu = float(np.median([r["old"]["cpu"] / max(r["new"]["cpu"], 1e-9) for r in both]))
+        cost = float(np.median([r["new"]["cost"] / max(r["old"]["cost"], 1e-300) for r in both]))
+        qps = {side: int(sum(r[side]["qps"] for r in rows)) for side in ("old", "new")}
+        clear = {side: 1000 * min(r[side]["clearance"] for r in both) for side in ("old", "new")}
+        summary["overall"].update(cpu_ratio=cpu, cost_ratio=cost, qp_solves=qps, min_clearance_mm=clear)
+        print(f"median CPU-time ratio old/new {cpu:.2f}; QP solves old {qps['old']} new {qps['new']}; median "
+              f"smoothness cost new/old {cost:.3f}; smallest clearance old {clear['old']:.1f} mm new "
+              f"{clear['new']:.1f} mm (problems valid on both sides)")
     differ = [r for r in rows if r["old"]["success"] != r["new"]["success"]]
     for r in differ:
         print(f"outcome differs: {r['scenario']}/{r['problem']}: old {r['old']['status']}, new {r['new']['status']}")

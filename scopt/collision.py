@@ -547,21 +547,20 @@ class CollisionWorld:
             motion = np.maximum(self._hull_motion(poses[:-1], mid_poses), self._hull_motion(mid_poses, poses[1:]))
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
         cand = np.nonzero(gap < query_distance)[0]
-        cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]
+        cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]  # segment-major: cs is non-decreasing
         bodies = self.robot.collision_bodies
         moved = np.abs(poses[1:] - poses[:-1]).max(axis=(2, 3)) >= 1e-12  # (S, B)
         # Hull points of every candidate segment of a polytope body (body by body, in one go),
         # and their separation from the candidate obstacle's box along the box's own axes: a
         # lower bound on the hull's distance that needs no FCL object (tight for boards, walls).
         keep = np.ones(len(cand), dtype=bool)
-        points = {}
         stacked = {}  # body -> (segments (sorted), their hull points (K, 2V, 3))
         for b in np.unique(cb).tolist():
             sel = np.nonzero((cb == b) & moved[cs, b])[0]
             if isinstance(bodies[b].shape, Sphere) or not len(sel):
                 continue
             vertices = self._swept_model(b)
-            segs, inverse = np.unique(cs[sel], return_inverse=True)
+            segs, inverse = _runs(cs[sel])
             T0, T1 = poses[segs, b], poses[segs + 1, b]
             pts = np.concatenate([vertices @ T0[:, :3, :3].transpose(0, 2, 1) + T0[:, None, :3, 3],
                                   vertices @ T1[:, :3, :3].transpose(0, 2, 1) + T1[:, None, :3, 3]], axis=1)
@@ -573,8 +572,6 @@ class CollisionWorld:
             separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
             keep[sel] = separation - self._hull_excess[b] < query_distance
             stacked[b] = (segs, pts)
-            for g, seg in enumerate(segs.tolist()):
-                points[seg, b] = pts[g]
         kept = np.nonzero(keep)[0]
         cs, cb, co = cs[kept], cb[kept], co[kept]
         # Candidates answered from the pair's contacts at the segment's ends and midpoint,
@@ -589,8 +586,9 @@ class CollisionWorld:
             fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - self._obs_pose[o, :3, 3]
             key = (s, b)
             if key not in hulls:
-                hulls[key] = (None if not moved[s, b] else _SweptHull.of_points(points[key], poses[s, b], poses[s + 1, b])
-                              if key in points else _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b]))
+                at = _stacked_points(stacked, s, b)
+                hulls[key] = (None if not moved[s, b] else _SweptHull.of_points(at, poses[s, b], poses[s + 1, b])
+                              if at is not None else _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b]))
             hull = hulls[key]
             if hull is None:  # the body did not move
                 d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
@@ -649,7 +647,9 @@ class CollisionWorld:
         hit = (entries[:, 0] >= 0) & (cand_key[by_key][pos] == e_key)
         # Only candidates whose hull points are at hand (polytope bodies that moved).
         e_cand = by_key[pos]
-        hit[hit] = moved[entries[hit, 0], entries[hit, 1]] & np.isin(entries[hit, 1], list(stacked))
+        has_points = np.zeros(B, dtype=bool)
+        has_points[list(stacked)] = True
+        hit[hit] = moved[entries[hit, 0], entries[hit, 1]] & has_points[entries[hit, 1]]
         entries, e_cand = entries[hit], e_cand[hit]
         if not len(entries):
             return answered, certified
@@ -977,6 +977,27 @@ class _SweptHull:
     def at_other_pose(self, point, side: int):
         """Where the body point at `point` (world, on pose `side`: 0 or 1) is at the other pose."""
         return _carried(point, *(self.poses if side == 0 else self.poses[::-1]))
+
+
+def _runs(sorted_values: np.ndarray) -> tuple:
+    """(distinct values, index of each entry's value) of a non-decreasing integer array:
+    `np.unique(..., return_inverse=True)` without its sort."""
+    if not len(sorted_values):
+        return sorted_values, np.zeros(0, dtype=np.int64)
+    start = np.empty(len(sorted_values), dtype=bool)
+    start[0] = True
+    np.not_equal(sorted_values[1:], sorted_values[:-1], out=start[1:])
+    return sorted_values[start], np.cumsum(start) - 1
+
+
+def _stacked_points(stacked: dict, s: int, b: int):
+    """Body b's hull points (2V, 3) over segment s from `stacked` (body -> (segments, points)),
+    or None when they were not computed."""
+    if b not in stacked:
+        return None
+    segs, pts = stacked[b]
+    g = int(np.searchsorted(segs, s))
+    return pts[g] if g < len(segs) and segs[g] == s else None
 
 
 def _carried(point: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
