@@ -34,6 +34,25 @@ _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a
 _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
+#: shape -> its FCL geometry, shared by the CollisionObjects of every world that uses the
+#: shape (python-fcl's objects keep a reference to their geometry and never delete it).
+_FCL_GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _fcl_geometry(shape):
+    """The FCL geometry of a shape, built once per shape and process."""
+    try:
+        return _FCL_GEOMETRY[shape]
+    except (KeyError, TypeError):
+        pass
+    geometry = shape.to_fcl()
+    try:
+        _FCL_GEOMETRY[shape] = geometry
+    except TypeError:  # an unhashable shape: built again next time
+        pass
+    return geometry
+
+
 def _hull_vertices(body) -> np.ndarray | tuple:
     """Vertices (V, 3) of the hull of `body.hull_points` (shape frame); () for a sphere."""
     if isinstance(body.shape, Sphere):
@@ -169,7 +188,7 @@ class CollisionWorld:
         self.links = list(links)
         self.body_indices = np.array([i for i, b in enumerate(robot.collision_bodies) if b.link in self.links], dtype=int)
         bodies = robot.collision_bodies
-        self._body_fcl = [fcl.CollisionObject(b.shape.to_fcl(), fcl.Transform()) for b in bodies]
+        self._body_fcl = [fcl.CollisionObject(_fcl_geometry(b.shape), fcl.Transform()) for b in bodies]
         self._body_link = np.array([b.link_index for b in bodies], dtype=int)
         self._body_origin = np.array([b.origin for b in bodies]).reshape(-1, 4, 4)
         self._body_centre = np.array([b.sphere_center for b in bodies]).reshape(-1, 3)

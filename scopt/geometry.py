@@ -155,6 +155,11 @@ class Shape(ABC):
     #: the shape is exactly the convex hull of its `hull_points` (a polytope)
     hull_is_shape: ClassVar[bool] = False
 
+    def __deepcopy__(self, memo):
+        """A shape is an immutable value: its copy is itself, so a copied robot keeps its
+        shapes and what is cached per shape (hull vertices, FCL geometry: `scopt.collision`)."""
+        return self
+
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         if cls.scene_type:
@@ -505,7 +510,11 @@ class ConvexMesh(Shape):
     scene_keys: ClassVar[tuple] = (("file",), ("scale",))
 
     def __post_init__(self):
-        v = np.asarray(self.vertices, dtype=float)
+        v = np.array(self.vertices, dtype=float)  # its own read-only copies: a shape is a value
+        faces = np.array(self.faces, dtype=np.int64)
+        v.flags.writeable = faces.flags.writeable = False
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "faces", faces)
         if v.ndim != 2 or v.shape[1] != 3 or len(v) < 4 or not np.all(np.isfinite(v)):
             raise ModelError(f"a convex mesh needs (V, 3) finite vertices, V >= 4, got shape {v.shape}")
         extent = v.max(axis=0) - v.min(axis=0)

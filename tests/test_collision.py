@@ -357,3 +357,31 @@ def test_a_robot_engulfed_by_an_obstacle_is_a_collision_found_without_fcl(shape)
     assert np.all(contacts.distance < -1.0)
     assert np.allclose(np.linalg.norm(contacts.normal, axis=1), 1.0)
     assert "blob" in world.describe_pair(contacts, 0)
+
+
+def test_robot_copies_share_shapes_and_fcl_geometry_safely():
+    """Each problem gets a copy of the cached robot; its shapes are the same immutable values
+    (read-only arrays), so their hulls and FCL geometry are built once per process: worlds of
+    two copies share the geometry, and one world's death leaves the other answering the same."""
+    import copy
+    import gc
+
+    from scopt.collision import _fcl_geometry
+    from scopt.geometry import ConvexMesh
+
+    panda = scopt.load_robot("panda")
+    again = copy.deepcopy(panda)
+    meshes = [b.shape for b in panda.collision_bodies if isinstance(b.shape, ConvexMesh)]
+    assert meshes and all(a.shape is b.shape for a, b in zip(panda.collision_bodies, again.collision_bodies))
+    with pytest.raises(ValueError):
+        meshes[0].vertices[0, 0] = 1.0  # a shape is a value: its arrays are read-only
+    table = [Obstacle.at("table", Box((1.0, 1.0, 0.05)), position=(0.5, 0.0, 0.3))]
+    q = np.array([[0.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8], [0.4, 0.6, 0.1, -1.5, 0.0, 2.2, 0.8]])
+    first, second = CollisionWorld(panda, table), CollisionWorld(again, table)
+    assert _fcl_geometry(again.collision_bodies[1].shape) is _fcl_geometry(panda.collision_bodies[1].shape)
+    before = first.distances(q, query_distance=0.5)
+    del first
+    gc.collect()
+    after = second.distances(q, query_distance=0.5)
+    np.testing.assert_array_equal(before.distance, after.distance)
+    np.testing.assert_array_equal(before.point, after.point)

@@ -11,7 +11,7 @@ import yaml
 
 import scopt
 
-from conftest import SCENES, shared_data
+from conftest import SCENES, shared_data, shared_data_dir
 from scopt import Box, Capsule, ConvexMesh, Cylinder, Problem, SceneError, Sphere, validate
 from scopt.collision import CollisionWorld
 from scopt.scenes import load_scene
@@ -569,3 +569,34 @@ def test_shipped_panda_does_not_stick_out_of_the_real_meshes():
         verts = body.shape.vertices
         outside = (verts @ planes[:, :3].T + planes[:, 3]).max(axis=1)  # > 0: outside the hull, m
         assert outside.max() < 1e-3, (body.link, float(outside.max()))
+
+
+def test_libyaml_and_python_readers_agree_on_every_scene_file(tmp_path):
+    """`read_yaml` reads through libyaml when it can: the same data as the pure-Python loader
+    on every shipped scene and every mbm-dev file (when present), the YAML 1.2 floats
+    included; and what libyaml's path cannot check (nesting, duplicate keys) falls back to
+    the Python loader's one-line errors."""
+    from scopt.scenes import fields
+
+    if fields._FastLoader is None:
+        pytest.skip("PyYAML was built without libyaml: only the Python loader runs")
+    files = sorted(SCENES.glob("*.yaml"))
+    root = shared_data_dir()
+    if root is not None and (root / "mbm-dev").is_dir():
+        files += sorted((root / "mbm-dev").glob("*/*.yaml"))[:40]
+    for path in files:
+        text = path.read_text()
+        fast = fields._fast_load(text)
+        assert fast is not None, path
+        assert fast[0] == yaml.load(text, Loader=fields._Loader), path  # noqa: S506
+    text = "a: 1e-3\nb: [1E+2, -2e5]\n"
+    assert fields._fast_load(text)[0] == {"a": 0.001, "b": [100.0, -200000.0]}
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("a: " + "[" * 100_000 + "]" * 100_000 + "\n")
+    assert fields._fast_load(deep.read_text()) is None  # refused before libyaml's recursive composer
+    with pytest.raises(SceneError, match="nested more than 32"):
+        fields.read_yaml(deep, "scene")
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("a: 1\na: 2\n")
+    with pytest.raises(SceneError, match="duplicate key 'a'"):
+        fields.read_yaml(twice, "scene")

@@ -64,12 +64,22 @@ class _Loader(yaml.SafeLoader):
             self._depth -= 1
 
 
+_FastLoader = None
+if yaml.__with_libyaml__:  # PyYAML built with libyaml (its wheels are)
+
+    class _FastLoader(yaml.CSafeLoader):
+        """`_Loader` on libyaml's parser, 5-8x faster on a MoveIt scene. Its composer recurses
+        in C, so `read_yaml` measures a document's nesting from the parser's events first."""
+
+
 # YAML 1.1 (PyYAML) reads "1e-3" as a string; accept exponents without a dot, as YAML 1.2 does.
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+for _loader in (_Loader, _FastLoader):
+    if _loader is not None:
+        _loader.add_implicit_resolver(
+            "tag:yaml.org,2002:float",
+            re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+            list("-+0123456789"),
+        )
 
 
 def _construct_mapping(loader, node, deep=False):
@@ -91,14 +101,37 @@ def _construct_mapping(loader, node, deep=False):
     return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
 
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+for _loader in (_Loader, _FastLoader):
+    if _loader is not None:
+        _loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _fast_load(text: str):
+    """The document read by libyaml, or None when it cannot say (no libyaml, nested more than
+    MAX_NESTING levels, any error): the pure-Python `_Loader` then reads it, with its checks
+    and its error messages."""
+    if _FastLoader is None:
+        return None
+    try:
+        depth = 0
+        for event in yaml.parse(text, Loader=yaml.CSafeLoader):  # libyaml's parser: iterative
+            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth > MAX_NESTING:
+                    return None
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+        return (yaml.load(text, Loader=_FastLoader),)  # noqa: S506 - a CSafeLoader subclass
+    except Exception:  # noqa: BLE001 - the Python loader gives the error its message
+        return None
 
 
 def read_yaml(path: Path, what: str) -> dict:
     """The top-level mapping of a YAML file; SceneError for unreadable or malformed files."""
     text = read_input_text(path, what)
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+        fast = _fast_load(text)
+        data = fast[0] if fast is not None else yaml.load(text, Loader=_Loader)  # noqa: S506 - SafeLoader
     except yaml.YAMLError as exc:
         raise SceneError(f"malformed YAML: {_yaml_error_text(exc)}", path=str(path)) from None
     except ValueError as exc:  # a constructor's: a date such as 2001-13-45, an integer of 5000 digits
