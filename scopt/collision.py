@@ -73,6 +73,10 @@ def _hull_vertices(body) -> np.ndarray | tuple:
     return model
 
 
+_EYE3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
 @dataclass(frozen=True, eq=False)
 class Obstacle:
     """A named obstacle: a shape placed in the world by `pose` (4, 4), a rigid transform whose
@@ -94,8 +98,11 @@ class Obstacle:
             raise ModelError(f"obstacle {self.name!r}: pose must be a finite (4, 4) transform, got shape {T.shape}"
                              + ("" if T.shape != (4, 4) else " with non-finite entries"))
         R = T[:3, :3]
-        if (not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or not np.isclose(np.linalg.det(R), 1.0, atol=1e-6)
-                or not np.allclose(T[3], (0, 0, 0, 1))):
+        # np.allclose / np.isclose's tests written out (they cost more than the rest of an obstacle).
+        (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+        if (np.any(np.abs(R.T @ R - _EYE3) > 1e-6 + 1e-5 * _EYE3) or abs(det - 1.0) > 1e-6 + 1e-5
+                or np.any(np.abs(T[3] - _LAST_ROW) > 1e-8 + 1e-5 * _LAST_ROW)):
             raise ModelError(f"obstacle {self.name!r}: pose must be a rigid transform (a proper rotation, "
                              "last row 0 0 0 1)")
         if np.max(np.abs(T[:3, 3])) > MAX_POSITION:
