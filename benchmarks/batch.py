@@ -39,7 +39,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from scopt.batch import Failure, find_jobs, plan_many  # noqa: E402
+from scopt.batch import RAY_SYSTEM_CONFIG, Failure, find_jobs, plan_many  # noqa: E402
 
 
 class _RayLog(logging.Handler):
@@ -65,13 +65,15 @@ def _free_port() -> int:
 
 
 def start_cluster(cpus: int = 2):
-    """A Ray head node of our own: (process, address). Stop it with `stop_cluster`."""
+    """A Ray head node of our own, with the settings `plan_many` gives the instance it starts
+    (`RAY_SYSTEM_CONFIG`, as `RAY_<name>` variables): (process, address). Stop it with `stop_cluster`."""
     port = _free_port()
     ray = Path(sys.executable).with_name("ray")
     command = [str(ray) if ray.exists() else "ray", "start", "--head", "--block", f"--port={port}", f"--num-cpus={cpus}",
                "--include-dashboard=false", "--disable-usage-stats"]
+    env = dict(os.environ, **{f"RAY_{name}": str(value) for name, value in RAY_SYSTEM_CONFIG.items()})
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               start_new_session=True)
+                               start_new_session=True, env=env)
     for line in process.stdout:
         if "Ray runtime started" in line:
             break

@@ -12,8 +12,9 @@ For each mode it plans the problems through `scopt.plan_many` with 2 workers and
   workers, each Ray daemon, this driver and everything else (other users' jobs), against the
   machine's capacity (wall time x cores).
 
-Ray is started here (`ray.init` with the same settings as `plan_many`) before the batch and
-stopped after it, so its start-up is measured apart from the batch. Wall-time ratios are
+Ray is started here (`ray.init` with the same settings as `plan_many`, or Ray's defaults for
+"ray-default") before the batch and stopped after it, so its start-up is measured apart from
+the batch. Wall-time ratios are
 noisy on a shared machine; the CPU seconds are not, which is what this script is for.
 """
 
@@ -29,7 +30,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from scopt.batch import Failure, find_jobs, plan_many, run_job  # noqa: E402
+from scopt.batch import RAY_SYSTEM_CONFIG, Failure, find_jobs, plan_many, run_job  # noqa: E402
 
 _TICK = os.sysconf("SC_CLK_TCK")
 
@@ -149,7 +150,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
     parser.add_argument("--limit", type=int, default=None, help="first N problems of each scenario")
-    parser.add_argument("--modes", default="process,ray")
+    parser.add_argument("--modes", default="process,ray",
+                        help="of process, process1, ray, ray1 (the settings of plan_many's own instance), "
+                             "ray-default (Ray's defaults); MODE:NAME=VALUE;... sets environment variables for Ray")
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--settle", type=float, default=5.0, help="seconds between ray.init and the batch")
     args = parser.parse_args(argv)
@@ -161,7 +164,7 @@ def main(argv=None) -> int:
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO / "benchmarks"), str(REPO),
                                                              os.environ.get("PYTHONPATH")]))
     modes = {"process": dict(workers=2), "process1": dict(workers=1), "ray": dict(workers=2, executor="ray"),
-             "ray1": dict(workers=1, executor="ray")}
+             "ray1": dict(workers=1, executor="ray"), "ray-default": dict(workers=2, executor="ray")}
     threads: dict = {}
     for _ in range(args.repeat):
         for mode in args.modes.split(","):
@@ -170,7 +173,8 @@ def main(argv=None) -> int:
             saved = {k: os.environ.get(k) for k in env}
             os.environ.update(env)
             try:
-                r = run(mode, jobs, modes[base], args.settle)
+                r = run(mode, jobs, modes[base], args.settle,
+                        {} if base == "ray-default" else {"_system_config": RAY_SYSTEM_CONFIG})
             finally:
                 for k, v in saved.items():
                     os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)

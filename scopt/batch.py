@@ -56,6 +56,13 @@ HARD_LIMIT_GRACE = 30.0
 #: driver, so no CPU waits for the driver's next submission between problems)
 RAY_TASKS_PER_CPU = 2
 
+#: Ray settings of the local instance `plan_many` starts (`ray.init(_system_config=...)`; the same
+#: names as environment variables `RAY_<name>` for `ray start`). Ray runs its workers at nice 15
+#: by default (`worker_niceness`), below its own daemons and the driver; the workers do all of a
+#: batch's work, so here they run at the priority of process workers (0). On a 2-core machine
+#: shared with other jobs this halved the workers' wall time per CPU second (4.1 -> 2.3).
+RAY_SYSTEM_CONFIG = {"worker_niceness": 0}
+
 logger = logging.getLogger(__name__)
 
 
@@ -371,7 +378,7 @@ def _ray_map(jobs, workers, address, runner):
             ray.init(address=address, **kwargs)
         else:  # "local": a new instance, even when another cluster runs on this machine (address=None
             # would join the one /tmp/ray/ray_current_cluster names, and refuse num_cpus)
-            ray.init(address="local", num_cpus=workers, **kwargs)
+            ray.init(address="local", num_cpus=workers, _system_config=RAY_SYSTEM_CONFIG, **kwargs)
     cpus = max(1, int(ray.cluster_resources().get("CPU", workers)))
     if started_here:
         logger.info("Ray: %s with %d CPUs in %.1f s", f"connected to {address}" if address else "started a local "
