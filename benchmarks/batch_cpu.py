@@ -109,8 +109,11 @@ def run(label, jobs, kwargs, settle: float = 0.0, init_options=None) -> dict:
         ray.init(address="local", num_cpus=kwargs["workers"], include_dashboard=False, log_to_driver=False,
                  configure_logging=False, **init_options)
         wall, new = time.perf_counter() - t0, processes()
-        init = (wall, sum(cpu for pid, (_, cpu) in new.items() if pid not in snap)
-                + new[me][1] - snap[me][1])
+        started: dict = {"driver": new[me][1] - snap[me][1]}
+        for pid, (name, cpu) in new.items():
+            if pid not in snap:
+                started[name] = started.get(name, 0.0) + cpu
+        init = (wall, sum(started.values()), started)
         time.sleep(settle)
     snap0, busy0, t0 = processes(), busy_seconds(), time.perf_counter()
     outcomes = dict(plan_many(jobs, **kwargs, runner=measured_job))
@@ -136,7 +139,9 @@ def report(r) -> None:
     print(f"== {r['label']}: {len(cpus)} problems in {r['wall']:.1f} s wall, machine busy {r['busy']:.1f} of "
           f"{r['wall'] * os.cpu_count():.1f} CPU s")
     if r["init"]:
-        print(f"   ray.init {r['init'][0]:.1f} s wall, {r['init'][1]:.1f} CPU s (the driver and the processes it started)")
+        print(f"   ray.init {r['init'][0]:.1f} s wall, {r['init'][1]:.1f} CPU s (the driver and the processes it "
+              "started: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(r["init"][2].items(), key=lambda kv: -kv[1])
+                                       if v >= 0.05) + ")")
     print(f"   per problem summed: wall {wall:.1f} s, planning thread CPU {thread:.1f} s, worker process CPU "
           f"{process:.1f} s (other threads {process - thread:.1f} s); wall/thread CPU median "
           f"{statistics.median(ratio):.2f}; preempted {sum(c['preempted'] for c in cpus)} times; "
