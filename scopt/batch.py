@@ -23,14 +23,23 @@ Executors:
   worker processes, and each keeps its robot models (the URDF cache of `scopt.urdf`), so a
   robot is loaded once per worker, not once per problem.
 
-Where a Ray batch's time goes (measured with `benchmarks/batch.py` on a 2-core machine; the
-phases are logged on the "scopt.batch" logger): per problem, 10-20 ms between a worker's
-tasks; per batch, the workers' start (a new Python importing Ray, scopt and its dependencies,
-3-5 s, which forked process workers do not pay), and, when the batch starts Ray itself, Ray's
-own start-up (its GCS, raylet, dashboard head and agents: 9-22 s before `ray.init` returns,
-depending on the load) and shut-down (1.5 s). So a self-started Ray instance pays off only
-for long batches; for repeated batches start a cluster once (`ray start --head`) and pass its
-address.
+Where a Ray batch's time goes (measured on a 2-core machine shared with other jobs, with
+`benchmarks/batch_cpu.py`, which counts CPU seconds per process from /proc, and
+`benchmarks/batch.py`; the phases are logged on the "scopt.batch" logger). A problem costs the
+same CPU in a Ray worker as in a forked process worker (planning-thread CPU within 2-8 % over
+the 70 mbm-dev problems, the same within noise one problem at a time); the worker's other
+threads add 0.6 s and Ray's daemons (raylet, GCS, log monitor, autoscaler monitor) 3 CPU s
+per 70 problems (80 s). Per batch: each worker's start (a new Python importing Ray, then
+scopt and its dependencies at its first task: 3.3-4.0 CPU s for the two workers, which
+forked process workers do not pay), and, when the batch starts Ray itself, Ray's own start-up:
+9-10 CPU s (its GCS and raylet, and six Python processes of about 1.3-1.9 CPU s each: the
+dashboard head, which `include_dashboard=False` does not remove, the dashboard and runtime-env
+agents, the log monitor, the autoscaler monitor, the prestarted workers), 11-17 s of wall time
+before `ray.init` returns on this machine under load, and 1.5 s to shut down. So a
+self-started Ray instance pays off only for long batches; for repeated batches start a
+cluster once (`ray start --head`) and pass its address. Ray runs its workers at nice 15 (its
+`worker_niceness`); the instance started here runs them at 0, as process workers are
+(`RAY_SYSTEM_CONFIG`), and `RAY_worker_niceness=0 ray start ...` does the same for a cluster.
 """
 
 from __future__ import annotations
@@ -60,7 +69,8 @@ RAY_TASKS_PER_CPU = 2
 #: names as environment variables `RAY_<name>` for `ray start`). Ray runs its workers at nice 15
 #: by default (`worker_niceness`), below its own daemons and the driver; the workers do all of a
 #: batch's work, so here they run at the priority of process workers (0). On a 2-core machine
-#: shared with other jobs this halved the workers' wall time per CPU second (4.1 -> 2.3).
+#: shared with other jobs the workers' wall time per CPU second went from 3.8-4.5 to 2.2-2.4 on
+#: 21 problems, and from 2.37-2.45 to 2.15-2.36 on 70 (it depends on the other jobs).
 RAY_SYSTEM_CONFIG = {"worker_niceness": 0}
 
 logger = logging.getLogger(__name__)
