@@ -26,7 +26,7 @@ Executors:
 Where a Ray batch's time goes (measured on a 2-core machine shared with other jobs, with
 `benchmarks/batch_cpu.py`, which counts CPU seconds per process from /proc, and
 `benchmarks/batch.py`; the phases are logged on the "scopt.batch" logger). A problem costs the
-same CPU in a Ray worker as in a forked process worker (planning-thread CPU within 2-8 % over
+same CPU in a Ray worker as in a forked process worker (planning-thread CPU 0-8 % more over
 the 70 mbm-dev problems, the same within noise one problem at a time); the worker's other
 threads add 0.6 s and Ray's daemons (raylet, GCS, log monitor, autoscaler monitor) 3 CPU s
 per 70 problems (80 s). Per batch: each worker's start (a new Python importing Ray, then
