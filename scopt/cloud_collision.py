@@ -197,46 +197,48 @@ class CloudQueries:
 
     def _dop(self, grp, poses, m, b):
         """The 26-DOP of body b[i] at waypoint m[i] in the group's frame: (low, high) (I, 13)
-        and the body points attaining them, (I, 13, 3) each, cloud frame. Computed for every
-        waypoint and checked body at once, and kept for the next query of the same poses (the
-        swept query follows the discrete one)."""
+        and the body points attaining them, (I, 13, 3) each, cloud frame. Computed only for
+        the (waypoint, body) pairs asked for (those with candidate boxes), and kept for the
+        next query of the same poses (the swept query follows the discrete one)."""
         key = (id(grp), poses.shape, poses.tobytes())
         if self._dop_cache[0] != key:
-            self._dop_cache = (key, self._dop_all(grp, poses))
-        low, high, at_low, at_high = self._dop_cache[1]
+            M, B = poses.shape[:2]
+            self._dop_cache = (key, (np.zeros((M, B), bool), np.zeros((M, B, 13)), np.zeros((M, B, 13)),
+                                     np.zeros((M, B, 13, 3)), np.zeros((M, B, 13, 3))))
+        done, low, high, at_low, at_high = self._dop_cache[1]
+        missing = ~done[m, b]
+        if missing.any():
+            B = poses.shape[1]
+            pair = np.unique(m[missing] * B + b[missing])
+            pm, pb = pair // B, pair % B
+            for body in np.unique(pb).tolist():
+                rows = pm[pb == body]
+                low[rows, body], high[rows, body], at_low[rows, body], at_high[rows, body] = \
+                    self._body_dop(grp, poses[rows, body], body)
+            done[pm, pb] = True
         return low[m, b], high[m, b], at_low[m, b], at_high[m, b]
 
-    def _dop_all(self, grp, poses):
-        """(low, high) (M, B, 13) of every checked body (static ones included) at every pose,
-        and the points attaining them (M, B, 13, 3) in the cloud's frame."""
+    def _body_dop(self, grp, T, body):
+        """(low, high) (I, 13) of one body at poses T (I, 4, 4) along the group's DOP axes, and
+        the body points attaining them (I, 13, 3) in the cloud's frame."""
         W = self.world
-        M, B = poses.shape[:2]
-        low, high = np.zeros((M, B, 13)), np.zeros((M, B, 13))
-        at_low, at_high = np.zeros((M, B, 13, 3)), np.zeros((M, B, 13, 3))
         A = _AXES @ grp.R.T  # (13, 3): the axes in the world frame, as rows
-        for body in np.union1d(grp.bodies, grp.static_bodies).tolist():
-            T = poses[:, body]  # (M, 4, 4)
-            offset = T[:, :3, 3] @ A.T  # (M, 13)
-            if self.sphere[body]:
-                c = T[:, :3, :3] @ W.robot.collision_bodies[body].sphere_center + T[:, :3, 3]
-                r = W.robot.collision_bodies[body].shape.radius
-                along = c @ A.T
-                low[:, body], high[:, body] = along - r, along + r
-                cl = c @ grp.R
-                at_low[:, body] = cl[:, None] - r * _AXES
-                at_high[:, body] = cl[:, None] + r * _AXES
-                continue
-            V = W._hull_models[body]
-            local_axes = A @ T[:, :3, :3]  # (M, 13, 3): the axes in the body's frame
-            h = local_axes @ V.T  # (M, 13, V)
-            i_low, i_high = h.argmin(axis=2), h.argmax(axis=2)
-            low[:, body] = np.take_along_axis(h, i_low[..., None], 2)[..., 0] + offset
-            high[:, body] = np.take_along_axis(h, i_high[..., None], 2)[..., 0] + offset
-            to_local = np.einsum("ji,mjk->mik", grp.R, T[:, :3, :3])  # R_g^T R_body
-            t_local = T[:, :3, 3] @ grp.R
-            at_low[:, body] = np.einsum("mik,mjk->mji", to_local, V[i_low]) + t_local[:, None]
-            at_high[:, body] = np.einsum("mik,mjk->mji", to_local, V[i_high]) + t_local[:, None]
-        return low, high, at_low, at_high
+        if self.sphere[body]:
+            c = T[:, :3, :3] @ W.robot.collision_bodies[body].sphere_center + T[:, :3, 3]
+            r = W.robot.collision_bodies[body].shape.radius
+            along = c @ A.T
+            cl = (c @ grp.R)[:, None]
+            return along - r, along + r, cl - r * _AXES, cl + r * _AXES
+        offset = T[:, :3, 3] @ A.T  # (I, 13)
+        V = W._hull_models[body]
+        h = (A @ T[:, :3, :3]) @ V.T  # (I, 13, V): the axes in the body's frame, against its vertices
+        i_low, i_high = h.argmin(axis=2), h.argmax(axis=2)
+        low = np.take_along_axis(h, i_low[..., None], 2)[..., 0] + offset
+        high = np.take_along_axis(h, i_high[..., None], 2)[..., 0] + offset
+        to_local = np.einsum("ji,mjk->mik", grp.R, T[:, :3, :3])  # R_g^T R_body
+        t_local = (T[:, :3, 3] @ grp.R)[:, None]
+        return (low, high, np.einsum("mik,mjk->mji", to_local, V[i_low]) + t_local,
+                np.einsum("mik,mjk->mji", to_local, V[i_high]) + t_local)
 
     @staticmethod
     def _separation(low, high, at_low, at_high, grp, k):
