@@ -557,6 +557,8 @@ class CloudQueries:
         (cloud box k), on a certified subset of the hull's points where one serves.
 
         The subset holds the hull points within `SUBSET_BAND` of the nearest point to the box
+        the hull is first asked about, and serves that box only (for the hull's other boxes its
+        certificate mostly failed, two FCL calls for one: 90 of 106 calls per query on box_panda)
         (FCL's convex costs ~7 us per point to build, its distance far less). Its answer
         (d, n) is the whole hull's when no point of the hull reaches further along -n than
         the subset does (the same support value): for separated bodies the plane through the
@@ -566,7 +568,7 @@ class CloudQueries:
         entry = hulls.get((s, b))
         if entry is None:
             hull = _SweptHull.build(W.robot.collision_bodies[b], W._swept_model(b), poses[s, b], poses[s + 1, b])
-            entry = hulls[s, b] = [hull, None, None]  # hull, subset mask, subset FCL object
+            entry = hulls[s, b] = [hull, None, None, k]  # hull, subset mask, subset FCL object, its box
         hull = entry[0]
         if hull is None:  # a sphere turning about its centre: its discrete rows say it all
             return np.inf, None, None, None, None
@@ -584,7 +586,7 @@ class CloudQueries:
                 entry[1] = mask
                 entry[2] = (fcl.CollisionObject(fcl_convex_points(hull.points[mask]), fcl.Transform())
                             if mask.sum() < 0.75 * len(mask) else None)
-            if entry[2] is not None:
+            if entry[2] is not None and entry[3] == k:  # the subset is near its own box only
                 d = fcl.distance(entry[2], W._obs_fcl[o], _REQUEST, result)
                 pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
                 if np.linalg.norm(pa - pb) > 1e-9:
