@@ -203,3 +203,33 @@ def test_dense_check_against_a_cloud_is_conservative_against_its_cells(panda):
         assert np.all(np.abs(r_cloud.clearance[clear] - r_cubes.clearance[clear]) <= slack)
         verdicts.add(r_cloud.collision_free)
     assert verdicts == {True, False}
+
+
+def test_dop_of_the_asked_pairs_bounds_each_body_exactly(worlds, panda):
+    """Each asked (waypoint, body)'s 26-DOP is its hull's exact extent along the 13 axes
+    (attained by the body points it reports, which lie on the body's hull), the pairs asked
+    one query apart agreeing with those asked together."""
+    world, _ = worlds
+    queries = world._cloud
+    grp = queries.groups[0]
+    q = configurations(5, 7)
+    poses = world.body_poses(panda.kinematics(q).frames)
+    bodies = np.array([b for b in grp.bodies if not queries.sphere[b]])
+    m = np.repeat(np.arange(len(q)), len(bodies))
+    b = np.tile(bodies, len(q))
+    half = len(m) // 2  # asked in two parts, then all at once: the second call reuses the first's
+    first = queries._dop(grp, poses, m[:half], b[:half])
+    second = queries._dop(grp, poses, m[half:], b[half:])
+    low, high, at_low, at_high = (np.concatenate([u, v]) for u, v in zip(first, second))
+    again = queries._dop(grp, poses, m, b)
+    for mine, whole in zip((low, high, at_low, at_high), again):
+        np.testing.assert_array_equal(mine, whole)
+    axes = cloud_collision._AXES
+    for i, (mi, bi) in enumerate(zip(m.tolist(), b.tolist())):
+        T = poses[mi, bi]
+        local = (world._hull_models[bi] @ T[:3, :3].T + T[:3, 3]) @ grp.R  # hull vertices, cloud frame
+        along = local @ axes.T
+        np.testing.assert_allclose(low[i], along.min(axis=0), atol=1e-12)
+        np.testing.assert_allclose(high[i], along.max(axis=0), atol=1e-12)
+        np.testing.assert_allclose(np.einsum("ji,ji->j", at_low[i], axes), low[i], atol=1e-12)
+        np.testing.assert_allclose(np.einsum("ji,ji->j", at_high[i], axes), high[i], atol=1e-12)
