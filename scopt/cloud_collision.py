@@ -557,9 +557,10 @@ class CloudQueries:
         (cloud box k), on a certified subset of the hull's points where one serves.
 
         The subset holds the hull points within `SUBSET_BAND` of the nearest point to the box
-        the hull is first asked about, and serves that box only (for the hull's other boxes its
-        certificate mostly failed, two FCL calls for one: 90 of 106 calls per query on box_panda)
-        (FCL's convex costs ~7 us per point to build, its distance far less). Its answer
+        the hull is first asked about (FCL's convex costs 2-7 us per point to build, its
+        distance far less), and serves that box only: for the hull's other boxes its
+        certificate mostly failed, two FCL calls for one (90 of 106 calls per query on
+        box_panda). Its answer
         (d, n) is the whole hull's when no point of the hull reaches further along -n than
         the subset does (the same support value): for separated bodies the plane through the
         witness then supports both, and for penetrating ones EPA's depth along n is attained
