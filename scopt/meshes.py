@@ -55,10 +55,11 @@ COACD_SETTINGS = {"threshold": 0.01, "real_metric": True, "max_convex_hull": 8, 
 #: meshes with more triangles are decimated to about this many before CoACD (its run time grows with them)
 MAX_DECOMPOSITION_FACES = 3000
 #: bump when the conversion changes: older cache entries are then not read
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 N_SAMPLES = 4000  # surface samples per piece in the last round of cuts
 FINAL_SAMPLES = 20000  # most surface samples of the final protrusion check of one piece
 EDGE_STEP = 0.5e-3  # m: spacing of the points checked along a piece's edges
+BOUND_BELOW = 0.8e-3  # m: the final check settles a point by a 1-Lipschitz bound from a measured neighbour below this
 SIGN_WITHIN = 0.5e-3  # m: nearer the surface a point's protrusion is taken as its distance (an upper bound)
 
 
@@ -136,14 +137,41 @@ class Original:
 
     libigl's AABB tree gives the exact distance to the nearest triangle, its fast winding number
     the side (inside where the generalised winding number is >= 1/2), which also classifies the
-    open triangle soups that many URDF meshes are (.dae exports with cracks)."""
+    open triangle soups that many URDF meshes are (.dae exports with cracks). Both hierarchies are
+    built once per mesh. `closed`: the mesh, with coincident vertices merged, is watertight and
+    consistently oriented, so its winding number is an integer off the surface and the side is
+    constant on every ball that the surface does not cross (`protrusion` uses that)."""
 
     def __init__(self, mesh):
+        import igl
+
         self.mesh = mesh
         self.tris = mesh.triangles
         self.vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         self.watertight = bool(mesh.is_watertight and mesh.is_winding_consistent)
+        merged = trimesh.Trimesh(self.vertices, self.faces, process=False)
+        merged.merge_vertices(merge_tex=True, merge_norm=True)
+        self.closed = bool(merged.is_watertight and merged.is_winding_consistent)
+        self._tree = igl.AABB()
+        self._tree.init(self.vertices, self.faces)
+        self._winding = igl.FastWindingNumberBVH()
+        self._winding.init(self.vertices, self.faces, 2)
+
+    def distance(self, points) -> tuple:
+        """(unsigned distance (N,), closest surface points (N, 3)) of points (N, 3) to the surface, m (exact)."""
+        points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
+        if not len(points):
+            return np.zeros(0), np.zeros((0, 3))
+        sq, _, closest = self._tree.squared_distance(self.vertices, self.faces, points)
+        return np.sqrt(np.maximum(sq, 0.0)), np.asarray(closest, float)
+
+    def is_inside(self, points) -> np.ndarray:
+        """Which points (N, 3) have a generalised winding number >= 1/2 (libigl's fast winding number)."""
+        points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
+        if not len(points):
+            return np.zeros(0, bool)
+        return np.asarray(self._winding.winding_number(points, 2.0)) >= 0.5
 
     def signed_distance(self, points, exact_within: float = 0.0) -> tuple:
         """(signed distance (N,), closest surface points (N, 3)) of points (N, 3), m.
@@ -153,30 +181,83 @@ class Original:
         where the nearest triangle's normal is not. Points nearer the surface than
         `exact_within` keep a positive sign (their distance is an upper bound of their protrusion
         either way), which spares their winding numbers."""
-        import igl
-
-        points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
-        if not len(points):
-            return np.zeros(0), np.zeros((0, 3))
-        sq, _, closest = igl.point_mesh_squared_distance(points, self.vertices, self.faces)
-        d = np.sqrt(np.maximum(sq, 0.0))
-        sign = np.ones(len(points))
+        d, closest = self.distance(points)
+        sign = np.ones(len(d))
         todo = np.flatnonzero(d > exact_within)
         if len(todo):
-            wn = igl.fast_winding_number(self.vertices, self.faces, points[todo])
-            sign[todo] = np.where(wn >= 0.5, -1.0, 1.0)
-        return sign * d, np.asarray(closest, float)
+            sign[todo] = np.where(self.is_inside(np.asarray(points, float).reshape(-1, 3)[todo]), -1.0, 1.0)
+        return sign * d, closest
 
     def inside(self, points):
         return self.signed_distance(points)[0] < 0
 
-    def protrusion(self, points, return_closest=False, exact_within: float = SIGN_WITHIN):
-        """Distance of each point to the original surface if not inside it, else 0 (m); points
-        nearer the surface than `exact_within` get their distance (an upper bound)."""
-        s, closest = self.signed_distance(points, exact_within=exact_within)
-        d = np.maximum(s, 0.0)
-        q = np.where((s > 0)[:, None], closest, np.asarray(points, float).reshape(-1, 3))
+    def protrusion(self, points, return_closest=False, exact_within: float = SIGN_WITHIN,
+                   bound_below: float = 0.0):
+        """Protrusion of each point (N, 3): its distance to the original surface if not inside it,
+        else 0 (m), or an upper bound of it. Points nearer the surface than `exact_within` get their
+        distance (an upper bound); with `return_closest` also the nearest surface point of each
+        point found protruding (N, 3) (the point itself for the others).
+
+        On a closed mesh the points are measured coarse to fine (every 16th, every 4th, the rest),
+        and a measured point c settles the points near it: one inside at depth D proves every point
+        within D of it inside (the surface does not cross that ball: protrusion 0, exact); one outside
+        at distance D proves the side of the points within D (no winding number needed); and, the
+        protrusion being 1-Lipschitz, a point x with protrusion(c) + |x - c| <= `bound_below` gets
+        that sum, an upper bound (no query; x is then at most `bound_below` out). With
+        `bound_below` 0 the figures are those of measuring every point."""
+        points = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
+        if not self.closed or len(points) < 64:
+            s, closest = self.signed_distance(points, exact_within=exact_within)
+            d = np.maximum(s, 0.0)
+            q = np.where((s > 0)[:, None], closest, points)
+            return (d, q) if return_closest else d
+        order = _morton_order(points)  # neighbours in this order are (mostly) neighbours in space
+        points = points[order]
+        d, q = np.zeros(len(points)), points.copy()
+        side = np.zeros(len(points), np.int8)  # 0 not known, 1 outside, -1 inside
+        pending = np.ones(len(points), bool)
+        measured = np.zeros(len(points), bool)
+        depth = np.zeros(len(points))  # radius of the surface-free ball of a measured point
+        for stride in (16, 4, 1):
+            idx = np.flatnonzero(pending)[::stride]
+            if not len(idx):
+                break
+            dist, closest = self.distance(points[idx])
+            ask = (dist > exact_within) & (side[idx] == 0)
+            inside = side[idx] == -1
+            inside[ask] = self.is_inside(points[idx[ask]])
+            pending[idx], measured[idx] = False, True
+            out = ~inside
+            d[idx[out]], q[idx[out]] = dist[out], closest[out]
+            depth[idx] = np.where(inside | (dist > exact_within), dist, 0.0)
+            rest = np.flatnonzero(pending)
+            if stride == 1 or not len(rest):
+                break
+            centres = np.flatnonzero(measured)
+            at = np.searchsorted(centres, rest)  # the measured points just before and after in the order
+            for c in (centres[np.maximum(at - 1, 0)], centres[np.minimum(at, len(centres) - 1)]):
+                open_ = pending[rest]
+                x, c = rest[open_], c[open_]
+                gap = np.linalg.norm(points[x] - points[c], axis=1)
+                free = (gap < depth[c] * (1 - 1e-9)) & (side[x] == 0)  # x lies in c's surface-free ball
+                side[x[free]] = np.where(d[c[free]] > 0, 1, -1)
+                bound = d[c] + gap  # protrusion is 1-Lipschitz
+                by_bound = (bound <= bound_below) & (side[x] != -1)
+                d[x[by_bound]] = bound[by_bound]
+                pending[x[(side[x] == -1) | by_bound]] = False
+        d[order], q[order] = d.copy(), q.copy()
         return (d, q) if return_closest else d
+
+
+def _morton_order(points: np.ndarray) -> np.ndarray:
+    """Indices that put points (N, 3) in Morton (Z-curve) order on a 2**10 grid over their bounds."""
+    lo, hi = points.min(0), points.max(0)
+    cell = np.clip(((points - lo) / np.maximum(hi - lo, 1e-12) * 1023).astype(np.int64), 0, 1023)
+    code = np.zeros(len(points), np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cell[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(code, kind="stable")
 
 
 def hull_mesh(points) -> trimesh.Trimesh:
@@ -202,9 +283,10 @@ def planes_of(h):
     return A[keep], (A * h.triangles[:, 0]).sum(1)[keep]
 
 
-def contains(h, points, tol=1e-7, block=32):
+def contains(h, points, tol=1e-7, first=32, chunk=2048):
     """Which points (N, 3) lie in the convex hull h (a trimesh), within tol (m). The planes of the
-    largest faces go first, in blocks, and each block tests only the points still inside."""
+    `first` largest faces reject most outside points; the rest are tested against every plane,
+    `chunk` points at a time."""
     A, b = planes_of(h)
     area = np.asarray(h.area_faces)[np.linalg.norm(h.face_normals, axis=1) > 0.5]
     order = np.argsort(-area)
@@ -212,12 +294,11 @@ def contains(h, points, tol=1e-7, block=32):
     points = np.asarray(points, float)
     lo, hi = h.bounds
     alive = np.flatnonzero(((points >= lo - tol) & (points <= hi + tol)).all(1))
-    for s in range(0, len(A), block):
-        if not len(alive):
-            break
-        alive = alive[(points[alive] @ A[s:s + block].T - b[s:s + block] <= tol).all(1)]
+    alive = alive[(points[alive] @ A[:first].T - b[:first] <= tol).all(1)]
     out = np.zeros(len(points), bool)
-    out[alive] = True
+    for s in range(0, len(alive), chunk):
+        i = alive[s:s + chunk]
+        out[i] = (points[i] @ A[first:].T - b[first:]).max(1, initial=-np.inf) <= tol
     return out
 
 
@@ -264,11 +345,12 @@ def sample_piece(h, n, seed, edge_step: float | None = None):
         edges, faces = h.face_adjacency_edges, h.face_adjacency
         a, b = h.vertices[edges[:, 0]], h.vertices[edges[:, 1]]
         steps = np.clip(np.ceil(np.linalg.norm(b - a, axis=1) / edge_step), 1, 400).astype(int)
-        t = np.concatenate([np.arange(k) / k for k in steps])
-        points.append(np.repeat(a, steps, 0) + t[:, None] * np.repeat(b - a, steps, 0))
+        inner = steps - 1  # the ends are vertices, sampled already
+        t = np.concatenate([np.arange(1, k) / k for k in steps])
+        points.append(np.repeat(a, inner, 0) + t[:, None] * np.repeat(b - a, inner, 0))
         nrm = h.face_normals[faces[:, 0]] + h.face_normals[faces[:, 1]]
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
-        normals.append(np.repeat(nrm, steps, 0))
+        normals.append(np.repeat(nrm, inner, 0))
     return np.vstack(points), np.vstack(normals)
 
 
@@ -286,16 +368,16 @@ def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth
     """
     A, b = planes_of(h)
     cut = []
+    w = witnesses[contains(h, witnesses)]  # kept to those inside h, cut by cut
     for it in range(iters):
         s, sn = sample_piece(h, n, seed=it, edge_step=2 * EDGE_STEP)
-        d, q = orig.protrusion(s, return_closest=True, exact_within=0.75 * target)
+        d, q = orig.protrusion(s, return_closest=True, exact_within=0.75 * target, bound_below=target)
         done = d.max() <= target or (it > 0 and not cut and d.max() <= limit)
         if done:
             if n >= n_final:
                 break
             n = n_final
             continue
-        w = witnesses[contains(h, witnesses)]
         alive = np.ones(len(s), bool)
         cut, off = [], []
         for i in np.argsort(-d):
@@ -326,6 +408,7 @@ def cut_protrusions(h, witnesses, orig, target=0.8e-3, limit=0.95e-3, soft_depth
         if h2 is None:
             return None
         h = h2
+        w = w[(w @ np.asarray(cut).T <= np.asarray(off) + 1e-7).all(1)]
         A, b = planes_of(h)
     return h
 
@@ -367,7 +450,7 @@ def piece_protrusion(orig: Original, piece, seed: int = 0) -> float:
     protrusion over its vertices, points along its edges every EDGE_STEP and surface samples about
     one per 2 mm² (at least 2000, at most FINAL_SAMPLES)."""
     n = int(np.clip(piece.area / 2e-6, 2000, FINAL_SAMPLES))
-    return float(orig.protrusion(sample_piece(piece, n, seed, edge_step=EDGE_STEP)[0]).max())
+    return float(orig.protrusion(sample_piece(piece, n, seed, edge_step=EDGE_STEP)[0], bound_below=BOUND_BELOW).max())
 
 
 def coacd_input(mesh, max_faces: int = MAX_DECOMPOSITION_FACES):
@@ -381,6 +464,14 @@ def coacd_input(mesh, max_faces: int = MAX_DECOMPOSITION_FACES):
     except (ImportError, ValueError):
         return mesh
     return small if len(small.faces) and small.volume > 0 else mesh
+
+
+def _within_budget(piece):
+    """The piece (a trimesh hull, or None) cut down to MAX_PIECE_VERTICES vertices (`bounded_hull`),
+    before its final check, so that the piece measured is the piece used."""
+    if piece is None or len(piece.vertices) <= MAX_PIECE_VERTICES:
+        return piece
+    return hull_mesh(bounded_hull(piece.vertices))
 
 
 def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_samples: int = 30000,
@@ -409,11 +500,12 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
             continue
         h = hull_mesh(w)  # step 2: hull of the original surface inside the piece
         t1 = time.perf_counter()
-        h = cut_protrusions(h, w, orig, n=cut_samples, n_final=final_samples)
+        h = _within_budget(cut_protrusions(h, w, orig, n=cut_samples, n_final=final_samples))
         if h is not None:
             h.metadata["protrusion"] = piece_protrusion(orig, h, seed=1000 + k)
             if h.metadata["protrusion"] > MAX_PROTRUSION:  # the samples of the cuts missed a spot
-                h = cut_protrusions(h, w, orig, target=0.5e-3, limit=0.7e-3, n=final_samples, n_final=final_samples)
+                h = _within_budget(cut_protrusions(h, w, orig, target=0.5e-3, limit=0.7e-3, n=final_samples,
+                                                   n_final=final_samples))
                 if h is not None:
                     h.metadata["protrusion"] = piece_protrusion(orig, h, seed=2000 + k)
                     if h.metadata["protrusion"] > MAX_PROTRUSION:
