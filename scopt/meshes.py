@@ -521,7 +521,10 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
         others = pieces[:k] + pieces[k + 1:]
         mine = surf[contains(pieces[k], surf)]
         mine = mine[::max(1, len(mine) // 3000)]  # a subsample decides
-        if len(mine) and others and distance_to_union(mine, others).max() < 0.2e-3:
+        probe = mine[::max(1, len(mine) // 100)]  # a part of it that is uncovered ends the test early
+        if not len(mine) or not others or distance_to_union(probe, others).max() >= 0.2e-3:
+            continue
+        if distance_to_union(mine, others).max() < 0.2e-3:
             log(f"  dropping redundant piece {k}")
             pieces = others
     pieces.sort(key=lambda h: -h.volume)  # largest first, for a stable order
