@@ -474,8 +474,18 @@ def _within_budget(piece):
     return hull_mesh(bounded_hull(piece.vertices))
 
 
+class Uncovered(Exception):
+    """Raised by `decompose` when the pieces will leave more of the mesh uncovered than asked:
+    `gap` (m) is a lower bound of the largest distance of a mesh vertex outside every piece."""
+
+    def __init__(self, gap: float):
+        super().__init__(f"at least {gap * 1e3:.1f} mm of the mesh left uncovered")
+        self.gap = gap
+
+
 def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_samples: int = 30000,
-              final_samples: int = N_SAMPLES, cut_samples: int = 2000, log=lambda *a: None) -> list:
+              final_samples: int = N_SAMPLES, cut_samples: int = 2000, log=lambda *a: None,
+              give_up_beyond: float | None = None) -> list:
     """Convex pieces (trimesh.Trimesh) of `mesh`, none sticking out of it by more than MAX_PROTRUSION.
 
     1. CoACD (seeded `settings`) on `coacd_input(mesh)`; 2. each piece replaced by the hull of the
@@ -483,6 +493,11 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
     protrusions cut off with planes (`cut_protrusions`); 4. each piece measured (`piece_protrusion`): one more
     round of cuts with a lower target when it sticks out more than MAX_PROTRUSION, dropped if it
     still does; pieces that others cover are dropped.
+
+    With `give_up_beyond` (m), raises `Uncovered` as soon as a mesh vertex that trimming left
+    outside its piece is further than that from the pieces trimmed so far and from the untrimmed
+    hulls of the rest: every final piece lies inside one of those, so the final under-coverage
+    (`_coverage`, which measures the vertices too) would be at least as large.
     """
     import coacd
 
@@ -492,13 +507,18 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
     parts = coacd.run_coacd(coacd.Mesh(work.vertices, work.faces), **settings)
     log(f"  coacd: {len(parts)} pieces in {time.perf_counter() - t0:.1f} s ({len(work.faces)} faces)")
     surf = np.vstack([trimesh.sample.sample_surface(mesh, surface_samples, seed=0)[0], mesh.vertices])
-    pieces = []
+    pieces, envelope = [], {}  # envelope: piece index -> a hull that holds whatever becomes of it
+    work_items = []
     for k, (v, _) in enumerate(parts):
         c = hull_mesh(np.asarray(v))
-        w = surf[contains(c, surf, tol=1e-6)]
+        inside = contains(c, surf, tol=1e-6)
+        w = surf[inside]
         if len(w) < 4 or np.linalg.matrix_rank(w - w.mean(0), tol=1e-6) < 3:  # no volume
             continue
-        h = hull_mesh(w)  # step 2: hull of the original surface inside the piece
+        work_items.append((k, c, w, surf[len(surf) - len(mesh.vertices):][inside[len(surf) - len(mesh.vertices):]]))
+        envelope[k] = hull_mesh(w)
+    for k, c, w, corners in work_items:
+        h = envelope[k]  # step 2: hull of the original surface inside the piece
         t1 = time.perf_counter()
         h = _within_budget(cut_protrusions(h, w, orig, n=cut_samples, n_final=final_samples))
         if h is not None:
@@ -512,6 +532,17 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
                         h = None
         if h is None:
             log(f"  piece {k}: dropped (could not be trimmed to {MAX_PROTRUSION * 1e3:g} mm)")
+            del envelope[k]
+        else:
+            envelope[k] = h
+        if give_up_beyond is not None:
+            lost = corners if h is None else corners[~contains(h, corners)]
+            if len(lost) and envelope:
+                gap = float(distance_to_union(lost, list(envelope.values())).max())
+                if gap > give_up_beyond:
+                    log(f"  piece {k}: leaves at least {gap * 1e3:.1f} mm uncovered: given up")
+                    raise Uncovered(gap)
+        if h is None:
             continue
         log(f"  piece {k}: coacd {len(c.vertices)} verts {c.volume * 1e6:.1f} cm3 -> "
             f"{len(h.vertices)} verts {h.volume * 1e6:.1f} cm3 in {time.perf_counter() - t1:.1f} s")
@@ -715,6 +746,18 @@ def _coverage(mesh, pieces) -> tuple:
     return float(gap.max()), float(np.percentile(gap, 99))
 
 
+def _warn_uncovered(source: str, hull_protrusion: float, gap: float, log, at_least: bool = False) -> None:
+    """Say that the mesh at `source` keeps its hull because a decomposition leaves `gap` (m; with
+    `at_least`, a lower bound) of it uncovered, more than MAX_UNCOVERED."""
+    amount = f"{'at least' if at_least else 'up to'} {gap * 1e3:.1f} mm"
+    log(f"{source}: the decomposition leaves {amount} of the mesh uncovered (more than "
+        f"{MAX_UNCOVERED * 1e3:g} mm): the hull is kept")
+    _LOG.warning("%s: its convex hull sticks out %.1f mm, but a decomposition within %g mm of the mesh "
+                 "leaves %s of it uncovered (more than %g mm): the hull is used, so states "
+                 "near that link may be called collisions", source, hull_protrusion * 1e3,
+                 MAX_PROTRUSION * 1e3, amount, MAX_UNCOVERED * 1e3)
+
+
 def _convert(mesh, source: str, log) -> MeshConversion:
     from .geometry import ConvexMesh
 
@@ -730,7 +773,11 @@ def _convert(mesh, source: str, log) -> MeshConversion:
             log(f"{source}: the convex hull sticks out {hull_protrusion * 1e3:.1f} mm, but CoACD is missing "
                 "(pip install coacd): the hull is used")
         else:
-            found = decompose(mesh, orig, log=log)
+            try:
+                found = decompose(mesh, orig, log=log, give_up_beyond=MAX_UNCOVERED)
+            except Uncovered as exc:
+                _warn_uncovered(source, hull_protrusion, exc.gap, log, at_least=True)
+                found = []
             if found:
                 method, pieces = "decomposition", found
     bounded = [hull_mesh(bounded_hull(p.vertices)) for p in pieces]
@@ -740,12 +787,7 @@ def _convert(mesh, source: str, log) -> MeshConversion:
                          else p.metadata["protrusion"] for k, (p, b) in enumerate(zip(pieces, bounded)))
     gap, p99 = _coverage(mesh, bounded)
     if method == "decomposition" and gap > MAX_UNCOVERED:
-        log(f"{source}: the decomposition leaves {gap * 1e3:.1f} mm of the mesh uncovered (more than "
-            f"{MAX_UNCOVERED * 1e3:g} mm): the hull is kept")
-        _LOG.warning("%s: its convex hull sticks out %.1f mm, but a decomposition within %g mm of the mesh "
-                     "leaves up to %.1f mm of it uncovered (more than %g mm): the hull is used, so states "
-                     "near that link may be called collisions", source, hull_protrusion * 1e3,
-                     MAX_PROTRUSION * 1e3, gap * 1e3, MAX_UNCOVERED * 1e3)
+        _warn_uncovered(source, hull_protrusion, gap, log)
         method, bounded, protrusion = "hull", [hull_mesh(bounded_hull(hull.vertices))], hull_protrusion
         gap, p99 = _coverage(mesh, bounded)
     return MeshConversion(source=source, method=method, pieces=tuple(np.asarray(p.vertices, float) for p in bounded),

@@ -149,3 +149,42 @@ def test_a_decomposition_that_leaves_too_much_uncovered_gives_way_to_the_hull(tm
     assert conversion.method == "hull" and len(conversion.pieces) == 1
     assert conversion.coverage_gap < 1e-6 and conversion.protrusion > 0.02  # the hull bridges the notch
     assert "uncovered" in caplog.text and "u.stl" in caplog.text
+
+
+def test_the_coarse_to_fine_protrusion_is_exact_or_an_upper_bound_on_a_closed_mesh():
+    """Points settled from a measured neighbour (inside its surface-free ball, or by the 1-Lipschitz
+    bound) never get less than their true protrusion (the distance outside the U, exact), and with
+    no bound allowed they get exactly it wherever the sign is measured."""
+    from scopt.meshes import SIGN_WITHIN, Original
+
+    orig = Original(u_mesh())
+    assert orig.closed
+    rng = np.random.default_rng(4)
+    grid = rng.uniform([-0.07, -0.01, -0.01], [0.07, 0.1, 0.05], size=(6000, 3))
+    shell = trimesh.sample.sample_surface(u_mesh().convex_hull, 6000, seed=5)[0]
+    points = np.vstack([grid, shell, shell + rng.normal(scale=0.002, size=shell.shape)])
+    true = outside_u(points)
+    exact = orig.protrusion(points)
+    far = true > SIGN_WITHIN + 1e-9
+    assert np.all(exact >= true - 1e-9) and np.allclose(exact[far], true[far], atol=1e-9)
+    assert np.all(exact[~far] <= SIGN_WITHIN + 1e-9)  # near the surface: the distance, an upper bound
+    bounded = orig.protrusion(points, bound_below=0.8e-3)
+    assert np.all(bounded >= true - 1e-9)
+    assert np.all((bounded <= np.maximum(exact, 0.8e-3) + 1e-9))
+
+
+def test_giving_up_early_reports_a_lower_bound_of_the_final_under_coverage():
+    """decompose stops as soon as a mesh vertex is provably further than give_up_beyond from
+    every piece; the gap it reports is never more than the finished decomposition's. (The U
+    subdivided, so that it has vertices where trimming uncovers its surface.)"""
+    from scopt.meshes import Original, Uncovered, _coverage, decompose
+
+    mesh = u_mesh().subdivide_to_size(0.004)
+    orig = Original(mesh)
+    pieces = decompose(mesh, orig)
+    gap = _coverage(mesh, pieces)[0]
+    assert gap > 1e-4  # trimming to 1 mm leaves some of the U uncovered
+    with pytest.raises(Uncovered) as raised:
+        decompose(mesh, orig, give_up_beyond=1e-5)
+    assert 1e-5 < raised.value.gap <= gap + 1e-9
+    assert len(decompose(mesh, orig, give_up_beyond=gap)) == len(pieces)
