@@ -138,7 +138,7 @@ def test_large_hulls_are_simplified_inside_the_hull():
 def test_a_decomposition_that_leaves_too_much_uncovered_gives_way_to_the_hull(tmp_path, monkeypatch, caplog):
     """The U's pieces leave a few mm of its surface uncovered; with the limit below that, the
     hull (which covers everything, so errs only towards false collisions) is used and said so."""
-    import scopt.meshes as meshes
+    from scopt import meshes
 
     u_mesh().export(tmp_path / "u.stl")
     monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
@@ -170,7 +170,7 @@ def test_the_coarse_to_fine_protrusion_is_exact_or_an_upper_bound_on_a_closed_me
     assert np.all(exact[~far] <= SIGN_WITHIN + 1e-9)  # near the surface: the distance, an upper bound
     bounded = orig.protrusion(points, bound_below=0.8e-3)
     assert np.all(bounded >= true - 1e-9)
-    assert np.all((bounded <= np.maximum(exact, 0.8e-3) + 1e-9))
+    assert np.all(bounded <= np.maximum(exact, 0.8e-3) + 1e-9)
 
 
 def test_giving_up_early_reports_a_lower_bound_of_the_final_under_coverage():
