@@ -8,8 +8,10 @@ gives the cuts; each piece is rebuilt from the real mesh's surface inside it and
 planes until no point of it lies more than 1 mm outside the real mesh, the rule of the shipped
 Panda's link6 (`tools/convert_panda.py`). The rule is measured with exact signed distances
 (libigl: AABB tree, generalised winding number) at the piece's vertices, along its edges every
-0.5 mm and on its faces about every 2 mm²; a piece that still breaks it after a second round of
-cuts is dropped. Pieces with more than `MAX_PIECE_VERTICES` vertices become the hull of a subset
+0.5 mm and on its faces about every 2 mm² (on a closed mesh coarse to fine: a measured point
+settles its neighbours, exactly inside its surface-free ball or by the 1-Lipschitz bound, see
+`Original.protrusion`); a piece that still breaks it after a second round of cuts is dropped,
+and a decomposition that provably leaves more than `MAX_UNCOVERED` uncovered is given up. Pieces with more than `MAX_PIECE_VERTICES` vertices become the hull of a subset
 of their vertices (inside the piece, so never further out). What the pieces leave uncovered
 (mesh surface outside every piece, where a shallow contact can be missed) is measured and
 reported (`MeshConversion.describe`, `scopt inspect`).
