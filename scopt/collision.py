@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import nnls
 
 from .errors import ModelError, UnknownNameError
-from .geometry import Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
+from .geometry import Box, Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
@@ -848,8 +848,6 @@ class _FclObjects:
 
 def _local_bounds(shapes) -> np.ndarray:
     """`Shape.local_bounds` (S, 2, 3) of many shapes, boxes (a point cloud's) in one go."""
-    from .geometry import Box
-
     out = np.empty((len(shapes), 2, 3))
     boxes = [i for i, s in enumerate(shapes) if type(s) is Box]
     if boxes:

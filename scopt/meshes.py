@@ -508,7 +508,8 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
     work = coacd_input(mesh)
     parts = coacd.run_coacd(coacd.Mesh(work.vertices, work.faces), **settings)
     log(f"  coacd: {len(parts)} pieces in {time.perf_counter() - t0:.1f} s ({len(work.faces)} faces)")
-    surf = np.vstack([trimesh.sample.sample_surface(mesh, surface_samples, seed=0)[0], mesh.vertices])
+    vertices = np.asarray(mesh.vertices, float)
+    surf = np.vstack([trimesh.sample.sample_surface(mesh, surface_samples, seed=0)[0], vertices])
     pieces, envelope = [], {}  # envelope: piece index -> a hull that holds whatever becomes of it
     work_items = []
     for k, (v, _) in enumerate(parts):
@@ -517,7 +518,7 @@ def decompose(mesh, orig: Original, settings: dict = COACD_SETTINGS, surface_sam
         w = surf[inside]
         if len(w) < 4 or np.linalg.matrix_rank(w - w.mean(0), tol=1e-6) < 3:  # no volume
             continue
-        work_items.append((k, c, w, surf[len(surf) - len(mesh.vertices):][inside[len(surf) - len(mesh.vertices):]]))
+        work_items.append((k, c, w, vertices[inside[len(surf) - len(vertices):]]))  # surf ends with them
         envelope[k] = hull_mesh(w)
     for k, c, w, corners in work_items:
         h = envelope[k]  # step 2: hull of the original surface inside the piece

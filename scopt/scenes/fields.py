@@ -107,9 +107,9 @@ for _loader in (_Loader, _FastLoader):
 
 
 def _fast_load(text: str):
-    """The document read by libyaml, or None when it cannot say (no libyaml, nested more than
-    MAX_NESTING levels, any error): the pure-Python `_Loader` then reads it, with its checks
-    and its error messages."""
+    """(document,) as libyaml reads it (a tuple: the document itself may be None), or None when
+    libyaml cannot say (no libyaml, nested more than MAX_NESTING levels, any error): the
+    pure-Python `_Loader` then reads it, with its checks and its error messages."""
     if _FastLoader is None:
         return None
     try:
