@@ -32,12 +32,16 @@ SOLVER_PACKAGES = {
 #: it crawls; an inexact answer still goes to the ratio test); the interior-point solvers
 #: (clarabel, piqp) are accurate by default; proxqp stops on scaled residuals, so it gets
 #: 1e-9 and a duality-gap check to land within ~1e-5 of the optimum; scs gets 1e-7.
+#: Clarabel runs without iterative refinement of its KKT solves: its 1e-8 termination
+#: tolerances still decide when it stops (the same interior-point iterations on a plan's QPs),
+#: and refinement (up to 10 steps per solve towards 1e-13) was 40 % of its time on the Panda's
+#: QPs; steps moved by at most 3e-5 rad (`benchmarks/compare.py`: 70/70, QPs 899 -> 882, CPU 1.05x).
 #: an inexact exit (iteration limit) is used when its primal residual is below this, m or rad
 INEXACT_PRIMAL_TOLERANCE = 1e-5
 
 SOLVER_SETTINGS = {
     "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=True, verbose=False),
-    "clarabel": dict(verbose=False),
+    "clarabel": dict(verbose=False, iterative_refinement_enable=False),
     "proxqp": dict(eps_abs=1e-9, eps_rel=0.0, check_duality_gap=True, verbose=False),
     "piqp": dict(verbose=False),
     "highs": dict(output_flag=False),  # no banner on stdout
