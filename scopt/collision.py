@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import nnls
 
 from .errors import ModelError, UnknownNameError
-from .geometry import Box, Shape, Sphere, fcl_convex_points, hull_triangles, pose_matrix
+from .geometry import Box, Shape, Sphere, fcl_convex_points, hull_triangles, hull_vertex_subset, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
@@ -32,6 +32,15 @@ _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a
 #: shape -> vertices of the hull of its hull points: one qhull run per shape and process,
 #: not per CollisionWorld (a robot's shapes outlive the worlds of many problems).
 _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+#: How far (m) the vertex model of a body's swept hulls may lie inside its hull: an inner
+#: model, so the optimizer's swept distances may read up to this much high between waypoints
+#: (the safety margin aims 10 mm out, and the dense validation, on the exact model, decides
+#: validity); with it a Panda link needs about half of its hull's vertices, and a swept
+#: hull's FCL build and GJK scans cost in proportion.
+SWEPT_MODEL_TOLERANCE = 1e-3
+#: shape -> the vertices of its swept-hull model (`_swept_vertices`)
+_SWEPT_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 #: shape -> its FCL geometry, shared by the CollisionObjects of every world that uses the
@@ -71,6 +80,24 @@ def _hull_vertices(body) -> np.ndarray | tuple:
     except TypeError:  # an unhashable shape: computed again next time
         pass
     return model
+
+
+def _swept_vertices(body) -> np.ndarray:
+    """The vertices (V', 3) of a polytope model of `body` for its swept hulls (shape frame): the
+    fewest of its hull's vertices, in their order, whose hull is within SWEPT_MODEL_TOLERANCE of
+    every hull vertex (`geometry.hull_vertex_subset`), computed once per shape and process."""
+    try:
+        return _SWEPT_VERTICES[body.shape]
+    except (KeyError, TypeError):
+        pass
+    model = _hull_vertices(body)
+    subset = np.ascontiguousarray(model[hull_vertex_subset(model, SWEPT_MODEL_TOLERANCE)])
+    subset.flags.writeable = False
+    try:
+        _SWEPT_VERTICES[body.shape] = subset
+    except TypeError:  # an unhashable shape: computed again next time
+        pass
+    return subset
 
 
 _EYE3 = np.eye(3)
@@ -256,6 +283,7 @@ class CollisionWorld:
         # separating-axis prefilters.
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
                              for b in bodies]
+        self._swept_models = [() if isinstance(b.shape, Sphere) else _swept_vertices(b) for b in bodies]
         self.exact_calls = 0  # running count of exact FCL distance calls
         # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
         self._cloud = None
@@ -741,9 +769,10 @@ class CollisionWorld:
         return directions @ T[:3, 3] + self.obstacles[o].shape.support(u)
 
     def _swept_model(self, b):
-        """The vertices (V, 3) of the hull of body b's `hull_points` (shape frame); () for a
-        sphere (its swept hull is a capsule)."""
-        return () if isinstance(self.robot.collision_bodies[b].shape, Sphere) else self._hull_models[b]
+        """The vertices (V, 3) that body b's swept hulls are built from (shape frame): a subset
+        of its hull's vertices within `SWEPT_MODEL_TOLERANCE` of the hull (`_swept_vertices`);
+        () for a sphere (its swept hull is a capsule)."""
+        return self._swept_models[b]
 
     def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
         """Lower bounds (M, P) on every world pair's distance from a discrete query's result."""

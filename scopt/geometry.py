@@ -603,6 +603,48 @@ def hull_triangles(points: np.ndarray) -> tuple:
     return used, remap[hull.simplices], hull.equations
 
 
+def hull_vertex_subset(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Sorted indices of a subset of the hull vertices of points (P, 3) whose hull is within
+    `tolerance` (m) of every point: a coarse inner model with fewer vertices.
+
+    The swept queries build one FCL convex per segment and body from its vertices at both
+    poses, and the build (python-fcl copies point by point) and GJK's support scans cost in
+    proportion to the vertex count; a curved link hull at 1 mm needs about 30-70 % of its
+    vertices. qhull ignores points less than `tolerance` above a facet ('W'); every
+    point is then checked against the subset's hull with FCL (GJK, exact for polytopes) and
+    the ones still further than `tolerance` join it, until none is. Flat point sets (no
+    volume) keep every point; tolerance 0 keeps every hull vertex.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    points = np.asarray(points, dtype=float)
+    try:
+        every = hull_triangles(points)[0]
+    except ModelError:
+        return np.arange(len(points))
+    if tolerance <= 0.0 or len(every) <= 4:
+        return every
+    try:
+        kept = np.unique(ConvexHull(points, qhull_options=f"Qt W{tolerance:.9g}").vertices)
+    except QhullError:
+        return every
+    probe_radius = 1e-5  # a ball around each point: GJK needs a volume on both sides
+    probe = fcl.CollisionObject(fcl.Sphere(probe_radius), fcl.Transform())
+    request, result = fcl.DistanceRequest(), fcl.DistanceResult()
+    while len(kept) < len(every):
+        hull = fcl.CollisionObject(fcl_convex_points(points[kept]), fcl.Transform())
+        far = []
+        for i in np.setdiff1d(every, kept).tolist():
+            probe.setTranslation(points[i])
+            result.min_distance = 1e300
+            if fcl.distance(probe, hull, request, result) + probe_radius > 0.999 * tolerance:
+                far.append(i)
+        if not far:
+            break
+        kept = np.union1d(kept, far)
+    return kept
+
+
 def fcl_convex_points(points: np.ndarray) -> fcl.Convex:
     """FCL convex of a point cloud (P, 3) without faces: the convex hull of the points.
 

@@ -247,18 +247,19 @@ def _swept_segments(rng, count):
         yield np.stack([a, a + rng.normal(size=7) * 0.08])
 
 
-def test_swept_subset_answers_match_the_whole_hull(panda_shelf):
-    # FCL sees only the hull points near the obstacle, or none when the discrete answer at an
-    # end is certified (the support test); the distances must agree with FCL on the whole
-    # point set to GJK's own accuracy.
+def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_shelf):
+    # FCL sees the swept model (hull vertices within SWEPT_MODEL_TOLERANCE of the hull, an
+    # inner model), or nothing when the discrete answer at an end is certified (the support
+    # test). Every answer must lie between the distance of the whole hull of the body's exact
+    # hull vertices at both poses (less GJK's own accuracy) and that plus the tolerance.
     import fcl
 
-    from scopt.collision import _REQUEST, _SweptHull
+    from scopt.collision import _REQUEST, SWEPT_MODEL_TOLERANCE
     from scopt.geometry import fcl_convex_points
 
     world = panda_shelf
     rng = np.random.default_rng(1)
-    checked = penetrating = 0
+    checked = penetrating = coarser = 0
     for Q in _swept_segments(rng, 40):
         frames = world.robot.kinematics(Q).frames
         d = world.distances_from_frames(frames, 0.05)
@@ -266,13 +267,17 @@ def test_swept_subset_answers_match_the_whole_hull(panda_shelf):
         poses = world.body_poses(frames)
         for i in range(len(s)):
             b, o = s.body[i], s.obstacle[i]
-            hull = _SweptHull.build(world.robot.collision_bodies[b], world._swept_model(b), poses[0, b], poses[1, b])
-            whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(hull.points), fcl.Transform()),
+            V = world._hull_models[b]
+            points = np.concatenate([V @ T[:3, :3].T + T[:3, 3] for T in (poses[0, b], poses[1, b])])
+            whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(points), fcl.Transform()),
                                  world._obs_fcl[o], _REQUEST, fcl.DistanceResult())
-            assert s.distance[i] == pytest.approx(whole, abs=3e-4 if whole > 0 else 1e-6)
+            slack = 3e-4 if whole > 0 else 1e-6
+            assert whole - slack <= s.distance[i] <= whole + SWEPT_MODEL_TOLERANCE + slack
             checked += 1
             penetrating += whole < 0
-    assert checked > 30 and penetrating > 5
+            coarser += s.distance[i] > whole + 1e-5
+    assert checked > 30 and penetrating > 5 and coarser > 0
+    assert len(world._swept_model(3)) < 0.9 * len(world._hull_models[3])  # a Panda link: fewer vertices
 
 
 def test_swept_distance_gradient_matches_finite_differences(panda_shelf):

@@ -11,7 +11,7 @@ import pytest
 
 import scopt
 from scopt.errors import ModelError
-from scopt.geometry import SHAPE_TYPES, Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere
+from scopt.geometry import SHAPE_TYPES, Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, hull_triangles, hull_vertex_subset
 from scopt.scenes import load_scene, obstacle_types
 
 MESH = ConvexMesh.from_points(np.random.default_rng(1).normal(size=(30, 3)) * [0.1, 0.2, 0.05])
@@ -155,3 +155,42 @@ def test_collada_meshes_read_with_the_plain_install(tmp_path):
     path.write_bytes(trimesh.exchange.dae.export_collada(trimesh.creation.box((0.1, 0.2, 0.3))))
     mesh = load_convex_mesh(path)
     np.testing.assert_allclose(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0), [0.1, 0.2, 0.3], atol=1e-6)
+
+
+# --------------------------------------------------------------- coarse hull vertex subsets
+
+
+def _distance_to_hull(points: np.ndarray, target: np.ndarray) -> float:
+    """Distance from target (3,) to the convex hull of points (K, 3): min |sum l_i p_i - target|
+    over l >= 0 with sum l = 1, by non-negative least squares with the sum as a heavy row
+    (independent of the FCL check the code uses)."""
+    from scipy.optimize import nnls
+
+    A = np.vstack([(points - target).T, 1e3 * np.ones((1, len(points)))])
+    lam = nnls(A, np.r_[0.0, 0.0, 0.0, 1e3])[0]
+    return float(np.linalg.norm((points - target).T @ (lam / lam.sum())))
+
+
+@pytest.mark.parametrize("tolerance", [0.5e-3, 1e-3, 2e-3])
+def test_hull_vertex_subset_covers_every_vertex_within_the_tolerance(tolerance):
+    rng = np.random.default_rng(3)
+    directions = rng.normal(size=(1500, 3))
+    points = 0.05 * directions / np.linalg.norm(directions, axis=1, keepdims=True) * [1.0, 0.7, 1.6]  # an ellipsoid
+    kept = hull_vertex_subset(points, tolerance)
+    assert 4 <= len(kept) < 0.6 * len(hull_triangles(points)[0])  # a smooth surface needs fewer at a mm
+    assert np.all(np.diff(kept) > 0)  # sorted, unique: the model keeps the points' order
+    worst = max(_distance_to_hull(points[kept], p) for p in points[::5])
+    assert worst <= tolerance + 1e-6
+    # The subset lies inside the hull: no point of it is a new one.
+    assert set(kept.tolist()) <= set(hull_triangles(points)[0].tolist())
+
+
+def test_hull_vertex_subset_without_tolerance_keeps_every_hull_vertex():
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-0.1, 0.1, size=(60, 3))
+    np.testing.assert_array_equal(hull_vertex_subset(points, 0.0), hull_triangles(points)[0])
+
+
+def test_hull_vertex_subset_of_flat_points_keeps_them_all():
+    points = np.c_[np.random.default_rng(5).uniform(size=(20, 2)), np.zeros(20)]
+    np.testing.assert_array_equal(hull_vertex_subset(points, 1e-3), np.arange(20))
