@@ -201,18 +201,40 @@ _BOX_AS_ROWS = frozenset({"clarabel"})
 
 def _box_as_rows(qp: QP) -> tuple:
     """(G', h', finite lower, finite upper): G' = [G; -I_l; I_u] over the finite bounds, built
-    from triplets once per finiteness pattern and kept in `qp.shared` for the next trust region."""
+    once per finiteness pattern and kept in `qp.shared` for the next trust region."""
     lower, upper = np.isfinite(qp.lb), np.isfinite(qp.ub)
     key = ("box_rows", lower.tobytes(), upper.tobytes())
     G = qp.shared.get(key)
     if G is None:
-        n = len(qp.q)
-        A = sp.coo_matrix((0, n)) if qp.G is None else sp.coo_matrix(qp.G)
-        lo, up = np.nonzero(lower)[0], np.nonzero(upper)[0]
-        m = A.shape[0]
-        rows = np.concatenate([A.row, m + np.arange(len(lo)), m + len(lo) + np.arange(len(up))])
-        cols = np.concatenate([A.col, lo, up])
-        vals = np.concatenate([A.data, -np.ones(len(lo)), np.ones(len(up))])
-        G = qp.shared[key] = sp.csc_matrix((vals, (rows, cols)), shape=(m + len(lo) + len(up), n))
+        G = qp.shared[key] = stack_box_rows(qp.G, len(qp.q), lower, upper)
     h = np.concatenate(([] if qp.h is None else [qp.h]) + [-qp.lb[lower], qp.ub[upper]])
     return G, h, lower, upper
+
+
+def stack_box_rows(G: sp.csc_matrix | None, n: int, lower: np.ndarray, upper: np.ndarray) -> sp.csc_matrix:
+    """[G; -I_l; I_u] (CSC) for the variables with a finite lower / upper bound (masks (n,)).
+
+    Written column by column into CSC arrays: each column keeps G's entries, then its -1 (if
+    bounded below), then its +1 (if above), so the row indices stay sorted (canonical CSC, as
+    scipy's own construction gives, without its triplet sort)."""
+    G = sp.csc_matrix((0, n)) if G is None else sp.csc_matrix(G)
+    if not G.has_sorted_indices:
+        G = G.sorted_indices()
+    m = G.shape[0]
+    lower, upper = np.asarray(lower, bool), np.asarray(upper, bool)
+    n_low = int(lower.sum())
+    counts_g = np.diff(G.indptr)
+    counts = counts_g + lower + upper
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(G.indptr.dtype)
+    nnz = int(indptr[-1])
+    indices = np.empty(nnz, dtype=G.indices.dtype)
+    data = np.empty(nnz)
+    dest = np.arange(G.nnz) + np.repeat(indptr[:-1] - G.indptr[:-1], counts_g)
+    indices[dest], data[dest] = G.indices, G.data
+    cols = np.nonzero(lower)[0]
+    at = indptr[cols] + counts_g[cols]
+    indices[at], data[at] = m + np.arange(n_low), -1.0
+    cols = np.nonzero(upper)[0]
+    at = indptr[cols] + counts_g[cols] + lower[cols]
+    indices[at], data[at] = m + n_low + np.arange(len(cols)), 1.0
+    return sp.csc_matrix((data, indices, indptr), shape=(m + n_low + len(cols), n))

@@ -40,3 +40,18 @@ def test_solver_failure_is_reported_not_raised():
     bad.lb = np.full(3, 2.0)  # lb > ub: infeasible
     sol = solve_qp(bad, "osqp")
     assert not sol.success and sol.z is None and sol.message
+
+
+@pytest.mark.parametrize("rows", [0, 5])
+def test_stack_box_rows_is_g_over_the_bounded_identity_rows(rows):
+    from scopt.qp import stack_box_rows
+
+    rng = np.random.default_rng(rows)
+    n = 9
+    G = sp.random(rows, n, density=0.4, random_state=rows, format="csc") if rows else None
+    lower, upper = rng.uniform(size=n) < 0.6, rng.uniform(size=n) < 0.5
+    stacked = stack_box_rows(G, n, lower, upper)
+    eye = np.eye(n)
+    expected = np.vstack([np.zeros((0, n)) if G is None else G.toarray(), -eye[lower], eye[upper]])
+    np.testing.assert_array_equal(stacked.toarray(), expected)
+    assert stacked.has_sorted_indices and stacked.nnz == (0 if G is None else G.nnz) + lower.sum() + upper.sum()

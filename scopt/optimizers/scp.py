@@ -55,9 +55,10 @@ class ConvexSubproblem:
     Variables z = (x, t, s_plus, s_minus): t >= A_h x + b_h, t >= 0 for the hinge rows; for
     the equality rows A_e x + b_e = s_plus - s_minus with s >= 0, so |.| <= s_plus + s_minus.
     The objective is the costs' quadratic, rho/2 ||x - x0||^2 and mu times the slacks.
+    `Hx`, when given, is H + rho I already built (the optimizer keeps it per rho).
     """
 
-    def __init__(self, H, g, rho, x0, hinge, equality, G_hard, h_hard, lower, upper, mu):
+    def __init__(self, H, g, rho, x0, hinge, equality, G_hard, h_hard, lower, upper, mu, Hx=None):
         nx = len(x0)
         mh, me = len(hinge.b), len(equality.b)
         self.nx, self.mh, self.me, self.x0 = nx, mh, me, x0
@@ -66,7 +67,7 @@ class ConvexSubproblem:
         ns = mh + 2 * me
         # Assembled as one set of (row, column, value) triplets: scipy's hstack/vstack of the
         # blocks cost more than the QP solve on small problems.
-        Hx = sp.csc_matrix(H + rho * sp.identity(nx, format="csc"))
+        Hx = sp.csc_matrix(H + rho * sp.identity(nx, format="csc")) if Hx is None else Hx
         P = sp.csc_matrix((Hx.data, Hx.indices, np.concatenate([Hx.indptr, np.full(ns, Hx.indptr[-1])])),
                           shape=(nx + ns, nx + ns))
         q = np.concatenate([g - rho * x0, np.full(ns, mu)])
@@ -166,6 +167,7 @@ class SCP(Optimizer):
             quad = term.quadratic()
             H, g, c = H + quad.H, g + quad.g, c + quad.c
         self.H, self.g, self.c = sp.csc_matrix(H), g, c
+        self._Hx: dict = {}  # rho -> H + rho I
         self.nx = nx
         self.lower = np.tile(problem.robot.lower, layout.num_free)
         self.upper = np.tile(problem.robot.upper, layout.num_free)
@@ -213,9 +215,16 @@ class SCP(Optimizer):
         t1 = time.perf_counter()
         self.timings["collision_s"] += t1 - t0
         sub = ConvexSubproblem(self.H, self.g, rho, it.x, hinge, equality, self.G_hard, self.h_hard,
-                               self.lower, self.upper, mu)
+                               self.lower, self.upper, mu, Hx=self._regularized(rho))
         self.timings["qp_build_s"] += time.perf_counter() - t1
         return sub
+
+    def _regularized(self, rho: float) -> sp.csc_matrix:
+        """H + rho I (CSC), built once per rho (it takes two values in a run), not per convexification."""
+        Hx = self._Hx.get(rho)
+        if Hx is None:
+            Hx = self._Hx[rho] = sp.csc_matrix(self.H + rho * sp.identity(self.H.shape[0], format="csc"))
+        return Hx
 
     def _with_cuts(self, sub: ConvexSubproblem, candidate: _Iterate) -> ConvexSubproblem | None:
         """The subproblem plus the hinge rows violated at a rejected candidate, linearized there
@@ -238,7 +247,7 @@ class SCP(Optimizer):
         b = b - np.maximum(0.0, A @ sub.x0 + b)  # no violation at the iterate that it does not have
         hinge = type(sub.hinge)(sp.vstack([sub.hinge.A, A], format="csr"), np.concatenate([sub.hinge.b, b]))
         augmented = ConvexSubproblem(self.H, self.g, sub.rho, sub.x0, hinge, sub.equality, self.G_hard, self.h_hard,
-                                     self.lower, self.upper, sub.mu)
+                                     self.lower, self.upper, sub.mu, Hx=self._regularized(sub.rho))
         self.timings["qp_build_s"] += time.perf_counter() - t1
         return augmented
 
