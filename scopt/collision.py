@@ -36,9 +36,11 @@ _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 #: How far (m) the vertex model of a body's swept hulls may lie inside its hull: an inner
 #: model, so the optimizer's swept distances may read up to this much high between waypoints
 #: (the safety margin aims 10 mm out, and the dense validation, on the exact model, decides
-#: validity); with it a Panda link needs about half of its hull's vertices, and a swept
-#: hull's FCL build and GJK scans cost in proportion.
-SWEPT_MODEL_TOLERANCE = 1e-3
+#: validity). A swept hull's FCL build and GJK scans cost in proportion to its vertices: at
+#: 0.5 mm the Panda keeps 1433 of its 2325 (link6's decomposition pieces a third of theirs).
+#: Measured on the 70 mbm-dev problems against the exact model: CPU 1.07x, QPs 882 -> 849;
+#: at 1 mm CPU the same as 0.5 mm but QPs 849 -> 952 and one problem 3x slower.
+SWEPT_MODEL_TOLERANCE = 0.5e-3
 #: shape -> the vertices of its swept-hull model (`_swept_vertices`)
 _SWEPT_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 

@@ -277,7 +277,8 @@ def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_sh
             penetrating += whole < 0
             coarser += s.distance[i] > whole + 1e-5
     assert checked > 30 and penetrating > 5 and coarser > 0
-    assert len(world._swept_model(3)) < 0.9 * len(world._hull_models[3])  # a Panda link: fewer vertices
+    swept = sum(len(world._swept_model(b)) for b in range(len(world._hull_models)))
+    assert swept < 0.8 * sum(len(m) for m in world._hull_models)  # the Panda: fewer vertices in all
 
 
 def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
