@@ -125,7 +125,8 @@ def plan(problem, solver: str | None = None, optimizer: str = "scp", terms=(), *
     totals.pop("total_s", None)
     fallbacks = int(totals.pop("qp_fallbacks", 0))
     result.metrics["qp_solves_all_attempts"] = int(totals.pop("qp_solves_all", 0))
-    totals["other_s"] = max(0.0, result.metrics["planning_time_s"] - sum(totals.values()))
+    parts = sum(v for k, v in totals.items() if k not in _COLLISION_PARTS)  # those are within collision_s
+    totals["other_s"] = max(0.0, result.metrics["planning_time_s"] - parts)
     result.metrics["timings"] = totals
     result.metrics["qp_fallbacks"] = fallbacks
     if pose is not None:
@@ -183,6 +184,10 @@ def _report_notes(report, safety_margin: float) -> dict:
     if warnings:
         notes["warnings"] = warnings
     return notes
+
+
+#: timings that split collision_s (the collision term's discrete and swept queries)
+_COLLISION_PARTS = ("discrete_s", "swept_s")
 
 
 def _validation_query(opts) -> float:

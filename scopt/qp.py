@@ -49,6 +49,12 @@ SOLVER_SETTINGS = {
 }
 
 
+#: What a solver gets on a QP that a solve has already failed on (`solve_qp(careful=True)`):
+#: Clarabel its iterative refinement back. Without it, it lost scenes/planar2r_links.yaml as
+#: OSQP's fallback (28 fallback solves on QPs OSQP could not solve), with it the scene plans.
+CAREFUL_SETTINGS = {"clarabel": dict(iterative_refinement_enable=True)}
+
+
 def available_solvers() -> list:
     """Sparse QP solvers that qpsolvers finds installed here."""
     import qpsolvers
@@ -144,8 +150,10 @@ def _silence_highs_banner() -> None:
     _HIGHS_QUIET = True
 
 
-def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -> QPSolution:
-    """Solve `qp` with `solver` via qpsolvers; failures come back as success=False, not raised."""
+def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None, careful: bool = False) -> QPSolution:
+    """Solve `qp` with `solver` via qpsolvers; failures come back as success=False, not raised.
+
+    careful: with the solver's `CAREFUL_SETTINGS` on top (for a QP another solve has failed on)."""
     import qpsolvers
 
     if solver == "highs":
@@ -157,7 +165,7 @@ def solve_qp(qp: QP, solver: str = "osqp", initvals: np.ndarray | None = None) -
         problem = qpsolvers.Problem(qp.P, qp.q, G, h)
     else:
         problem = qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
-    settings = SOLVER_SETTINGS.get(solver, {})
+    settings = {**SOLVER_SETTINGS.get(solver, {}), **(CAREFUL_SETTINGS.get(solver, {}) if careful else {})}
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings(), _quiet_stdout(solver == "osqp"):

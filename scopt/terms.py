@@ -21,6 +21,7 @@ under its own `name` in `Result.metrics["costs"]`.
 from __future__ import annotations
 
 import functools
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -490,6 +491,8 @@ class CollisionPenalty(HingePenalty):
         # reject it, and then asks again about the iterate it kept (for the linearization,
         # the result).
         self._cache: dict = {}
+        #: seconds spent in the discrete (waypoints, midpoints) and swept queries, running totals
+        self.query_timings = {"discrete_s": 0.0, "swept_s": 0.0}
 
     # -- queries
     def _query(self, trajectory: np.ndarray):
@@ -504,10 +507,13 @@ class CollisionPenalty(HingePenalty):
         frames = kin.frames[:N1]
         query = self.margin + self.buffer
         parts = []
+        t0 = time.perf_counter()
         # Discrete pairs at internal waypoints (world and self).
         d_all = world.distances_from_frames(frames, query, world=True, self_collision=self.self_collision)
         internal = (d_all.config >= 1) & (d_all.config <= self._last_free(N1))
         parts.append(("discrete", d_all.select(internal)))
+        t1 = time.perf_counter()
+        self.query_timings["discrete_s"] += t1 - t0
         if self.swept:
             # Swept rows only where a hull may come within the margin plus a small buffer:
             # beyond it their hinge is exactly zero, so the merit stays exact, and hulls are
@@ -516,9 +522,12 @@ class CollisionPenalty(HingePenalty):
             # collision_eval cases, the same rows.)
             s = world.swept_distances_from_frames(frames, self.margin + self.swept_buffer, discrete=(d_all, query))
             parts.append(("swept", s))
+            t2 = time.perf_counter()
+            self.query_timings["swept_s"] += t2 - t1
             if self.self_collision and len(world.self_pairs):
                 m = world.distances_from_frames(kin.frames[N1:], query, world=False, self_collision=True)
                 parts.append(("midpoint", m))
+                self.query_timings["discrete_s"] += time.perf_counter() - t2
         if len(self._cache) >= _QUERY_CACHE_SIZE:
             self._cache.pop(next(iter(self._cache)))  # the least recently used
         self._cache[key] = (kin, parts)

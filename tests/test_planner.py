@@ -141,6 +141,17 @@ def test_result_json_layout(panda_shelf_result, tmp_path):
     assert {"collision_s", "qp_build_s", "qp_solve_s", "other_s"} <= set(data["metrics"]["timings"])
 
 
+def test_timings_split_collision_into_its_queries_and_add_up(panda_shelf_result):
+    # discrete_s and swept_s are parts of collision_s (the queries; the rest is linearizing);
+    # the top-level parts add up to the planning time, other_s being what is left.
+    m = panda_shelf_result.metrics
+    t = m["timings"]
+    assert t["discrete_s"] > 0 and t["swept_s"] > 0
+    assert t["discrete_s"] + t["swept_s"] <= t["collision_s"]
+    top = sum(v for k, v in t.items() if k not in ("discrete_s", "swept_s"))
+    assert top == pytest.approx(m["planning_time_s"], rel=1e-6) or t["other_s"] == 0.0
+
+
 @pytest.mark.parametrize("scene", ["lesson_2r.yaml", "lesson_point.yaml", "planar2r_links.yaml", "panda_shelf.yaml"])
 def test_osqp_and_clarabel_agree(scene):
     problem = load_scene(SCENES / scene)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..qp import QP, QPSolution, solve_qp
+from ..qp import CAREFUL_SETTINGS, QP, QPSolution, solve_qp
 from .base import Optimizer, OptimizerOutcome, register
 
 #: relative slack below which a step counts as strictly inside a trust region (the solver
@@ -262,8 +262,12 @@ class SCP(Optimizer):
         fallback = self.options.qp_fallback_solver
         if not sol.success and fallback and fallback != self.options.solver:
             # A first-order solver can stall on a badly conditioned QP: ask the
-            # interior-point fallback before shrinking the trust region.
-            sol = solve_qp(qp, fallback, initvals=init)
+            # interior-point fallback, with its careful settings, before shrinking the trust region.
+            sol = solve_qp(qp, fallback, initvals=init, careful=True)
+            self.timings["qp_solve_s"] += sol.solve_time
+            self.timings["qp_fallbacks"] = self.timings.get("qp_fallbacks", 0) + 1
+        elif not sol.success and self.options.solver in CAREFUL_SETTINGS:
+            sol = solve_qp(qp, self.options.solver, initvals=init, careful=True)
             self.timings["qp_solve_s"] += sol.solve_time
             self.timings["qp_fallbacks"] = self.timings.get("qp_fallbacks", 0) + 1
         sol.qp = qp
@@ -279,6 +283,8 @@ class SCP(Optimizer):
         self.max_qp_solves = opts.max_iterations if max_work is None else min(opts.max_iterations, int(max_work))
         t_start = time.perf_counter()
         self.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
+        queries = [p.query_timings for p in self.terms.penalties if hasattr(p, "query_timings")]
+        queried = [dict(q) for q in queries]  # collision_s split into the queries' parts, this run
         traj = np.array(initial, dtype=float)
         free = self.layout.free
         traj[free] = np.clip(traj[free], self.problem.robot.lower, self.problem.robot.upper)
@@ -321,6 +327,9 @@ class SCP(Optimizer):
                 delta = max(delta, opts.trust_region_initial * 0.5)
 
         kkt = self._stationarity(it.x, last) if last is not None else np.nan
+        for now, then in zip(queries, queried):
+            for key, value in now.items():
+                self.timings[key] = self.timings.get(key, 0.0) + value - then[key]
         self.timings["total_s"] = time.perf_counter() - t_start
         return OptimizerOutcome(it.trajectory, status, message, counts["iterations"], counts["qp_solves"], mu,
                                 it.cost, it.violation, it.violation_max, kkt, log, dict(self.timings),
