@@ -156,12 +156,45 @@ def mesh_summary(robot: scopt.Robot) -> str:
             f"conversion {sum(c.seconds for c in conversions):.0f} s of CPU per process (cached or not)")
 
 
+def hull_vertices(robot: scopt.Robot) -> tuple:
+    """(median, max) vertex count of the robot's convex collision bodies (0, 0 without any)."""
+    counts = [len(b.shape.vertices) for b in robot.collision_bodies if hasattr(b.shape, "vertices")]
+    return (int(statistics.median(counts)), max(counts)) if counts else (0, 0)
+
+
+def pair_counts(robot: scopt.Robot, scene: str) -> tuple:
+    """(self pairs, world pairs) of collision bodies the optimizer checks in `scene`."""
+    world = scopt.CollisionWorld(robot, obstacles(scene, reach(robot)))
+    return len(world.self_pairs), len(world.world_pairs)
+
+
+def _row(name: str, robot: scopt.Robot, load_s: float, results: list, blocked: int, reference: list, scenes) -> str:
+    """One table row: the robot's successes, times and work next to the reference's in the same run."""
+    times = [r.metrics["planning_time_s"] for r in results]
+    ref_times = [r.metrics["planning_time_s"] for r in reference]
+    qps = [r.metrics.get("qp_solves_all_attempts", 0) for r in results]
+    calls = [r.metrics.get("exact_distance_calls", 0) for r in results]
+    collision = sum(r.metrics.get("timings", {}).get("collision_s", 0.0) for r in results) / max(sum(times), 1e-9)
+    clear = [r.metrics["min_distance_m"] * 1000 for r in results if r.success]
+    selfp, worldp = pair_counts(robot, scenes[0])
+    median, ref_median = statistics.median(times), statistics.median(ref_times) if ref_times else float("nan")
+    vmed, vmax = hull_vertices(robot)
+    return (f"{name:<10} {robot.dof:>3} {load_s:>7.2f} {reach(robot):>7.2f} {sum(r.success for r in results):>4}/{len(results):<3}"
+            f" {blocked:>5} {median:>7.2f} {ref_median:>7.2f} {median / ref_median:>6.2f} {max(times):>6.2f}"
+            f" {statistics.median(qps):>5.0f} {statistics.median(calls):>7.0f} {collision:>5.0%}"
+            f" {len(robot.collision_bodies):>6} {vmed:>4}/{vmax:<4} {selfp:>5} {worldp:>5}"
+            f"  {min(clear) if clear else float('nan'):.1f}; {mesh_summary(robot)}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--problems", type=int, default=4, help="problems per robot and scene (default 4)")
     parser.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated (default: all)")
     parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated (default: all)")
     parser.add_argument("--hulls", action="store_true", help="convex hulls only (SCOPT_MESH_DECOMPOSITION=off)")
+    parser.add_argument("--reference", default="panda",
+                        help="shipped robot planned in the same scenes, alternating with each robot (default panda; "
+                             "'none' for no reference)")
     args = parser.parse_args(argv)
     if args.hulls:
         import os
@@ -171,31 +204,39 @@ def main(argv=None) -> int:
     if robots is None:
         print("example-robot-data is not installed (pip install example-robot-data)", file=sys.stderr)
         return 2
-    print(f"{'robot':<10} {'dof':>3} {'load s':>7} {'reach m':>8} {'success':>8} {'line hits':>9} "
-          f"{'median s':>8} {'max s':>6} {'bodies':>6}  clearance min mm; meshes", flush=True)
+    scenes = args.scenes.split(",")
+    reference_problems = []
+    if args.reference != "none":
+        reference = scopt.load_robot(args.reference)
+        reference_problems = [p for scene in scenes for p in problems(reference, scene, args.problems)]
+    print(f"reference: shipped {args.reference} ({len(reference_problems)} problems), planned alternating with each "
+          "robot's; ratio = median / reference median of the same run; QPs, calls: median per problem (all attempts); "
+          "coll: collision share of the planning time; verts: median/max vertices per body; pairs: self, world "
+          f"(scene {scenes[0]})", flush=True)
+    print(f"{'robot':<10} {'dof':>3} {'load s':>7} {'reach':>7} {'success':>8} {'lineh':>5} {'med s':>7} {'ref s':>7}"
+          f" {'ratio':>6} {'max s':>6} {'QPs':>5} {'calls':>7} {'coll':>5} {'bodies':>6} {'verts':>9} {'selfp':>5}"
+          f" {'wldp':>5}  clearance min mm; meshes", flush=True)
     for name in args.robots.split(","):
         t0 = time.perf_counter()
         robot = load(name, robots)
         load_s = time.perf_counter() - t0
-        times, ok, total, blocked, clearances = [], 0, 0, 0, []
-        for scene in args.scenes.split(","):
-            for problem in problems(robot, scene, args.problems):
-                line = np.linspace(problem.start, problem.goal, 32)
-                blocked += not scopt.validate(problem, line).valid
-                result = scopt.plan(problem)
-                total += 1
-                ok += result.success
-                times.append(result.metrics["planning_time_s"])
-                if result.success:
-                    clearances.append(result.metrics["min_distance_m"] * 1000)
-                else:
-                    print(f"  {problem.name}: {result.status}: {result.message[:150]}")
-        if not times:
+        own = [p for scene in scenes for p in problems(robot, scene, args.problems)]
+        if not own:
             print(f"{name:<10} no collision-free states found")
             continue
-        print(f"{name:<10} {robot.dof:>3} {load_s:>7.2f} {reach(robot):>8.2f} {ok:>4}/{total:<3} {blocked:>9} "
-              f"{statistics.median(times):>8.2f} {max(times):>6.2f} {len(robot.collision_bodies):>6}  "
-              f"{min(clearances) if clearances else float('nan'):.1f}; {mesh_summary(robot)}", flush=True)
+        results, reference_results, blocked = [], [], 0
+        for k, problem in enumerate(own):
+            line = np.linspace(problem.start, problem.goal, 32)
+            blocked += not scopt.validate(problem, line).valid
+            result = scopt.plan(problem)
+            results.append(result)
+            if not result.success:
+                print(f"  {problem.name}: {result.status}: {result.message[:150]}")
+            if k < len(reference_problems):
+                reference_results.append(scopt.plan(reference_problems[k]))
+        for problem in reference_problems[len(own):]:
+            reference_results.append(scopt.plan(problem))
+        print(_row(name, robot, load_s, results, blocked, reference_results, scenes), flush=True)
     return 0
 
 
