@@ -12,7 +12,10 @@ gives the same pairs.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import logging
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -123,13 +126,186 @@ def disable_default_collisions(robot) -> dict:
     """Disable (in place) the link pairs of `robot` in collision at its default state; for a
     robot without an SRDF. Returns {pair: "Default"} and says which pairs in a log warning."""
     found = {_pair(a, b): "Default" for a, b in default_collisions(robot)}
+    found.update({p: "Never" for p in proven_apart_pairs(robot, skip=set(found))})
     robot.disabled_collisions = set(robot.disabled_collisions) | set(found)
     robot.auto_disabled = dict(found)
-    if found:
+    default = [p for p, reason in found.items() if reason == "Default"]
+    if default:
         log.warning("%s: no SRDF given; %d link pair(s) in collision at the default state are not checked for "
                     "self-collision: %s (adjacent links are not checked either; `scopt acm` writes an SRDF)",
-                    robot.name, len(found), ", ".join(" - ".join(sorted(p)) for p in found))
+                    robot.name, len(default), ", ".join(" - ".join(sorted(p)) for p in default))
+    never = [p for p, reason in found.items() if reason == "Never"]
+    if never:
+        log.info("%s: %d link pair(s) proven at least %g mm apart in every state are not checked: %s", robot.name,
+                 len(never), APART_CLEARANCE * 1e3, ", ".join(" - ".join(sorted(p)) for p in never))
     return found
+
+
+def proven_apart_pairs(robot, skip=()) -> list:
+    """Link pairs (frozensets) of `robot`, not adjacent and not in `skip`, that `proven_apart` proves
+    never closer than APART_CLEARANCE: their distance cannot reach the default safety margin, so
+    leaving them out changes no merit and no validity. The proofs are cached on disk
+    (`scopt.meshes.cache_dir()`), keyed by the kinematics and collision bodies they used."""
+    free = free_robot(robot)
+    links = free.collision_links
+    candidates = [(a, b) for i, a in enumerate(links) for b in links[i + 1:]
+                  if _pair(a, b) not in skip and not free.adjacent(a, b) and not free.moves_rigidly_with(a, b)]
+    entry = _apart_cache_entry(free, candidates)
+    try:
+        return [_pair(a, b) for a, b in json.loads(entry.read_text())]
+    except (OSError, ValueError, TypeError):
+        pass
+    found = [(a, b) for a, b in candidates if proven_apart(free, a, b)]
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        tmp = entry.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(found))
+        os.replace(tmp, entry)
+    except OSError as exc:  # a read-only cache costs time, not correctness
+        log.debug("cannot cache the proven-apart pairs in %s: %s", entry, exc)
+    return [_pair(a, b) for a, b in found]
+
+
+def _apart_cache_entry(robot, candidates) -> Path:
+    """The cache file of `proven_apart_pairs` for `robot` (every joint free) and its candidate pairs."""
+    from .meshes import cache_dir
+
+    digest = hashlib.sha256(repr((APART_CLEARANCE, APART_MAX_JOINTS, APART_BUDGET, candidates)).encode())
+    for j in robot.joints:
+        digest.update(repr((j.name, j.type, j.parent, j.child, j.lower, j.upper, j.mimic)).encode())
+        digest.update(np.ascontiguousarray(j.origin, float).tobytes() + np.ascontiguousarray(j.axis, float).tobytes())
+    for b in robot.collision_bodies:
+        digest.update(b.link.encode() + np.ascontiguousarray(b.origin, float).tobytes()
+                      + np.ascontiguousarray(b.hull_points, float).tobytes())
+    return cache_dir() / "acm" / f"apart-{digest.hexdigest()[:32]}.json"
+
+
+#: m: without an SRDF, a pair proven never closer than this (the default safety margin) is not checked
+APART_CLEARANCE = 0.01
+#: most joints between two links for the proof (its cells grow as (range / width) ** joints)
+APART_MAX_JOINTS = 2
+#: most FCL distance calls spent on one pair's proof; past it the pair stays checked
+APART_BUDGET = 40000
+
+
+def _path_joints(robot, a: str, b: str) -> tuple:
+    """(tree joint indices, which of them move b) on the kinematic path between links a and b:
+    the only joints that change their relative pose."""
+    ia, ib = robot._ancestor[robot.link_index(a)], robot._ancestor[robot.link_index(b)]
+    path = np.nonzero(ia != ib)[0]
+    return path, ib[path] > 0
+
+
+def _reach_from_joint(robot, k: int, link: str) -> float | None:
+    """m: a bound, over every joint value, of the distance of `link`'s collision bodies from tree
+    joint k's axis; None when a prismatic joint between them is unbounded.
+
+    The axis passes through the origin of joint k's child frame. For that child link itself the
+    bound is exact: the largest distance of its bodies' hull points from the axis. Further down,
+    the first joint's offset counts by its part across the axis, every later offset (and a
+    prismatic joint's travel) by its length, the link's hull points by their distance from its
+    frame origin."""
+    joint = robot._tree_joints[k]
+    axis = np.asarray(joint.axis, float) / np.linalg.norm(joint.axis)
+    points = np.vstack([b.hull_points @ b.origin[:3, :3].T + b.origin[:3, 3]
+                        for b in robot.collision_bodies if b.link == link])
+    if link == joint.child:
+        return float(np.linalg.norm(points - np.outer(points @ axis, axis), axis=1).max())
+    chain, cur = [], robot.link_index(link)
+    while robot.link_names[cur] != joint.child:
+        chain.append(robot._link_joint[cur])
+        cur = robot._parent[cur]
+    total = float(np.linalg.norm(points, axis=1).max())
+    for i, j in enumerate(reversed(chain)):  # from the joint after k down to the link
+        t = j.origin[:3, 3]
+        total += float(np.linalg.norm(t - (t @ axis) * axis)) if i == 0 else float(np.linalg.norm(t))
+        if j.type == "prismatic":
+            extent = max(abs(j.lower), abs(j.upper))
+            if not np.isfinite(extent):
+                return None
+            total += extent
+    return total
+
+
+def _proof_box(joints) -> tuple | None:
+    """(lower, upper) of the joints' values the proof covers: the limits, or one turn around their
+    middle for a revolute joint with a wider range (its pose repeats every 2π); None if unbounded."""
+    lo, hi = [], []
+    for j in joints:
+        l, u = j.lower, j.upper
+        if j.type != "prismatic" and not (u - l <= 2 * np.pi):
+            centre = 0.5 * (l + u) if np.isfinite(l + u) else 0.0
+            l, u = centre - np.pi, centre + np.pi
+        if not (np.isfinite(l) and np.isfinite(u)):
+            return None
+        lo.append(l), hi.append(u)
+    return np.array([lo], float), np.array([hi], float)
+
+
+def proven_apart(robot, a: str, b: str, clearance: float = APART_CLEARANCE, max_joints: int = APART_MAX_JOINTS,
+                 budget: int = APART_BUDGET) -> bool:
+    """True when links a and b are provably at least `clearance` (m) apart in every state inside
+    the joint limits (continuous joints and ranges wider than 2π: every angle).
+
+    Branch and bound over the joints between them (at most `max_joints`, none a mimic): at a
+    cell's centre the exact FCL distance d of their bodies; a revolute joint turned by δ moves
+    the bodies it carries by at most δ times their reach from its axis (`_reach_from_joint`; a
+    prismatic one by δ), so the distance over the cell is at least d minus the sum of reach
+    times half-width. A cell whose bound reaches `clearance` is proven, a centre closer than it
+    disproves, other cells are halved along their largest term. False when unproven within
+    `budget` distance calls."""
+    free = free_robot(robot)
+    path, moves_b = _path_joints(free, a, b)
+    if not len(path) or len(path) > max_joints:
+        return False
+    joints = [free._tree_joints[k] for k in path]
+    if any(j.mimic is not None or j.name not in free.joint_names for j in joints):
+        return False
+    reach = [_reach_from_joint(free, k, b if mb else a) if j.type != "prismatic" else 1.0
+             for k, j, mb in zip(path, joints, moves_b)]
+    box = _proof_box(joints)
+    if box is None or any(r is None for r in reach):
+        return False
+    reach, (cells_lo, cells_hi) = np.array(reach), box
+    columns = [free.joint_names.index(j.name) for j in joints]
+    body_a = [i for i, body in enumerate(free.collision_bodies) if body.link == a]
+    body_b = [i for i, body in enumerate(free.collision_bodies) if body.link == b]
+    objects = {i: fcl.CollisionObject(free.collision_bodies[i].shape.to_fcl(), fcl.Transform()) for i in body_a + body_b}
+    base = default_state(free)
+    request, result = fcl.DistanceRequest(), fcl.DistanceResult()
+    calls = 0
+    while len(cells_lo):
+        centres = 0.5 * (cells_lo + cells_hi)
+        states = np.repeat(base[None], len(centres), axis=0)
+        states[:, columns] = centres
+        frames = free.forward_kinematics(states).reshape(len(states), -1, 4, 4)
+        distance = np.full(len(centres), np.inf)
+        for c in range(len(centres)):
+            for i, obj in objects.items():
+                body = free.collision_bodies[i]
+                T = frames[c, body.link_index] @ body.origin
+                obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+            for i in body_a:
+                for k in body_b:
+                    result.min_distance = np.inf
+                    distance[c] = min(distance[c], fcl.distance(objects[i], objects[k], request, result))
+            calls += len(body_a) * len(body_b)
+        if np.any(distance < clearance):
+            return False
+        spread = reach * 0.5 * (cells_hi - cells_lo)  # (C, joints): the bound's terms
+        open_ = distance - spread.sum(axis=1) < clearance
+        if not np.any(open_):
+            return True
+        if calls + 2 * int(open_.sum()) * len(body_a) * len(body_b) > budget:
+            return False
+        cells_lo, cells_hi, spread = cells_lo[open_], cells_hi[open_], spread[open_]
+        axis = spread.argmax(axis=1)
+        rows = np.arange(len(cells_lo))
+        mid = 0.5 * (cells_lo[rows, axis] + cells_hi[rows, axis])
+        lower_hi, upper_lo = cells_hi.copy(), cells_lo.copy()
+        lower_hi[rows, axis], upper_lo[rows, axis] = mid, mid
+        cells_lo, cells_hi = np.vstack([cells_lo, upper_lo]), np.vstack([lower_hi, cells_hi])
+    return True
 
 
 def compute_allowed_collisions(robot, samples: int = DEFAULT_SAMPLES, seed: int = 0) -> dict:

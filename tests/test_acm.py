@@ -83,7 +83,8 @@ def test_closed_fingers_are_disabled_as_default_and_a_scene_goal_is_valid(tmp_pa
 def test_always_and_never_in_collision_pairs_are_found_by_sampling(tmp_path):
     (tmp_path / "slider.urdf").write_text(SLIDER)
     robot = scopt.load_robot(tmp_path / "slider.urdf")
-    assert not robot.auto_disabled  # apart at the default state
+    # a - b: apart at the default state, so checked; a - c: proven 4.8 m apart whatever the slider does
+    assert robot.auto_disabled == {frozenset(("a", "c")): "Never"}
     reasons = compute_allowed_collisions(robot, samples=400, seed=3)
     assert reasons[frozenset(("a", "b"))] == "Always"
     assert reasons[frozenset(("a", "c"))] == "Never"
@@ -147,3 +148,76 @@ def test_srdf_text_is_sorted_by_reason_then_links():
 def test_samples_must_be_positive():
     with pytest.raises(RobotModelError, match="samples"):
         compute_allowed_collisions(scopt.load_robot("panda"), samples=0)
+
+
+# A base sphere A at the origin and a sphere B carried by two revolute joints about z: the first at
+# the origin, the second 0.3 m out, B 0.2 m beyond it. |B's centre| = sqrt(0.13 + 0.12 cos q2), so
+# the spheres (r = 0.05 each) are 0.1829 m apart at |q2| = 2, 16.1 mm at |q2| = 2.9, 5.8 mm at 3.0.
+# The link between them carries a small sphere far above, so A and B are not adjacent.
+TWO_JOINTS = """<?xml version="1.0"?>
+<robot name="two_joints">
+  <link name="a"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name="mid"><collision><origin xyz="0.15 0 0.5"/><geometry><sphere radius="0.01"/></geometry></collision></link>
+  <link name="b"><collision><origin xyz="0.2 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <joint name="j1" type="continuous"><parent link="a"/><child link="mid"/><axis xyz="0 0 1"/></joint>
+  <joint name="j2" type="revolute"><parent link="mid"/><child link="b"/><origin xyz="0.3 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-{q2}" upper="{q2}" velocity="1" effort="1"/></joint>
+</robot>
+"""
+
+
+def two_joints(folder, q2: float):
+    path = folder / f"two_joints_{q2}.urdf"
+    path.write_text(TWO_JOINTS.format(q2=q2))
+    return scopt.load_robot(path)
+
+
+def sampled_min_distance(robot, a: str, b: str, samples: int = 4000) -> float:
+    """The smallest distance (m) of links a and b over a seeded grid of states inside the limits."""
+    import dataclasses
+
+    from scopt.acm import random_states
+
+    robot = dataclasses.replace(robot, disabled_collisions=set(), collision_bodies=list(robot.collision_bodies))
+    world = CollisionWorld(robot, [])  # every pair checked, the proven ones too
+    contacts = world.distances(random_states(robot, samples, seed=1), query_distance=1.0)
+    links = [{robot.collision_bodies[i].link, robot.collision_bodies[k].link}
+             for i, k in zip(contacts.body, contacts.other_body)]
+    return min(d for d, pair in zip(contacts.distance, links) if pair == {a, b})
+
+
+@pytest.mark.parametrize("q2, proven", [(2.0, True), (2.9, True), (3.0, False)])
+def test_proven_apart_holds_exactly_when_no_state_comes_within_the_clearance(tmp_path, monkeypatch, q2, proven):
+    from scopt.acm import APART_CLEARANCE, proven_apart
+
+    monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
+    robot = two_joints(tmp_path, q2)
+    closest = np.sqrt(0.13 + 0.12 * np.cos(q2)) - 0.1  # m, at |q2| = its limit
+    assert sampled_min_distance(robot, "a", "b") >= closest - 1e-6
+    assert proven_apart(robot, "a", "b") is proven
+    assert bool(closest >= APART_CLEARANCE) is proven
+    # loaded without an SRDF, a proven pair is disabled as "Never" and not checked; an unproven one is checked
+    assert (robot.auto_disabled.get(frozenset(("a", "b"))) == "Never") is proven
+    assert (("a", "b") in robot.self_collision_pairs() or ("b", "a") in robot.self_collision_pairs()) is not proven
+
+
+def test_proven_apart_gives_up_within_its_budget_and_beyond_two_joints(tmp_path, monkeypatch):
+    from scopt.acm import proven_apart
+
+    monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
+    robot = two_joints(tmp_path, 2.9)
+    assert not proven_apart(robot, "a", "b", budget=10)  # 16 mm apart, but not provable in 10 calls
+    assert not proven_apart(robot, "a", "b", max_joints=1)
+
+
+def test_proven_apart_pairs_are_cached_and_the_cache_is_keyed_by_the_robot(tmp_path, monkeypatch):
+    from scopt import acm
+
+    monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
+    robot = two_joints(tmp_path, 2.9)
+    assert list((tmp_path / "cache" / "acm").glob("apart-*.json"))
+    monkeypatch.setattr(acm, "proven_apart", lambda *a, **k: pytest.fail("the cached proof was not used"))
+    assert acm.proven_apart_pairs(robot) == [frozenset(("a", "b"))]
+    monkeypatch.undo()
+    monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
+    assert acm.proven_apart_pairs(two_joints(tmp_path, 3.0)) == []  # other limits, another entry

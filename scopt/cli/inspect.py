@@ -38,9 +38,12 @@ def collision_model_lines(robot, world) -> list:
     and how each link's meshes became convex pieces."""
     link_pairs = {frozenset((robot.collision_bodies[a].link, robot.collision_bodies[b].link)) for a, b in world.self_pairs}
     out = [f"self-collision pairs checked: {len(link_pairs)} link pairs ({len(world.self_pairs)} body pairs)"]
-    if robot.auto_disabled:
-        out.append(f"self-collision pairs disabled without an SRDF ({len(robot.auto_disabled)}, in collision at the "
-                   "default state): " + ", ".join(" - ".join(sorted(p)) for p in robot.auto_disabled))
+    why = {"Default": "in collision at the default state", "Never": "proven never closer than the default safety margin"}
+    for reason in ("Default", "Never"):
+        pairs = [p for p, r in robot.auto_disabled.items() if r == reason]
+        if pairs:
+            out.append(f"self-collision pairs disabled without an SRDF ({len(pairs)}, {why[reason]}): "
+                       + ", ".join(" - ".join(sorted(p)) for p in pairs))
     static = world.static_distances()
     if static:
         out.append(f"static pairs (links no planning joint moves; not optimized, not checked): {len(static)}; nearest: "
