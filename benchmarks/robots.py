@@ -10,7 +10,11 @@ whole workspace, 3 cm below the base), `shelf` (the table and a two-board shelf 
 `walls` (the table and walls left, right and behind). Start and goal are drawn from a seeded
 generator: collision-free, inside the limits, at least 1.5 rad apart, those
 whose straight joint-space line collides first. Prints, per robot, the
-successes (`Result.success`: the dense check, nothing else) and the median planning time.
+successes (`Result.success`: the dense check, nothing else), the median planning time (wall and
+CPU) and, as a ratio, the shipped Panda's median CPU time on its own problems in the same scenes
+(scaled to its reach), planned alternately with the robot's in the same run so that both see
+the same machine load; the QPs and exact FCL calls per plan, the collision bodies, their
+vertices and the self and world pairs the optimizer checks.
 """
 
 from __future__ import annotations
@@ -171,19 +175,29 @@ def pair_counts(robot: scopt.Robot, scene: str) -> tuple:
 def _row(name: str, robot: scopt.Robot, load_s: float, results: list, blocked: int, reference: list, scenes) -> str:
     """One table row: the robot's successes, times and work next to the reference's in the same run."""
     times = [r.metrics["planning_time_s"] for r in results]
-    ref_times = [r.metrics["planning_time_s"] for r in reference]
+    cpu = [r.metrics["cpu_s"] for r in results]
+    ref_cpu = [r.metrics["cpu_s"] for r in reference]
     qps = [r.metrics.get("qp_solves_all_attempts", 0) for r in results]
     calls = [r.metrics.get("exact_distance_calls", 0) for r in results]
     collision = sum(r.metrics.get("timings", {}).get("collision_s", 0.0) for r in results) / max(sum(times), 1e-9)
     clear = [r.metrics["min_distance_m"] * 1000 for r in results if r.success]
     selfp, worldp = pair_counts(robot, scenes[0])
-    median, ref_median = statistics.median(times), statistics.median(ref_times) if ref_times else float("nan")
+    median = statistics.median(times)
+    cpu_median, ref_median = statistics.median(cpu), statistics.median(ref_cpu) if ref_cpu else float("nan")
     vmed, vmax = hull_vertices(robot)
     return (f"{name:<10} {robot.dof:>3} {load_s:>7.2f} {reach(robot):>7.2f} {sum(r.success for r in results):>4}/{len(results):<3}"
-            f" {blocked:>5} {median:>7.2f} {ref_median:>7.2f} {median / ref_median:>6.2f} {max(times):>6.2f}"
+            f" {blocked:>5} {median:>7.2f} {cpu_median:>7.2f} {ref_median:>7.2f} {cpu_median / ref_median:>6.2f} {max(times):>6.2f}"
             f" {statistics.median(qps):>5.0f} {statistics.median(calls):>7.0f} {collision:>5.0%}"
             f" {len(robot.collision_bodies):>6} {vmed:>4}/{vmax:<4} {selfp:>5} {worldp:>5}"
             f"  {min(clear) if clear else float('nan'):.1f}; {mesh_summary(robot)}")
+
+
+def _timed_plan(problem) -> scopt.Result:
+    """`scopt.plan(problem)` with its CPU seconds in `metrics["cpu_s"]` (less noisy than wall time on a shared machine)."""
+    t0 = time.process_time()
+    result = scopt.plan(problem)
+    result.metrics["cpu_s"] = time.process_time() - t0
+    return result
 
 
 def main(argv=None) -> int:
@@ -210,10 +224,11 @@ def main(argv=None) -> int:
         reference = scopt.load_robot(args.reference)
         reference_problems = [p for scene in scenes for p in problems(reference, scene, args.problems)]
     print(f"reference: shipped {args.reference} ({len(reference_problems)} problems), planned alternating with each "
-          "robot's; ratio = median / reference median of the same run; QPs, calls: median per problem (all attempts); "
+          "robot's; med s: median wall time; cpu s: median CPU time (time.process_time) of one plan; ratio = cpu s / "
+          "the reference's median CPU time in the same run; QPs, calls: median per problem (all attempts); "
           "coll: collision share of the planning time; verts: median/max vertices per body; pairs: self, world "
           f"(scene {scenes[0]})", flush=True)
-    print(f"{'robot':<10} {'dof':>3} {'load s':>7} {'reach':>7} {'success':>8} {'lineh':>5} {'med s':>7} {'ref s':>7}"
+    print(f"{'robot':<10} {'dof':>3} {'load s':>7} {'reach':>7} {'success':>8} {'lineh':>5} {'med s':>7} {'cpu s':>7} {'ref cpu':>7}"
           f" {'ratio':>6} {'max s':>6} {'QPs':>5} {'calls':>7} {'coll':>5} {'bodies':>6} {'verts':>9} {'selfp':>5}"
           f" {'wldp':>5}  clearance min mm; meshes", flush=True)
     for name in args.robots.split(","):
@@ -228,14 +243,14 @@ def main(argv=None) -> int:
         for k, problem in enumerate(own):
             line = np.linspace(problem.start, problem.goal, 32)
             blocked += not scopt.validate(problem, line).valid
-            result = scopt.plan(problem)
+            result = _timed_plan(problem)
             results.append(result)
             if not result.success:
                 print(f"  {problem.name}: {result.status}: {result.message[:150]}")
             if k < len(reference_problems):
-                reference_results.append(scopt.plan(reference_problems[k]))
+                reference_results.append(_timed_plan(reference_problems[k]))
         for problem in reference_problems[len(own):]:
-            reference_results.append(scopt.plan(problem))
+            reference_results.append(_timed_plan(problem))
         print(_row(name, robot, load_s, results, blocked, reference_results, scenes), flush=True)
     return 0
 
