@@ -136,15 +136,18 @@ def disable_default_collisions(robot) -> dict:
                     robot.name, len(default), ", ".join(" - ".join(sorted(p)) for p in default))
     never = [p for p, reason in found.items() if reason == "Never"]
     if never:
-        log.info("%s: %d link pair(s) proven at least %g mm apart in every state are not checked: %s", robot.name,
+        log.info("%s: %d link pair(s) proven never closer than %g mm are not checked: %s", robot.name,
                  len(never), APART_CLEARANCE * 1e3, ", ".join(" - ".join(sorted(p)) for p in never))
     return found
 
 
 def proven_apart_pairs(robot, skip=()) -> list:
     """Link pairs (frozensets) of `robot`, not adjacent and not in `skip`, that `proven_apart` proves
-    never closer than APART_CLEARANCE: their distance cannot reach the default safety margin, so
-    leaving them out changes no merit and no validity. The proofs are cached on disk
+    never closer than APART_CLEARANCE in any state inside the joint limits (whatever joints are
+    held, and at what value): such a pair can never collide, so leaving it out changes no
+    validity; the optimizer no longer keeps the safety margin between those two links, where it
+    could not have in every state anyway when the pair is closer than the margin somewhere.
+    The proofs are cached on disk
     (`scopt.meshes.cache_dir()`), keyed by the kinematics and collision bodies they used."""
     free = free_robot(robot)
     links = free.collision_links
@@ -180,8 +183,9 @@ def _apart_cache_entry(robot, candidates) -> Path:
     return cache_dir() / "acm" / f"apart-{digest.hexdigest()[:32]}.json"
 
 
-#: m: without an SRDF, a pair proven never closer than this (the default safety margin) is not checked
-APART_CLEARANCE = 0.01
+#: m: without an SRDF, a pair proven never closer than this is not checked (MoveIt's "Never", proven
+#: instead of sampled; the 1 mm also covers GJK's tolerance)
+APART_CLEARANCE = 1e-3
 #: most joints between two links for the proof (its cells grow as (range / width) ** joints)
 APART_MAX_JOINTS = 2
 #: most FCL distance calls spent on one pair's proof; past it the pair stays checked

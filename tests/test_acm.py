@@ -152,7 +152,7 @@ def test_samples_must_be_positive():
 
 # A base sphere A at the origin and a sphere B carried by two revolute joints about z: the first at
 # the origin, the second 0.3 m out, B 0.2 m beyond it. |B's centre| = sqrt(0.13 + 0.12 cos q2), so
-# the spheres (r = 0.05 each) are 0.1829 m apart at |q2| = 2, 16.1 mm at |q2| = 2.9, 5.8 mm at 3.0.
+# the spheres (r = 0.05 each) are 0.1829 m apart at |q2| = 2, 5.8 mm at |q2| = 3.0, 0.51 mm at 3.1.
 # The link between them carries a small sphere far above, so A and B are not adjacent.
 TWO_JOINTS = """<?xml version="1.0"?>
 <robot name="two_joints">
@@ -186,7 +186,7 @@ def sampled_min_distance(robot, a: str, b: str, samples: int = 4000) -> float:
     return min(d for d, pair in zip(contacts.distance, links) if pair == {a, b})
 
 
-@pytest.mark.parametrize("q2, proven", [(2.0, True), (2.9, True), (3.0, False)])
+@pytest.mark.parametrize("q2, proven", [(2.0, True), (3.0, True), (3.1, False)])
 def test_proven_apart_holds_exactly_when_no_state_comes_within_the_clearance(tmp_path, monkeypatch, q2, proven):
     from scopt.acm import APART_CLEARANCE, proven_apart
 
@@ -205,8 +205,9 @@ def test_proven_apart_gives_up_within_its_budget_and_beyond_two_joints(tmp_path,
     from scopt.acm import proven_apart
 
     monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
-    robot = two_joints(tmp_path, 2.9)
-    assert not proven_apart(robot, "a", "b", budget=10)  # 16 mm apart, but not provable in 10 calls
+    robot = two_joints(tmp_path, 3.0)
+    assert not proven_apart(robot, "a", "b", budget=10)  # 5.8 mm apart, but not provable in 10 calls
+    assert not proven_apart(robot, "a", "b", clearance=0.01)  # not 10 mm apart at |q2| = 3
     assert not proven_apart(robot, "a", "b", max_joints=1)
 
 
@@ -214,10 +215,10 @@ def test_proven_apart_pairs_are_cached_and_the_cache_is_keyed_by_the_robot(tmp_p
     from scopt import acm
 
     monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
-    robot = two_joints(tmp_path, 2.9)
+    robot = two_joints(tmp_path, 3.0)
     assert list((tmp_path / "cache" / "acm").glob("apart-*.json"))
     monkeypatch.setattr(acm, "proven_apart", lambda *a, **k: pytest.fail("the cached proof was not used"))
     assert acm.proven_apart_pairs(robot) == [frozenset(("a", "b"))]
     monkeypatch.undo()
     monkeypatch.setenv("SCOPT_CACHE_DIR", str(tmp_path / "cache"))
-    assert acm.proven_apart_pairs(two_joints(tmp_path, 3.0)) == []  # other limits, another entry
+    assert acm.proven_apart_pairs(two_joints(tmp_path, 3.1)) == []  # other limits, another entry

@@ -38,7 +38,7 @@ def collision_model_lines(robot, world) -> list:
     and how each link's meshes became convex pieces."""
     link_pairs = {frozenset((robot.collision_bodies[a].link, robot.collision_bodies[b].link)) for a, b in world.self_pairs}
     out = [f"self-collision pairs checked: {len(link_pairs)} link pairs ({len(world.self_pairs)} body pairs)"]
-    why = {"Default": "in collision at the default state", "Never": "proven never closer than the default safety margin"}
+    why = {"Default": "in collision at the default state", "Never": "proven never in collision"}
     for reason in ("Default", "Never"):
         pairs = [p for p, r in robot.auto_disabled.items() if r == reason]
         if pairs:
