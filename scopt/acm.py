@@ -7,6 +7,10 @@ outside them), "Always" (in collision in at least `ALWAYS_FRACTION` of random st
 "Never" (in collision in none of the random states). Collisions are FCL's, on the robot's
 collision bodies, with every movable joint free. Random states are seeded: the same seed
 gives the same pairs.
+
+Without an SRDF, `load_robot` disables the adjacent pairs, the "Default" ones and the pairs
+`proven_apart` proves never closer than `APART_CLEARANCE` in any state ("Never", proven by a
+branch and bound over the joints between the two links instead of sampled).
 """
 
 from __future__ import annotations
