@@ -33,15 +33,17 @@ _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a
 #: not per CollisionWorld (a robot's shapes outlive the worlds of many problems).
 _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
-#: How far (m) the vertex model of a body's swept hulls may lie inside its hull: an inner
-#: model, so the optimizer's swept distances may read up to this much high between waypoints
-#: (the safety margin aims 10 mm out, and the dense validation, on the exact model, decides
-#: validity). A swept hull's FCL build and GJK scans cost in proportion to its vertices: at
-#: 0.5 mm the Panda keeps 1433 of its 2325 (link6's decomposition pieces a third of theirs).
-#: Measured on the 70 mbm-dev problems against the exact model: CPU 1.07x, QPs 882 -> 849;
-#: at 1 mm CPU the same as 0.5 mm but QPs 849 -> 952 and one problem 3x slower.
-SWEPT_MODEL_TOLERANCE = 0.5e-3
-#: shape -> the vertices of its swept-hull model (`_swept_vertices`)
+#: How far (m) the vertex model of a body's swept hulls may lie inside its hull (0: the hull
+#: itself). An inner model: the optimizer's swept distances may read up to this much high
+#: between waypoints (the dense validation, on the exact model, still decides validity),
+#: and a swept hull's FCL build and GJK scans cost in proportion to its vertices. Measured
+#: at 0.5 mm (the Panda keeps 1433 of its 2325 vertices, link6's pieces a third of theirs):
+#: the 70 mbm-dev problems 70/70, CPU 1.07x, QPs 882 -> 849; but scenes/panda_cage.yaml, which
+#: plans from the straight line in 17 QPs with the exact model, then ends in a local minimum
+#: from every initialization (the SQP's path is that sensitive there), so the default is 0.
+#: Set it (before the first CollisionWorld) for robots with large hulls.
+SWEPT_MODEL_TOLERANCE = 0.0
+#: shape -> (tolerance, the vertices of its swept-hull model) (`_swept_vertices`)
 _SWEPT_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
@@ -88,15 +90,20 @@ def _swept_vertices(body) -> np.ndarray:
     """The vertices (V', 3) of a polytope model of `body` for its swept hulls (shape frame): the
     fewest of its hull's vertices, in their order, whose hull is within SWEPT_MODEL_TOLERANCE of
     every hull vertex (`geometry.hull_vertex_subset`), computed once per shape and process."""
+    model = _hull_vertices(body)
+    tolerance = SWEPT_MODEL_TOLERANCE
+    if tolerance <= 0.0:
+        return model
     try:
-        return _SWEPT_VERTICES[body.shape]
+        kept_at, subset = _SWEPT_VERTICES[body.shape]
+        if kept_at == tolerance:
+            return subset
     except (KeyError, TypeError):
         pass
-    model = _hull_vertices(body)
-    subset = np.ascontiguousarray(model[hull_vertex_subset(model, SWEPT_MODEL_TOLERANCE)])
+    subset = np.ascontiguousarray(model[hull_vertex_subset(model, tolerance)])
     subset.flags.writeable = False
     try:
-        _SWEPT_VERTICES[body.shape] = subset
+        _SWEPT_VERTICES[body.shape] = (tolerance, subset)
     except TypeError:  # an unhashable shape: computed again next time
         pass
     return subset

@@ -247,17 +247,21 @@ def _swept_segments(rng, count):
         yield np.stack([a, a + rng.normal(size=7) * 0.08])
 
 
-def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_shelf):
-    # FCL sees the swept model (hull vertices within SWEPT_MODEL_TOLERANCE of the hull, an
-    # inner model), or nothing when the discrete answer at an end is certified (the support
-    # test). Every answer must lie between the distance of the whole hull of the body's exact
-    # hull vertices at both poses (less GJK's own accuracy) and that plus the tolerance.
+@pytest.mark.parametrize("tolerance", [0.0, 0.5e-3])
+def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_shelf, monkeypatch, tolerance):
+    # FCL sees the swept model (the hull's vertices, or with SWEPT_MODEL_TOLERANCE > 0 an inner
+    # model within it of the hull), or nothing when the discrete answer at an end is certified
+    # (the support test). Every answer must lie between the distance of the whole hull of the
+    # body's exact hull vertices at both poses (less GJK's own accuracy) and that plus the
+    # tolerance: with 0, the whole hull's answer.
     import fcl
 
-    from scopt.collision import _REQUEST, SWEPT_MODEL_TOLERANCE
+    import scopt.collision as collision
+    from scopt.collision import _REQUEST
     from scopt.geometry import fcl_convex_points
 
-    world = panda_shelf
+    monkeypatch.setattr(collision, "SWEPT_MODEL_TOLERANCE", tolerance)
+    world = panda_shelf.with_obstacles(panda_shelf.obstacles)  # swept models made with the tolerance
     rng = np.random.default_rng(1)
     checked = penetrating = coarser = 0
     for Q in _swept_segments(rng, 40):
@@ -272,13 +276,16 @@ def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_sh
             whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(points), fcl.Transform()),
                                  world._obs_fcl[o], _REQUEST, fcl.DistanceResult())
             slack = 3e-4 if whole > 0 else 1e-6
-            assert whole - slack <= s.distance[i] <= whole + SWEPT_MODEL_TOLERANCE + slack
+            assert whole - slack <= s.distance[i] <= whole + tolerance + slack
             checked += 1
             penetrating += whole < 0
             coarser += s.distance[i] > whole + 1e-5
-    assert checked > 30 and penetrating > 5 and coarser > 0
+    assert checked > 30 and penetrating > 5
     swept = sum(len(world._swept_model(b)) for b in range(len(world._hull_models)))
-    assert swept < 0.8 * sum(len(m) for m in world._hull_models)  # the Panda: fewer vertices in all
+    if tolerance:
+        assert coarser > 0 and swept < 0.8 * sum(len(m) for m in world._hull_models)  # fewer vertices
+    else:
+        assert swept == sum(len(m) for m in world._hull_models)
 
 
 def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
