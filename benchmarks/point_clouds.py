@@ -39,35 +39,73 @@ import scopt  # noqa: E402
 from scopt.point_cloud import PointCloud, robot_mask  # noqa: E402
 from scopt.problem import Problem  # noqa: E402
 from scopt.scenes import load_scene  # noqa: E402
-from scopt.sensors import cameras_around, simulate_cloud, thin_cloud, unseen_points  # noqa: E402
+from scopt.sensors import (  # noqa: E402
+    cameras_around, simulate_cloud, simulate_scan, thin_cloud, unknown_points, unseen_points)
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 from mbm import find_problems  # noqa: E402
 
-#: unobserved cells within this many cells (of the resolution) of an observed obstacle cell are occupied
+#: unobserved cells within this many cells (of the resolution) of an observed obstacle cell are
+#: occupied (the `--unknown near` rule)
 UNSEEN_CELLS = 1
+#: how unobserved space counts (`--unknown`): occupied inside the seen obstacles' extent, occupied
+#: only next to an obstacle cell, or free
+UNKNOWN_RULES = ("occupied", "near", "free")
 
 
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
-                 shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3)) -> PointCloud:
+                 shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
+                 robot_shadow="occupied") -> PointCloud:
     """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
-    self-filtered) as a PointCloud; the unobserved cells within `unseen` (m; default
-    UNSEEN_CELLS cells) of an obstacle cell are occupied too (`scopt.sensors.unseen_points`)."""
+    self-filtered) as a PointCloud, with unobserved space by the `unknown` rule:
+
+    - "occupied" (default): every cell inside the extent of the seen obstacle cells (their
+      bounding box, one cell wider) that no camera ray crossed is occupied
+      (`scopt.sensors.unknown_points`); with `robot_shadow="free"`, the space the robot
+      hides from a camera (behind its own points) counts as seen free;
+    - "near": only the unobserved cells within `unseen` (m; default UNSEEN_CELLS cells) of an
+      obstacle cell (`scopt.sensors.unseen_points`);
+    - "free": what no camera saw is free (MoveIt's octomap).
+
+    Either fill leaves out the cells where the robot stands at the start and at a joint goal
+    (within the self filter's `padding`): the task says the robot can be there."""
+    if unknown not in UNKNOWN_RULES or robot_shadow not in ("occupied", "free"):
+        raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
     frames = problem.robot.kinematics(problem.start[None]).frames[0]
     robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
     centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
     cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
-    points, origins = simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow, with_origins=True)
-    points, kept = thin_cloud(points, spacing, return_index=True)
-    if unseen > 0:
+    if unknown == "occupied":
+        scan = simulate_scan(placed + robot, cameras, noise=noise, seed=seed)
+        points, kept = thin_cloud(scan.hits, spacing, return_index=True)
         obstacle = ~robot_mask(problem.robot, problem.start, points, padding)
-        fill = unseen_points(points, origins[kept], resolution, unseen, obstacle)
-        if problem.pose_goal is None:  # an inferred cell never overrules the task: the robot at its goal is free
-            fill = fill[~robot_mask(problem.robot, problem.goal, fill, padding)]
-        points = np.concatenate([points[obstacle], fill])
+        on_robot = np.zeros(len(scan.points), bool)
+        on_robot[np.nonzero(scan.returned)[0]] = robot_mask(problem.robot, problem.start, scan.hits, padding)
+        cells = np.floor(points[obstacle] / resolution)
+        bounds = np.stack([cells.min(axis=0) - 1, cells.max(axis=0) + 2]) * resolution
+        fill = unknown_points(scan.points, scan.origins, resolution, bounds, occupied=~on_robot,
+                              returned=scan.returned, see_through=on_robot if robot_shadow == "free" else None)
+        points = np.concatenate([points[obstacle], _outside_robot(problem, fill, padding)])
+    else:
+        points, origins = simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow,
+                                         with_origins=True)
+        points, kept = thin_cloud(points, spacing, return_index=True)
+        if unknown == "near" and unseen > 0:
+            obstacle = ~robot_mask(problem.robot, problem.start, points, padding)
+            fill = unseen_points(points, origins[kept], resolution, unseen, obstacle)
+            points = np.concatenate([points[obstacle], _outside_robot(problem, fill, padding)])
     return PointCloud(points, resolution, "cloud", fit=fit).without_robot(problem.robot, problem.start, padding)
+
+
+def _outside_robot(problem, fill: np.ndarray, padding: float) -> np.ndarray:
+    """The fill points (U, 3) not within `padding` of the robot at its start or joint goal: an
+    inferred cell never overrules the task."""
+    fill = fill[~robot_mask(problem.robot, problem.start, fill, padding)]
+    if problem.pose_goal is None:
+        fill = fill[~robot_mask(problem.robot, problem.goal, fill, padding)]
+    return fill
 
 
 def cloud_problem(problem, cloud: PointCloud) -> Problem:
@@ -79,7 +117,8 @@ def cloud_problem(problem, cloud: PointCloud) -> Problem:
 def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
-    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen)
+    cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen,
+                         unknown=args.unknown, robot_shadow=args.robot_shadow)
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
     cpu = time.process_time()
@@ -107,7 +146,8 @@ def speed_check(args) -> int:
     problems = find_problems(args.data, ids={"0001"})
     scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
     truth = load_scene(scene, request=request)
-    cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit)
+    cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
+                         unknown=args.unknown, robot_shadow=args.robot_shadow)
     rng = np.random.default_rng(0)
     points = cloud.points[rng.choice(len(cloud.points), 100_000, replace=len(cloud.points) < 100_000)]
     cloud = PointCloud(points, args.resolution, "cloud", fit=args.fit)
@@ -177,6 +217,11 @@ def main(argv=None) -> int:
     parser.add_argument("--unseen", type=float, default=None,
                         help="unobserved space within this of an obstacle cell is occupied, m (default: one cell, the "
                              "resolution; 0: unobserved space is free)")
+    parser.add_argument("--unknown", default="occupied", choices=UNKNOWN_RULES,
+                        help="unobserved space: occupied inside the seen obstacles' extent (default), occupied next "
+                             "to an obstacle cell only (--unseen sets how near), or free")
+    parser.add_argument("--robot-shadow", default="occupied", choices=("occupied", "free"),
+                        help="with --unknown occupied: the space the robot hides from the cameras")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")

@@ -148,19 +148,35 @@ def shadow_points(points: np.ndarray, origin, depth: float, step: float = 0.005)
     return (points[None] + offsets[:, None, None] * ray[None]).reshape(-1, 3)
 
 
-def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, shadow: float = 0.0,
-                   with_origins: bool = False):
-    """Points (P, 3), world, m, that depth `cameras` see of the shapes ((shape, pose (4, 4))
-    pairs): one point per pixel that hits a shape within the camera's range, its depth
-    perturbed by Gaussian noise of standard deviation `noise` (m), from a generator seeded
-    with `seed`; with `shadow` > 0 (m), also the points that far behind each hit along its
-    ray (`shadow_points`). With `with_origins`, (points, origins (P, 3)): the position of
-    the camera that saw each point (for `unseen_points`)."""
+@dataclass(frozen=True)
+class DepthScan:
+    """What depth cameras returned, one row per pixel ray: `points` (P, 3), world, m, where
+    each ray ended; `origins` (P, 3), the camera it came from; `returned` (P,) bool: True
+    where the ray hit a surface within the camera's range, False where it returned nothing
+    within `max_range` (its point is then the ray's end at `max_range`: free space up to
+    there, as OctoMap's max-range insertion and a costmap's `inf_is_valid` count it).
+    Pixels with a return nearer than `min_range` say nothing and are left out."""
+
+    points: np.ndarray
+    origins: np.ndarray
+    returned: np.ndarray
+
+    @property
+    def hits(self) -> np.ndarray:
+        """The points (H, 3), m, where a ray met a surface."""
+        return self.points[self.returned]
+
+
+def simulate_scan(placed_shapes, cameras, noise: float = 0.0, seed: int = 0) -> DepthScan:
+    """Every pixel ray of depth `cameras` against the shapes ((shape, pose (4, 4)) pairs):
+    where it met the first surface (its depth perturbed by Gaussian noise of standard
+    deviation `noise`, m, from a generator seeded with `seed`) or, with no return within
+    range, where it ends at the camera's `max_range` (`DepthScan`)."""
     if not (np.isfinite(noise) and 0 <= noise <= 0.1):
         raise ModelError(f"depth noise = {noise!r}: expected 0 to 0.1 m")
     rng = np.random.default_rng(seed)
     placed = [(s, np.asarray(T, float)) for s, T in placed_shapes]
-    out, origins = [], []
+    points, origins, returned = [np.zeros((0, 3))], [np.zeros((0, 3))], [np.zeros(0, bool)]
     for camera in cameras:
         origin = camera.pose[:3, 3]
         directions = camera.ray_directions()
@@ -169,7 +185,29 @@ def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, sh
         d = depth[seen]
         if noise > 0:
             d = d + rng.normal(0.0, noise, len(d))
-        out.append(shadow_points(origin + directions[seen] * d[:, None], origin, shadow))
+        empty = depth > camera.max_range
+        points += [origin + directions[seen] * d[:, None], origin + directions[empty] * camera.max_range]
+        origins += [np.broadcast_to(origin, (int(seen.sum() + empty.sum()), 3))]
+        returned += [np.ones(int(seen.sum()), bool), np.zeros(int(empty.sum()), bool)]
+    return DepthScan(np.concatenate(points), np.concatenate(origins), np.concatenate(returned))
+
+
+def simulate_cloud(placed_shapes, cameras, noise: float = 0.0, seed: int = 0, shadow: float = 0.0,
+                   with_origins: bool = False):
+    """Points (P, 3), world, m, that depth `cameras` see of the shapes ((shape, pose (4, 4))
+    pairs): one point per pixel that hits a shape within the camera's range, its depth
+    perturbed by Gaussian noise of standard deviation `noise` (m), from a generator seeded
+    with `seed`; with `shadow` > 0 (m), also the points that far behind each hit along its
+    ray (`shadow_points`). With `with_origins`, (points, origins (P, 3)): the position of
+    the camera that saw each point. `simulate_scan` also gives the rays that returned
+    nothing (for `unknown_points`)."""
+    scan = simulate_scan(placed_shapes, cameras, noise, seed)
+    out, origins = [], []
+    hit_origins = scan.origins[scan.returned]
+    first = np.sort(np.unique(hit_origins, axis=0, return_index=True)[1]) if len(hit_origins) else []
+    for origin in hit_origins[first]:  # camera by camera, in the cameras' order
+        mine = scan.returned & np.all(scan.origins == origin, axis=1)
+        out.append(shadow_points(scan.points[mine], origin, shadow))
         origins.append(np.broadcast_to(origin, out[-1].shape))
     points = np.concatenate(out) if out else np.zeros((0, 3))
     if with_origins:
@@ -196,7 +234,8 @@ def unseen_points(points, origins, resolution: float, depth: float, occupied=Non
     saw and that lie within `depth` (m) of a cell holding an obstacle point: the unobserved
     space next to what the sensors saw, which may hold more of the same object (the hidden
     part of a shelf board behind the board above it, the back of a box seen from the front).
-    A conservative planner counts it as occupied: add these points to the cloud.
+    A planner that counts it as occupied adds these points to the cloud; `unknown_points`
+    counts all unobserved space in a region instead.
 
     points (P, 3), world, m; origins (P, 3) or (3,): the sensor each point came from;
     occupied (P,) bool: which points are obstacles (default all; a robot's own points carve
@@ -218,37 +257,107 @@ def unseen_points(points, origins, resolution: float, depth: float, occupied=Non
     reach = int(np.ceil(depth / r))
     cells = np.floor(p[occupied] / r).astype(np.int64)
     base = cells.min(axis=0) - reach - 1
-    shape = cells.max(axis=0) + reach + 2 - base
-    if np.prod(shape) > MAX_UNSEEN_CELLS:
-        raise ModelError(f"unseen_points: the cloud spans {shape.tolist()} cells of {r:g} m; at most "
-                         f"{MAX_UNSEEN_CELLS} (a coarser resolution, or crop the cloud)")
+    shape = _grid_shape(base, cells.max(axis=0) + reach + 2 - base, r, "unseen_points")
     occ = np.zeros(shape, bool)
     occ[tuple((cells - base).T)] = True
-    free = np.zeros(shape, bool)
-    lo, hi = base * r, (base + shape) * r
-    for start in range(0, len(p), 4096):  # segments from the sensor to each point, inside the grid
-        a, b = o[start:start + 4096], p[start:start + 4096]
-        v = b - a
-        length = np.linalg.norm(v, axis=1)
-        u = v / np.maximum(length, 1e-12)[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0, t1 = (lo - a) / u, (hi - a) / u
-        t0, t1 = np.where(np.isnan(t0), -np.inf, t0), np.where(np.isnan(t1), np.inf, t1)
-        enter = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
-        leave = np.minimum(np.maximum(t0, t1).min(axis=1), length - 0.5 * r)
-        steps = np.maximum(0, np.ceil((leave - enter) / (0.5 * r)).astype(np.int64))
-        if not steps.sum():
-            continue
-        row = np.repeat(np.arange(len(a)), steps)
-        k = np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps)
-        t = enter[row] + k * (0.5 * r)
-        at = np.floor((a[row] + t[:, None] * u[row]) / r).astype(np.int64) - base
-        inside = np.all((at >= 0) & (at < shape), axis=1)
-        free[tuple(at[inside].T)] = True
+    free = _observed_free(o, p, np.full(len(p), 0.5 * r), r, base, shape)
     unknown = ~free & ~occ
     near = distance_transform_edt(~occ) * r <= depth + 1e-9
     fill = np.argwhere(unknown & near)
     return (fill + base + 0.5) * r
+
+
+def unknown_points(points, origins, resolution: float, bounds, occupied=None, returned=None,
+                   see_through=None) -> np.ndarray:
+    """Centres (U, 3), m, of the grid cells (side `resolution`) inside `bounds` that no
+    sensor ray crossed and that hold no obstacle point: the unknown space of an occupancy
+    map. A planner that treats unknown as occupied (this is what stops a plan from passing
+    through the hidden back of an object) adds these points to the cloud; one that treats
+    it as free (MoveIt's default) does not.
+
+    points (P, 3), world, m: where each ray ended; origins (P, 3) or (3,): its sensor;
+    bounds (2, 3): the lowest and highest corner of the region, m (the workspace, or the
+    extent of what was seen: outside it nothing is claimed); occupied (P,) bool: which
+    points are obstacles (default all; a robot's own points carve free space up to
+    themselves but occupy nothing); returned (P,) bool: False for a ray that returned
+    nothing (`DepthScan.returned`), which carves free space up to its end and occupies
+    nothing; see_through (P,) bool: rays whose space behind their point also counts as
+    observed free, to the region's edge (the robot's own shadow, if the caller decides it
+    is free). A ray carves the cells its segment crosses, sampled every half cell, up to
+    half a cell before a returned point: a cell a ray only clips the corner of can stay
+    unknown (the conservative side)."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    o = np.broadcast_to(np.asarray(origins, float), p.shape)
+    r = float(resolution)
+    box = np.asarray(bounds, float)
+    if not (np.isfinite(r) and r > 0):
+        raise ModelError(f"unknown_points: resolution = {resolution!r}: expected > 0 m")
+    if box.shape != (2, 3) or not np.all(np.isfinite(box)) or not np.all(box[1] > box[0]):
+        raise ModelError(f"unknown_points: bounds must be (2, 3), lowest then highest corner in m, "
+                         f"highest above lowest, got {np.array2string(box, precision=3)}")
+
+    def mask(value, name, default):
+        m = np.full(len(p), default) if value is None else np.asarray(value, bool).reshape(-1)
+        if len(m) != len(p):
+            raise ModelError(f"unknown_points: {name} has {len(m)} entries for {len(p)} points")
+        return m
+
+    occupied, returned = mask(occupied, "occupied", True), mask(returned, "returned", True)
+    see_through = mask(see_through, "see_through", False)
+    base = np.floor(box[0] / r).astype(np.int64)
+    shape = _grid_shape(base, np.floor(box[1] / r).astype(np.int64) + 1 - base, r, "unknown_points")
+    stop = np.where(returned, 0.5 * r, 0.0)
+    free = _observed_free(o, p, stop, r, base, shape)
+    if see_through.any():  # on from the point to the region's edge
+        far = p[see_through] + 4.0 * np.sqrt(3) * (shape.max() * r) * _unit(p[see_through] - o[see_through])
+        free |= _observed_free(p[see_through], far, np.zeros(int(see_through.sum())), r, base, shape)
+    obstacle = occupied & returned
+    cells = np.floor(p[obstacle] / r).astype(np.int64) - base
+    cells = cells[np.all((cells >= 0) & (cells < shape), axis=1)]
+    unknown = ~free
+    unknown[tuple(cells.T)] = False
+    return (np.argwhere(unknown) + base + 0.5) * r
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+
+
+def _grid_shape(base, shape, r: float, what: str) -> np.ndarray:
+    """`shape` (3,) of a grid of cells of `r` m from cell `base`, checked against MAX_UNSEEN_CELLS."""
+    shape = np.asarray(shape, np.int64)
+    if np.prod(shape) > MAX_UNSEEN_CELLS:
+        raise ModelError(f"{what}: the region spans {shape.tolist()} cells of {r:g} m; at most "
+                         f"{MAX_UNSEEN_CELLS} (a coarser resolution, or crop the cloud)")
+    return shape
+
+
+def _observed_free(a: np.ndarray, b: np.ndarray, stop: np.ndarray, r: float, base, shape) -> np.ndarray:
+    """The cells (a bool grid of `shape` from cell `base`, side `r` m) that the segments from
+    a (R, 3) to b (R, 3), m, each shortened by `stop` (R,) m at b, cross: sampled every half
+    cell along each segment's part inside the grid."""
+    free = np.zeros(shape, bool)
+    lo, hi = base * r, (base + shape) * r
+    for start in range(0, len(a), 4096):
+        a_, b_, stop_ = a[start:start + 4096], b[start:start + 4096], stop[start:start + 4096]
+        v = b_ - a_
+        length = np.linalg.norm(v, axis=1)
+        u = v / np.maximum(length, 1e-12)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0, t1 = (lo - a_) / u, (hi - a_) / u
+        t0, t1 = np.where(np.isnan(t0), -np.inf, t0), np.where(np.isnan(t1), np.inf, t1)
+        enter = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
+        leave = np.minimum(np.maximum(t0, t1).min(axis=1), length - stop_)
+        steps = np.maximum(0, np.ceil((leave - enter) / (0.5 * r)).astype(np.int64))
+        if not steps.sum():
+            continue
+        row = np.repeat(np.arange(len(a_)), steps)
+        k = np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps)
+        t = enter[row] + k * (0.5 * r)
+        at = np.floor((a_[row] + t[:, None] * u[row]) / r).astype(np.int64) - base
+        inside = np.all((at >= 0) & (at < shape), axis=1)
+        free[tuple(at[inside].T)] = True
+    return free
 
 
 def cameras_around(target, count: int = 3, distance: float = 1.6, elevation=0.8, facing=(0.0, 0.0, 0.0),
