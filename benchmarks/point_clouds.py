@@ -55,7 +55,7 @@ UNKNOWN_RULES = ("occupied", "near", "free")
 
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
-                 robot_shadow="occupied") -> PointCloud:
+                 robot_shadow="occupied", sample=None) -> PointCloud:
     """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud, with unobserved space by the `unknown` rule:
 
@@ -68,7 +68,8 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
     - "free": what no camera saw is free (MoveIt's octomap).
 
     Either fill leaves out the cells where the robot stands at the start and at a joint goal
-    (within the self filter's `padding`): the task says the robot can be there."""
+    (within the self filter's `padding`): the task says the robot can be there. `sample`:
+    keep that many of the cameras' obstacle points (seeded), before the fill."""
     if unknown not in UNKNOWN_RULES or robot_shadow not in ("occupied", "free"):
         raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
@@ -79,7 +80,7 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
     cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
     if unknown == "occupied":
         scan = simulate_scan(placed + robot, cameras, noise=noise, seed=seed)
-        points, kept = thin_cloud(scan.hits, spacing, return_index=True)
+        points = thin_cloud(scan.hits, spacing)
         obstacle = ~robot_mask(problem.robot, problem.start, points, padding)
         on_robot = np.zeros(len(scan.points), bool)
         on_robot[np.nonzero(scan.returned)[0]] = robot_mask(problem.robot, problem.start, scan.hits, padding)
@@ -87,16 +88,24 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
         bounds = np.stack([cells.min(axis=0) - 1, cells.max(axis=0) + 2]) * resolution
         fill = unknown_points(scan.points, scan.origins, resolution, bounds, occupied=~on_robot,
                               returned=scan.returned, see_through=on_robot if robot_shadow == "free" else None)
-        points = np.concatenate([points[obstacle], _outside_robot(problem, fill, padding)])
+        points = np.concatenate([_sample(points[obstacle], sample), _outside_robot(problem, fill, padding)])
     else:
         points, origins = simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow,
                                          with_origins=True)
         points, kept = thin_cloud(points, spacing, return_index=True)
+        obstacle = ~robot_mask(problem.robot, problem.start, points, padding)
+        fill = np.zeros((0, 3))
         if unknown == "near" and unseen > 0:
-            obstacle = ~robot_mask(problem.robot, problem.start, points, padding)
-            fill = unseen_points(points, origins[kept], resolution, unseen, obstacle)
-            points = np.concatenate([points[obstacle], _outside_robot(problem, fill, padding)])
+            fill = _outside_robot(problem, unseen_points(points, origins[kept], resolution, unseen, obstacle), padding)
+        points = np.concatenate([_sample(points[obstacle], sample), fill])
     return PointCloud(points, resolution, "cloud", fit=fit).without_robot(problem.robot, problem.start, padding)
+
+
+def _sample(points: np.ndarray, count) -> np.ndarray:
+    """`count` of the points (P, 3), drawn with a seeded generator (with replacement if fewer); all with None."""
+    if count is None:
+        return points
+    return points[np.random.default_rng(0).choice(len(points), count, replace=len(points) < count)]
 
 
 def _outside_robot(problem, fill: np.ndarray, padding: float) -> np.ndarray:
@@ -142,15 +151,13 @@ def run_problem(scenario, scene, request, args) -> dict:
 
 
 def speed_check(args) -> int:
-    """A 100,000-point cloud of one problem, planned against its primitives and the cloud."""
+    """A 100,000-point cloud of one problem (the cameras' obstacle points, drawn from a 4 mm
+    thinning, and the unknown fill of the scan), planned against its primitives and the cloud."""
     problems = find_problems(args.data, ids={"0001"})
     scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
     truth = load_scene(scene, request=request)
     cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
-                         unknown=args.unknown, robot_shadow=args.robot_shadow)
-    rng = np.random.default_rng(0)
-    points = cloud.points[rng.choice(len(cloud.points), 100_000, replace=len(cloud.points) < 100_000)]
-    cloud = PointCloud(points, args.resolution, "cloud", fit=args.fit)
+                         unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000)
     sensed = cloud_problem(truth, cloud)
     cpu = time.process_time()
     primitive = scopt.plan(truth)
@@ -158,7 +165,8 @@ def speed_check(args) -> int:
     result = scopt.plan(sensed)
     cloud_cpu = time.process_time() - cpu
     ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
-    print(f"{scenario}/{scene.stem}: {len(points)} points, {len(cloud.boxes())} boxes; primitives "
+    print(f"{scenario}/{scene.stem}: 100000 camera points ({len(cloud.points)} with the unknown fill), "
+          f"{len(cloud.boxes())} boxes; primitives "
           f"{primitive.metrics['planning_time_s']:.2f} s ({primitive.success}), cloud "
           f"{result.metrics['planning_time_s']:.2f} s ({result.success}), ratio {ratio:.2f} (target <= 3); "
           f"CPU {primitive_cpu:.2f} s and {cloud_cpu:.2f} s, ratio {cloud_cpu / primitive_cpu:.2f}")

@@ -269,7 +269,7 @@ def unseen_points(points, origins, resolution: float, depth: float, occupied=Non
 
 def unknown_points(points, origins, resolution: float, bounds, occupied=None, returned=None,
                    see_through=None) -> np.ndarray:
-    """Centres (U, 3), m, of the grid cells (side `resolution`) inside `bounds` that no
+    """Centres (U, 3), m, of the grid cells (side `resolution`) that meet `bounds` and that no
     sensor ray crossed and that hold no obstacle point: the unknown space of an occupancy
     map. A planner that treats unknown as occupied (this is what stops a plan from passing
     through the hidden back of an object) adds these points to the cloud; one that treats
@@ -304,8 +304,8 @@ def unknown_points(points, origins, resolution: float, bounds, occupied=None, re
 
     occupied, returned = mask(occupied, "occupied", True), mask(returned, "returned", True)
     see_through = mask(see_through, "see_through", False)
-    base = np.floor(box[0] / r).astype(np.int64)
-    shape = _grid_shape(base, np.floor(box[1] / r).astype(np.int64) + 1 - base, r, "unknown_points")
+    base = np.floor(box[0] / r + 1e-9).astype(np.int64)
+    shape = _grid_shape(base, np.ceil(box[1] / r - 1e-9).astype(np.int64) - base, r, "unknown_points")
     stop = np.where(returned, 0.5 * r, 0.0)
     free = _observed_free(o, p, stop, r, base, shape)
     if see_through.any():  # on from the point to the region's edge
@@ -336,28 +336,33 @@ def _observed_free(a: np.ndarray, b: np.ndarray, stop: np.ndarray, r: float, bas
     """The cells (a bool grid of `shape` from cell `base`, side `r` m) that the segments from
     a (R, 3) to b (R, 3), m, each shortened by `stop` (R,) m at b, cross: sampled every half
     cell along each segment's part inside the grid."""
-    free = np.zeros(shape, bool)
-    lo, hi = base * r, (base + shape) * r
-    for start in range(0, len(a), 4096):
-        a_, b_, stop_ = a[start:start + 4096], b[start:start + 4096], stop[start:start + 4096]
-        v = b_ - a_
-        length = np.linalg.norm(v, axis=1)
-        u = v / np.maximum(length, 1e-12)[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0, t1 = (lo - a_) / u, (hi - a_) / u
-        t0, t1 = np.where(np.isnan(t0), -np.inf, t0), np.where(np.isnan(t1), np.inf, t1)
-        enter = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
-        leave = np.minimum(np.maximum(t0, t1).min(axis=1), length - stop_)
-        steps = np.maximum(0, np.ceil((leave - enter) / (0.5 * r)).astype(np.int64))
-        if not steps.sum():
-            continue
-        row = np.repeat(np.arange(len(a_)), steps)
-        k = np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps)
-        t = enter[row] + k * (0.5 * r)
-        at = np.floor((a_[row] + t[:, None] * u[row]) / r).astype(np.int64) - base
-        inside = np.all((at >= 0) & (at < shape), axis=1)
-        free[tuple(at[inside].T)] = True
-    return free
+    shape = np.asarray(shape, np.int64)
+    free = np.zeros(int(np.prod(shape)), bool)
+    # In cell units: the grid is [0, shape) along each axis.
+    a = np.asarray(a, float) / r - base
+    v = np.asarray(b, float) / r - base - a
+    length = np.linalg.norm(v, axis=1)
+    u = v / np.maximum(length, 1e-12)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0, t1 = -a / u, (shape - a) / u
+    t0, t1 = np.where(np.isnan(t0), -np.inf, t0), np.where(np.isnan(t1), np.inf, t1)
+    enter = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
+    leave = np.minimum(np.maximum(t0, t1).min(axis=1), length - np.asarray(stop, float) / r)
+    steps = np.maximum(0, np.ceil((leave - enter) / 0.5)).astype(np.int64)
+    rays = np.nonzero(steps)[0]
+    top = shape - 1
+    stride = np.array([shape[1] * shape[2], shape[2], 1])
+    chunk = np.cumsum(steps[rays]) // 2_000_000  # about 2 million samples at a time
+    for c in np.unique(chunk):
+        rows = rays[chunk == c]
+        n = steps[rows]
+        row = np.repeat(np.arange(len(rows)), n)
+        k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+        t = enter[rows][row] + 0.5 * k
+        at = np.floor(a[rows][row] + t[:, None] * u[rows][row]).astype(np.int64)
+        np.clip(at, 0, top, out=at)  # inside the grid but for rounding at its walls
+        free[at @ stride] = True
+    return free.reshape(shape)
 
 
 def cameras_around(target, count: int = 3, distance: float = 1.6, elevation=0.8, facing=(0.0, 0.0, 0.0),

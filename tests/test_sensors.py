@@ -77,3 +77,85 @@ def test_unseen_cells_next_to_what_a_camera_saw_are_filled_and_observed_free_spa
     assert len(unseen_points(points, origins, r, 0.03, occupied=np.zeros(len(points), bool))) == 0
     with pytest.raises(ModelError, match="depth"):
         unseen_points(points, origins, r, -0.01)
+
+
+def test_a_scan_ends_rays_without_a_return_at_the_cameras_range():
+    from scopt.sensors import simulate_scan
+
+    camera = DepthCamera.looking_at([-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], width=40, height=30, max_range=3.0)
+    scan = simulate_scan([(Box((0.2, 0.2, 0.2)), np.eye(4))], [camera])
+    assert len(scan.points) == 40 * 30 and scan.returned.any() and not scan.returned.all()
+    np.testing.assert_allclose(scan.hits[:, 0], -0.1, atol=1e-9)  # the near face
+    far = np.linalg.norm(scan.points[~scan.returned] - camera.pose[:3, 3], axis=1)
+    np.testing.assert_allclose(far, 3.0)
+    np.testing.assert_array_equal(simulate_cloud([(Box((0.2, 0.2, 0.2)), np.eye(4))], [camera]), scan.hits)
+
+
+def occluded_scene():
+    """A camera on -x sees a front box; a second box hides in its shadow, never seen."""
+    from scopt.sensors import simulate_scan
+
+    front = scopt.Obstacle.at("front", Box((0.1, 0.24, 0.24)), position=(0.0, 0.0, 0.0))
+    hidden = scopt.Obstacle.at("hidden", Box((0.06, 0.16, 0.16)), position=(0.16, 0.0, 0.0))
+    camera = DepthCamera.looking_at([-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], width=160, height=120)
+    return front, hidden, simulate_scan([(o.shape, o.pose) for o in (front, hidden)], [camera])
+
+
+def test_unknown_cells_are_the_ones_no_ray_crossed_inside_the_bounds():
+    from scopt.sensors import unknown_points
+
+    r = 0.01
+    _, hidden, scan = occluded_scene()
+    assert not np.any(scan.hits[:, 0] > 0.0)  # the hidden box was never seen
+    bounds = np.array([[-0.2, -0.4, -0.2], [0.3, 0.4, 0.2]])
+    unknown = unknown_points(scan.points, scan.origins, r, bounds, returned=scan.returned)
+    cells = {tuple(c) for c in np.floor(unknown / r).astype(int)}
+    assert np.all((unknown > bounds[0]) & (unknown < bounds[1]))  # the cells meeting the bounds (on the grid)
+    # every cell of the hidden box is unknown; none of the seen face's cells, nor the open
+    # space in front of the box, nor beside it, where rays with no return passed
+    inside = hidden.pose[:3, 3] + np.stack(np.meshgrid(*[np.arange(-0.025, 0.026, 0.01)] + 2 * [
+        np.arange(-0.075, 0.076, 0.01)], indexing="ij"), -1).reshape(-1, 3)
+    assert all(tuple(c) in cells for c in np.floor(inside / r).astype(int))
+    assert not cells & {tuple(c) for c in np.floor(scan.hits / r).astype(int)}
+    assert not np.any((unknown[:, 0] < -0.07) & (np.abs(unknown[:, 1]) < 0.1) & (np.abs(unknown[:, 2]) < 0.1))
+    assert not np.any((np.abs(unknown[:, 0] - 0.16) < 0.05) & (np.abs(unknown[:, 1]) > 0.25)
+                      & (np.abs(unknown[:, 2]) < 0.1))
+    # a ray without a return that is counted as a hit leaves its end's cells unknown no more
+    # than before, and occupies them: none of them is reported unknown
+    as_hits = unknown_points(scan.points, scan.origins, r, bounds)
+    assert len(as_hits) >= len(unknown)
+    # rays that see through their point (the robot's shadow, if the caller says so) carve behind it
+    through = unknown_points(scan.points, scan.origins, r, bounds, occupied=~scan.returned | (scan.points[:, 0] > 1),
+                             returned=scan.returned, see_through=scan.returned)
+    assert len(through) < 0.2 * len(unknown)
+    with pytest.raises(ModelError, match="bounds"):
+        unknown_points(scan.points, scan.origins, r, bounds[::-1])
+    with pytest.raises(ModelError, match="returned has 3 entries"):
+        unknown_points(scan.points, scan.origins, r, bounds, returned=[True, False, True])
+
+
+def test_a_plan_avoids_an_occluded_box_when_unknown_space_is_occupied(tmp_path):
+    # A sphere on a gantry crosses the space behind a box that the camera saw; a second box
+    # hides there. With only a cell of fill next to the seen cells the plan goes straight
+    # through the hidden box; with the unknown space occupied it goes around, and the dense
+    # check against the true boxes passes.
+    from robots_for_tests import write_gantry
+
+    from scopt.sensors import unknown_points, unseen_points
+
+    robot = scopt.load_robot(write_gantry(tmp_path, '<sphere radius="0.03"/>'))
+    r = 0.01
+    front, hidden, scan = occluded_scene()
+    start, goal = np.array([0.16, -0.3, 0.0]), np.array([0.16, 0.3, 0.0])
+    truth = scopt.Problem(robot, scopt.CollisionWorld(robot, [front, hidden]), start, goal)
+    near = unseen_points(scan.hits, scan.origins[scan.returned], r, r)
+    unknown = unknown_points(scan.points, scan.origins, r, [[-0.2, -0.4, -0.2], [0.3, 0.4, 0.2]],
+                             returned=scan.returned)
+    checks = []
+    for fill in (near, unknown):
+        cloud = scopt.PointCloud(np.concatenate([scan.hits, fill]), r, "sensed")
+        result = scopt.plan(scopt.Problem(robot, scopt.CollisionWorld(robot, [cloud]), start, goal))
+        assert result.success  # both are valid against what they were given
+        checks.append(scopt.validate(truth, result.positions))
+    assert not checks[0].valid and checks[0].min_distance < -0.03 and "hidden" in checks[0].min_distance_pair
+    assert checks[1].valid and checks[1].min_distance > 0
