@@ -55,14 +55,15 @@ UNKNOWN_RULES = ("occupied", "near", "free")
 
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
-                 robot_shadow="occupied", sample=None) -> PointCloud:
+                 robot_shadow="occupied", sample=None, unknown_depth=None) -> PointCloud:
     """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud, with unobserved space by the `unknown` rule:
 
     - "occupied" (default): every cell inside the extent of the seen obstacle cells (their
       bounding box, one cell wider) that no camera ray crossed is occupied
       (`scopt.sensors.unknown_points`); with `robot_shadow="free"`, the space the robot
-      hides from a camera (behind its own points) counts as seen free;
+      hides from a camera (behind its own points) counts as seen free; with `unknown_depth`
+      (m), only the unknown cells that deep behind an obstacle point along its ray;
     - "near": only the unobserved cells within `unseen` (m; default UNSEEN_CELLS cells) of an
       obstacle cell (`scopt.sensors.unseen_points`);
     - "free": what no camera saw is free (MoveIt's octomap).
@@ -87,7 +88,8 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
         cells = np.floor(points[obstacle] / resolution)
         bounds = np.stack([cells.min(axis=0) - 1, cells.max(axis=0) + 2]) * resolution
         fill = unknown_points(scan.points, scan.origins, resolution, bounds, occupied=~on_robot,
-                              returned=scan.returned, see_through=on_robot if robot_shadow == "free" else None)
+                              returned=scan.returned, see_through=on_robot if robot_shadow == "free" else None,
+                              depth=unknown_depth)
         points = np.concatenate([_sample(points[obstacle], sample), _outside_robot(problem, fill, padding)])
     else:
         points, origins = simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow,

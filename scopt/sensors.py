@@ -268,7 +268,7 @@ def unseen_points(points, origins, resolution: float, depth: float, occupied=Non
 
 
 def unknown_points(points, origins, resolution: float, bounds, occupied=None, returned=None,
-                   see_through=None) -> np.ndarray:
+                   see_through=None, depth: float | None = None) -> np.ndarray:
     """Centres (U, 3), m, of the grid cells (side `resolution`) that meet `bounds` and that no
     sensor ray crossed and that hold no obstacle point: the unknown space of an occupancy
     map. A planner that treats unknown as occupied (this is what stops a plan from passing
@@ -283,15 +283,19 @@ def unknown_points(points, origins, resolution: float, bounds, occupied=None, re
     nothing (`DepthScan.returned`), which carves free space up to its end and occupies
     nothing; see_through (P,) bool: rays whose space behind their point also counts as
     observed free, to the region's edge (the robot's own shadow, if the caller decides it
-    is free). A ray carves the cells its segment crosses, sampled every half cell, up to
-    half a cell before a returned point: a cell a ray only clips the corner of can stay
-    unknown (the conservative side)."""
+    is free); depth (m): only the unknown cells within `depth` behind an obstacle point
+    along its ray (the hidden part of what was seen: a shadow band, as a TSDF's truncation
+    band, less what other rays saw free); None: all of them. A ray carves the cells its
+    segment crosses, sampled every half cell, up to half a cell before a returned point: a
+    cell a ray only clips the corner of can stay unknown (the conservative side)."""
     p = np.asarray(points, float).reshape(-1, 3)
     o = np.broadcast_to(np.asarray(origins, float), p.shape)
     r = float(resolution)
     box = np.asarray(bounds, float)
     if not (np.isfinite(r) and r > 0):
         raise ModelError(f"unknown_points: resolution = {resolution!r}: expected > 0 m")
+    if depth is not None and not (np.isfinite(depth) and 0 < depth <= 1.0):
+        raise ModelError(f"unknown_points: depth = {depth!r}: expected 0 to 1 m, or None")
     if box.shape != (2, 3) or not np.all(np.isfinite(box)) or not np.all(box[1] > box[0]):
         raise ModelError(f"unknown_points: bounds must be (2, 3), lowest then highest corner in m, "
                          f"highest above lowest, got {np.array2string(box, precision=3)}")
@@ -316,6 +320,9 @@ def unknown_points(points, origins, resolution: float, bounds, occupied=None, re
     cells = cells[np.all((cells >= 0) & (cells < shape), axis=1)]
     unknown = ~free
     unknown[tuple(cells.T)] = False
+    if depth is not None:  # the shadow bands behind the obstacle points
+        p_o, o_o = p[obstacle], o[obstacle]
+        unknown &= _observed_free(p_o, p_o + depth * _unit(p_o - o_o), np.zeros(len(p_o)), r, base, shape)
     return (np.argwhere(unknown) + base + 0.5) * r
 
 

@@ -128,6 +128,15 @@ def test_unknown_cells_are_the_ones_no_ray_crossed_inside_the_bounds():
     through = unknown_points(scan.points, scan.origins, r, bounds, occupied=~scan.returned | (scan.points[:, 0] > 1),
                              returned=scan.returned, see_through=scan.returned)
     assert len(through) < 0.2 * len(unknown)
+    # a shadow band: the unknown cells within `depth` behind a seen point, along its ray
+    band = unknown_points(scan.points, scan.origins, r, bounds, returned=scan.returned, depth=0.1)
+    banded = {tuple(c) for c in np.floor(band / r).astype(int)}
+    assert banded < cells and (3, 0, 0) in banded  # inside the front box, 8.5 cm behind its seen face
+    assert not any(tuple(c) in banded for c in np.floor(inside / r).astype(int))  # 18 cm and more behind it
+    deeper = unknown_points(scan.points, scan.origins, r, bounds, returned=scan.returned, depth=0.3)
+    assert all(tuple(c) in {tuple(c) for c in np.floor(deeper / r).astype(int)} for c in np.floor(inside / r).astype(int))
+    with pytest.raises(ModelError, match="depth"):
+        unknown_points(scan.points, scan.origins, r, bounds, depth=-0.1)
     with pytest.raises(ModelError, match="bounds"):
         unknown_points(scan.points, scan.origins, r, bounds[::-1])
     with pytest.raises(ModelError, match="returned has 3 entries"):
