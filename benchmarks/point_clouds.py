@@ -51,6 +51,9 @@ UNSEEN_CELLS = 1
 #: how unobserved space counts (`--unknown`): occupied inside the seen obstacles' extent, occupied
 #: only next to an obstacle cell, or free
 UNKNOWN_RULES = ("occupied", "near", "free")
+#: how the space the robot hides from the cameras counts (`--robot-shadow`), with `--unknown occupied`:
+#: unknown (so occupied), free, or occupied only next to an obstacle cell (the "near" rule)
+ROBOT_SHADOW_RULES = ("occupied", "free", "near")
 
 
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
@@ -71,7 +74,7 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
     Either fill leaves out the cells where the robot stands at the start and at a joint goal
     (within the self filter's `padding`): the task says the robot can be there. `sample`:
     keep that many of the cameras' obstacle points (seeded), before the fill."""
-    if unknown not in UNKNOWN_RULES or robot_shadow not in ("occupied", "free"):
+    if unknown not in UNKNOWN_RULES or robot_shadow not in ROBOT_SHADOW_RULES:
         raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
@@ -88,8 +91,8 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
         cells = np.floor(points[obstacle] / resolution)
         bounds = np.stack([cells.min(axis=0) - 1, cells.max(axis=0) + 2]) * resolution
         fill = unknown_points(scan.points, scan.origins, resolution, bounds, occupied=~on_robot,
-                              returned=scan.returned, see_through=on_robot if robot_shadow == "free" else None,
-                              depth=unknown_depth)
+                              returned=scan.returned, see_through=on_robot if robot_shadow != "occupied" else None,
+                              depth=unknown_depth, near=unseen if robot_shadow == "near" else 0.0)
         points = np.concatenate([_sample(points[obstacle], sample), _outside_robot(problem, fill, padding)])
     else:
         points, origins = simulate_cloud(placed + robot, cameras, noise=noise, seed=seed, shadow=shadow,
@@ -129,7 +132,7 @@ def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
     cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen,
-                         unknown=args.unknown, robot_shadow=args.robot_shadow)
+                         unknown=args.unknown, robot_shadow=args.robot_shadow, unknown_depth=args.unknown_depth)
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
     cpu = time.process_time()
@@ -159,7 +162,8 @@ def speed_check(args) -> int:
     scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
     truth = load_scene(scene, request=request)
     cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
-                         unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000)
+                         unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
+                         unknown_depth=args.unknown_depth)
     sensed = cloud_problem(truth, cloud)
     cpu = time.process_time()
     primitive = scopt.plan(truth)
@@ -230,8 +234,11 @@ def main(argv=None) -> int:
     parser.add_argument("--unknown", default="occupied", choices=UNKNOWN_RULES,
                         help="unobserved space: occupied inside the seen obstacles' extent (default), occupied next "
                              "to an obstacle cell only (--unseen sets how near), or free")
-    parser.add_argument("--robot-shadow", default="occupied", choices=("occupied", "free"),
+    parser.add_argument("--robot-shadow", default="occupied", choices=ROBOT_SHADOW_RULES,
                         help="with --unknown occupied: the space the robot hides from the cameras")
+    parser.add_argument("--unknown-depth", type=float, default=None,
+                        help="with --unknown occupied: only the unknown space this deep behind a seen obstacle point, m "
+                             "(default: all of it inside the seen obstacles' extent)")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")

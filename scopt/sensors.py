@@ -268,7 +268,7 @@ def unseen_points(points, origins, resolution: float, depth: float, occupied=Non
 
 
 def unknown_points(points, origins, resolution: float, bounds, occupied=None, returned=None,
-                   see_through=None, depth: float | None = None) -> np.ndarray:
+                   see_through=None, depth: float | None = None, near: float = 0.0) -> np.ndarray:
     """Centres (U, 3), m, of the grid cells (side `resolution`) that meet `bounds` and that no
     sensor ray crossed and that hold no obstacle point: the unknown space of an occupancy
     map. A planner that treats unknown as occupied (this is what stops a plan from passing
@@ -283,7 +283,8 @@ def unknown_points(points, origins, resolution: float, bounds, occupied=None, re
     nothing (`DepthScan.returned`), which carves free space up to its end and occupies
     nothing; see_through (P,) bool: rays whose space behind their point also counts as
     observed free, to the region's edge (the robot's own shadow, if the caller decides it
-    is free); depth (m): only the unknown cells within `depth` behind an obstacle point
+    is free), except within `near` (m) of a cell holding an obstacle point (the
+    `unseen_points` rule there); depth (m): only the unknown cells within `depth` behind an obstacle point
     along its ray (the hidden part of what was seen: a shadow band, as a TSDF's truncation
     band, less what other rays saw free); None: all of them. A ray carves the cells its
     segment crosses, sampled every half cell, up to half a cell before a returned point: a
@@ -296,6 +297,8 @@ def unknown_points(points, origins, resolution: float, bounds, occupied=None, re
         raise ModelError(f"unknown_points: resolution = {resolution!r}: expected > 0 m")
     if depth is not None and not (np.isfinite(depth) and 0 < depth <= 1.0):
         raise ModelError(f"unknown_points: depth = {depth!r}: expected 0 to 1 m, or None")
+    if not (np.isfinite(near) and 0 <= near <= 0.5):
+        raise ModelError(f"unknown_points: near = {near!r}: expected 0 to 0.5 m")
     if box.shape != (2, 3) or not np.all(np.isfinite(box)) or not np.all(box[1] > box[0]):
         raise ModelError(f"unknown_points: bounds must be (2, 3), lowest then highest corner in m, "
                          f"highest above lowest, got {np.array2string(box, precision=3)}")
@@ -312,12 +315,19 @@ def unknown_points(points, origins, resolution: float, bounds, occupied=None, re
     shape = _grid_shape(base, np.ceil(box[1] / r - 1e-9).astype(np.int64) - base, r, "unknown_points")
     stop = np.where(returned, 0.5 * r, 0.0)
     free = _observed_free(o, p, stop, r, base, shape)
-    if see_through.any():  # on from the point to the region's edge
-        far = p[see_through] + 4.0 * np.sqrt(3) * (shape.max() * r) * _unit(p[see_through] - o[see_through])
-        free |= _observed_free(p[see_through], far, np.zeros(int(see_through.sum())), r, base, shape)
     obstacle = occupied & returned
     cells = np.floor(p[obstacle] / r).astype(np.int64) - base
     cells = cells[np.all((cells >= 0) & (cells < shape), axis=1)]
+    if see_through.any():  # on from the point to the region's edge
+        far = p[see_through] + 4.0 * np.sqrt(3) * (shape.max() * r) * _unit(p[see_through] - o[see_through])
+        behind = _observed_free(p[see_through], far, np.zeros(int(see_through.sum())), r, base, shape)
+        if near > 0:
+            from scipy.ndimage import distance_transform_edt
+
+            occ = np.ones(shape, bool)
+            occ[tuple(cells.T)] = False
+            behind &= distance_transform_edt(occ) * r > near + 1e-9
+        free |= behind
     unknown = ~free
     unknown[tuple(cells.T)] = False
     if depth is not None:  # the shadow bands behind the obstacle points
