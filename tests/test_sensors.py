@@ -128,6 +128,13 @@ def test_unknown_cells_are_the_ones_no_ray_crossed_inside_the_bounds():
     through = unknown_points(scan.points, scan.origins, r, bounds, occupied=~scan.returned | (scan.points[:, 0] > 1),
                              returned=scan.returned, see_through=scan.returned)
     assert len(through) < 0.2 * len(unknown)
+    # ... but for the cells within `near` of an obstacle cell: the seen face's back stays unknown
+    kept = unknown_points(scan.points, scan.origins, r, bounds, returned=scan.returned, see_through=scan.returned,
+                          near=0.01)
+    kept_cells = {tuple(c) for c in np.floor(kept / r).astype(int)}
+    seen = np.floor(scan.hits / r).astype(int)
+    face = int(seen[(seen[:, 1] == 0) & (seen[:, 2] == 0), 0].max())  # the seen face's cell on the axis
+    assert (face + 1, 0, 0) in kept_cells and (face + 3, 0, 0) not in kept_cells and len(kept) < 0.5 * len(unknown)
     # a shadow band: the unknown cells within `depth` behind a seen point, along its ray
     band = unknown_points(scan.points, scan.origins, r, bounds, returned=scan.returned, depth=0.1)
     banded = {tuple(c) for c in np.floor(band / r).astype(int)}
