@@ -2,7 +2,7 @@
 
     python benchmarks/point_clouds.py [--data ../shared/data/mbm-dev] [--limit N] [--ids 0003,0007]
                                       [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
-                                      [--json out.json]
+                                      [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
@@ -224,6 +224,8 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
     parser.add_argument("--limit", type=int, default=None, help="first N problems of each scenario")
     parser.add_argument("--ids", default=None, help="only these problem numbers, comma-separated")
+    parser.add_argument("--scenarios", default=None, help="only these scenarios (folder names), comma-separated, "
+                                                          "in this order")
     parser.add_argument("--resolution", type=float, default=0.01)
     parser.add_argument("--noise", type=float, default=0.0, help="depth noise, standard deviation, m")
     parser.add_argument("--fit", default="cells", choices=("points", "cells"))
@@ -253,7 +255,11 @@ def main(argv=None) -> int:
         return octree_check(args)
     ids = set(args.ids.split(",")) if args.ids else None
     rows = []
-    for scenario, scene, request in find_problems(args.data, args.limit, ids):
+    problems = find_problems(args.data, args.limit, ids)
+    if args.scenarios:
+        order = args.scenarios.split(",")
+        problems = sorted((p for p in problems if p[0] in order), key=lambda p: order.index(p[0]))
+    for scenario, scene, request in problems:
         r = run_problem(scenario, scene, request, args)
         rows.append(r)
         print(f"{scenario:24s} {scene.stem:10s} {r['points']:7d} pts {r['boxes']:5d} boxes  cloud "
