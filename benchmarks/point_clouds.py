@@ -267,6 +267,8 @@ def main(argv=None) -> int:
               f"{'valid' if r['true_valid'] else 'INVALID'} {1000 * r['true_min_distance_m']:6.1f} mm  primitives "
               f"{'ok  ' if r['primitive_success'] else 'FAIL'} {r['primitive_time_s']:6.2f} s"
               + ("  FALSE SUCCESS" if r["false_success"] else ""), flush=True)
+        if args.json:  # after every problem: a long run stopped early keeps what it measured
+            args.json.write_text(json.dumps(rows, indent=1))
     n = len(rows)
     valid = sum(r["true_valid"] for r in rows)
     t_cloud = np.median([r["cloud_time_s"] for r in rows])
