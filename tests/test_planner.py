@@ -155,19 +155,24 @@ def test_timings_split_collision_into_its_queries_and_add_up(panda_shelf_result)
 @pytest.mark.parametrize("scene", ["lesson_2r.yaml", "lesson_point.yaml", "planar2r_links.yaml", "panda_shelf.yaml"])
 def test_osqp_and_clarabel_agree(scene):
     problem = load_scene(SCENES / scene)
-    a = scopt.plan(problem, solver="osqp")
-    b = scopt.plan(problem, solver="clarabel")
+    # planar2r_links needs a detour restart, and which detour converges depends on 1e-7
+    # differences between the solvers' steps: one step's true/model ratio sat at 0.099 with
+    # OSQP 1.1.3 and 0.19 with Clarabel (accept_ratio 0.1), so OSQP lost all nine default
+    # initializations there while an older environment's OSQP kept one. Both get the same
+    # larger restart budget, and only validity is compared.
+    options = {"restarts": 16} if scene == "planar2r_links.yaml" else {}
+    a = scopt.plan(problem, solver="osqp", **options)
+    b = scopt.plan(problem, solver="clarabel", **options)
     assert a.success and b.success
     if scene == "planar2r_links.yaml":
-        # Its answer needs a detour restart; which detour converges first depends on 1e-7
-        # differences between the solvers' steps, so only validity is compared here.
         return
     assert a.metrics["initialization"] == b.metrics["initialization"]
     # The solvers stop the SQP at slightly different points of a flat optimum (the cost of
     # panda_shelf is ~1e-4, the stopping tolerance on the model improvement 1e-4): the same
-    # path to a few hundredths of a radian, and the same cost to 5 %.
+    # path to a few hundredths of a radian, and the same cost to 5 % or a tenth of that
+    # stopping tolerance (lesson_point's ~6e-5 differed by 4e-6 in one environment).
     assert np.max(np.abs(a.positions - b.positions)) < 0.1
-    assert a.metrics["smoothness_cost"] == pytest.approx(b.metrics["smoothness_cost"], rel=0.05, abs=1e-6)
+    assert a.metrics["smoothness_cost"] == pytest.approx(b.metrics["smoothness_cost"], rel=0.05, abs=1e-5)
 
 
 def test_goal_in_collision_is_infeasible_and_names_the_pair():
