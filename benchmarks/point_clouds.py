@@ -9,11 +9,13 @@
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, 400 x 300
 pixels, 60 degrees, 1.6 m from the obstacles' centroid on a 100 degree arc facing the robot:
 the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
-undersides of tables are seen) see the obstacles and the robot at its start; the cloud
-(thinned to one point per 5 mm) gets the unobserved cells within `--unseen` (default one
-cell) of an obstacle cell (`scopt.sensors.unseen_points`; none where the robot stands at
-the start or the goal), becomes a `scopt.PointCloud` at `--resolution` (whole cells by
-default), self-filtered (1 cm padding) at the start, and replaces the primitives. The plan
+undersides of tables are seen) see the obstacles (a map made with the robot out of the way;
+`--robot-in-view`: the robot at its start too, which hides what is behind it); the cloud
+(thinned to one point per 5 mm) gets the space no camera saw by the `--unknown` rule
+(default occupied: every unknown cell inside the seen obstacles' extent; `near`: the unseen
+cells within `--unseen` of an obstacle cell; none where the robot stands at the start or
+the goal), becomes a `scopt.PointCloud` at `--resolution` (whole cells by default),
+self-filtered (1 cm padding) at the start, and replaces the primitives. The plan
 is made against the cloud and checked with the dense check against the true primitives.
 Prints valid % (against the truth), false successes (success against the cloud while
 penetrating the truth by more than the resolution), and the median planning time against
@@ -58,7 +60,7 @@ ROBOT_SHADOW_RULES = ("occupied", "free", "near")
 
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
-                 robot_shadow="occupied", sample=None, unknown_depth=None) -> PointCloud:
+                 robot_shadow="occupied", sample=None, unknown_depth=None, robot_in_view=False) -> PointCloud:
     """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud, with unobserved space by the `unknown` rule:
 
@@ -73,13 +75,18 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
 
     Either fill leaves out the cells where the robot stands at the start and at a joint goal
     (within the self filter's `padding`): the task says the robot can be there. `sample`:
-    keep that many of the cameras' obstacle points (seeded), before the fill."""
+    keep that many of the cameras' obstacle points (seeded), before the fill. `robot_in_view`
+    False (default): the cameras see the obstacles only (a map made with the robot out of the
+    way, as the task's ray casting against the scene's primitives is), so the robot hides
+    nothing; True: they see the robot at its start too, which the self filter then removes,
+    and the robot's shadow is unknown space (`robot_shadow`)."""
     if unknown not in UNKNOWN_RULES or robot_shadow not in ROBOT_SHADOW_RULES:
         raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
     frames = problem.robot.kinematics(problem.start[None]).frames[0]
-    robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
+    robot = ([(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
+             if robot_in_view else [])
     centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
     cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
     if unknown == "occupied":
@@ -132,7 +139,8 @@ def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
     cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen,
-                         unknown=args.unknown, robot_shadow=args.robot_shadow, unknown_depth=args.unknown_depth)
+                         unknown=args.unknown, robot_shadow=args.robot_shadow, unknown_depth=args.unknown_depth,
+                         robot_in_view=args.robot_in_view)
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
     cpu = time.process_time()
@@ -163,7 +171,7 @@ def speed_check(args) -> int:
     truth = load_scene(scene, request=request)
     cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
                          unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
-                         unknown_depth=args.unknown_depth)
+                         unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view)
     sensed = cloud_problem(truth, cloud)
     cpu = time.process_time()
     primitive = scopt.plan(truth)
@@ -241,6 +249,9 @@ def main(argv=None) -> int:
     parser.add_argument("--unknown-depth", type=float, default=None,
                         help="with --unknown occupied: only the unknown space this deep behind a seen obstacle point, m "
                              "(default: all of it inside the seen obstacles' extent)")
+    parser.add_argument("--robot-in-view", action="store_true",
+                        help="the cameras also see the robot at its start (then self-filtered), which hides what is "
+                             "behind it (default: the obstacles only, a map made with the robot out of the way)")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")
