@@ -27,16 +27,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import scopt  # noqa: E402
+from scopt.trajectory_io import load_trajectory  # noqa: E402
 
 
-def peer_valid(meta: dict, positions, joint_names, problem) -> bool:
-    """The peer's answer counts when it says success and scopt's dense check finds it valid."""
+def peer_valid(meta: dict, trajectory_path: Path, problem) -> bool:
+    """The peer's answer counts when it says success and scopt's dense check finds it valid
+    (its trajectory file read as `scopt check` reads one, columns matched by joint name)."""
     if not meta.get("planner_success"):
         return False
-    names = list(problem.robot.joint_names)
-    order = [joint_names.index(n) for n in names]
-    q = np.asarray(positions, float)[:, order]
-    return bool(scopt.validate(problem, q).valid)
+    return bool(scopt.validate(problem, load_trajectory(trajectory_path, problem.robot.joint_names)).valid)
 
 
 def main(argv=None) -> int:
@@ -60,11 +59,10 @@ def main(argv=None) -> int:
         key = (meta["scenario"], meta["id"])
         if key not in ours:
             continue
-        traj = json.loads(meta_path.with_name(f"{meta['id']}.json").read_text())
         problem = scopt.load_scene(args.data / key[0] / f"scene{key[1]}.yaml",
                                    request=args.data / key[0] / f"request{key[1]}.yaml")
         rows.append({"scenario": key[0], "id": key[1], "peer_time": meta["time_s"],
-                     "peer_valid": peer_valid(meta, traj["positions"], traj["joint_names"], problem),
+                     "peer_valid": peer_valid(meta, meta_path.with_name(f"{meta['id']}.json"), problem),
                      "peer_says": bool(meta.get("planner_success")),
                      "time": ours[key]["planning_time_s"], "valid": bool(ours[key]["success"])})
     if not rows:

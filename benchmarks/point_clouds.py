@@ -84,9 +84,10 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
         raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
-    frames = problem.robot.kinematics(problem.start[None]).frames[0]
-    robot = ([(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
-             if robot_in_view else [])
+    robot = []
+    if robot_in_view:
+        frames = problem.robot.kinematics(problem.start[None]).frames[0]
+        robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
     centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
     cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
     if unknown == "occupied":

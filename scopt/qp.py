@@ -25,6 +25,9 @@ SOLVER_PACKAGES = {
     "scs": "scs",
 }
 
+#: an inexact exit (iteration limit) is used when its primal residual is below this, m or rad
+INEXACT_PRIMAL_TOLERANCE = 1e-5
+
 #: Tolerances per backend. The SQP needs steps that satisfy the linearized constraints to
 #: about 1e-6 m: a loose first-order solver gives slightly infeasible steps, which the merit
 #: function then rejects. OSQP gets 1e-6 tolerances, polishing (an active-set refinement
@@ -36,11 +39,8 @@ SOLVER_PACKAGES = {
 #: tolerances still decide when it stops (the same interior-point iterations on a plan's QPs),
 #: and refinement (up to 10 steps per solve towards 1e-13) was 40 % of its time on the Panda's
 #: QPs; steps moved by at most 3e-5 rad (`benchmarks/compare.py`: 70/70, QPs 899 -> 882, CPU 1.05x).
-#: OSQP's rho adapts every 50 iterations, as OSQP 1.x does by default: OSQP 0.6's default (0)
-#: times its setup and adapts by the clock, so its answers, and the plan, varied with load.
-#: an inexact exit (iteration limit) is used when its primal residual is below this, m or rad
-INEXACT_PRIMAL_TOLERANCE = 1e-5
-
+#: OSQP's rho adapts every 50 iterations, as OSQP 1.x does by default, set here so that no
+#: version adapts by the clock (OSQP 0.6's default, 0, timed its setup: plans varied with load).
 SOLVER_SETTINGS = {
     "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=True, verbose=False,
                  adaptive_rho_interval=50),
