@@ -396,7 +396,10 @@ class EndpointClearance:
     Many real goals sit closer to an object than any sensible margin (a grasp: 2.7 mm in the
     MotionBenchMaker problems). For a pair that is closer than the margin at the start or the
     goal, the requirement rises linearly from half its clearance there to the margin over
-    `ramp` waypoints, so such endpoints stay reachable. Shared by the SCP and CHOMP optimizers.
+    `ramp` waypoints, so such endpoints stay reachable. A swept segment asks what the nearer of
+    its two waypoints asks: its hull holds both poses, so next to an endpoint it can be no
+    farther than the endpoint's own clearance (asking more left that row unsatisfiable, and
+    the SQP raised its penalty for nothing). Shared by the SCP and CHOMP optimizers.
 
     With a pose goal the final configuration is not known in advance: `goal` may then be
     several reference configurations (K, n) (the IK solutions the initializations end at)
@@ -433,8 +436,8 @@ class EndpointClearance:
             key = (int(contacts.body[i]), int(contacts.obstacle[i]), int(contacts.other_body[i]))
             for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
                                      (self.at_endpoint[1].get(key), self.segments - position[i])):
-                if clearance is not None:
-                    req[i] = min(req[i], max(0.0, clearance) * 0.5 + self.margin * steps / self.ramp)
+                if clearance is not None:  # a segment (k + 0.5) asks what its nearer end asks
+                    req[i] = min(req[i], max(0.0, clearance) * 0.5 + self.margin * np.floor(steps) / self.ramp)
         return req
 
 

@@ -270,3 +270,17 @@ def test_scp_steers_around_what_a_rejected_step_hit():
     assert any(a is not None for a in added)  # a step was rejected for the disc, and cut
     gap = np.linalg.norm(outcome.positions[1:-1] - disc.centre, axis=1)
     assert gap.min() >= disc.radius - opts.constraint_tolerance
+
+
+def test_a_penalty_increase_that_reduces_the_violation_goes_on():
+    """Too small a penalty leaves an l1-exact violation that the next level removes: the floor is
+    pulled up against a stiff smoothness cost, and a small first penalty gives way to it."""
+    problem = free_point_problem()
+    opts = PlannerOptions(waypoints=M, restarts=0, init_perturbation=0.0, solver="clarabel", penalty_initial=1e-4,
+                          stuck_violation=1.0)
+    terms = TermSet.of([SmoothnessCost(M, 2, problem.start, problem.goal), Floor(at=[4, 7], height=0.2)])
+    terms.setup(TrajectoryLayout(M, 2, problem.start, problem.goal))
+    outcome = SCP(problem, terms, opts).run(np.linspace(problem.start, problem.goal, M), deadline=np.inf)
+    assert outcome.status == "converged", outcome.message
+    assert outcome.penalty > opts.penalty_initial * opts.penalty_scale  # it took more than one increase
+    assert outcome.violation_max <= opts.constraint_tolerance

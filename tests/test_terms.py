@@ -158,3 +158,32 @@ def test_collision_linearization_matches_finite_differences(panda_world):
                 assert new[k] - base[k] == pytest.approx(predicted[i] - h0[i], abs=2e-6), k
                 kinds_checked.add(k[0])
     assert {"discrete", "swept"} <= kinds_checked
+
+
+def test_endpoint_relaxation_never_asks_a_segment_for_more_than_its_nearer_end():
+    """A goal 3 mm from a wall (margin 10 mm): the requirement ramps up from half that clearance,
+    and a swept segment asks what its nearer waypoint asks. Its hull holds both poses, so the
+    segment next to the goal can be no farther from the wall than the goal itself: asking more
+    (as the ramp at k + 0.5 did) is a row no step can satisfy."""
+    from scopt.terms import EndpointClearance
+
+    robot = scopt.load_robot("point2d")
+    world = CollisionWorld(robot, [Obstacle.at("wall", Box((0.2, 0.2, 0.2)), position=(1.0, 0.0, 0.0))])
+    face = float(world.distances(np.zeros(2)).distance.min())  # the wall's face less the body's radius, m
+    goal = np.array([face - 0.003, 0.0])  # 3 mm from the wall
+    contacts = world.distances(goal, query_distance=0.05)
+    assert contacts.distance.min() == pytest.approx(0.003, abs=1e-6)
+    margin, waypoints = 0.01, 12
+    need = EndpointClearance(world, np.array([0.0, 0.3]), goal, waypoints, margin, ramp=3)
+    segments = waypoints - 1
+    one = contacts.select(np.array([int(np.argmin(contacts.distance))]))
+
+    def required(position):
+        return float(need.required(one, np.array([position]))[0])
+
+    assert required(segments) == pytest.approx(0.0015)  # the goal itself: half its clearance
+    assert required(segments - 1) == pytest.approx(0.0015 + margin / 3)  # one waypoint back
+    assert required(segments - 0.5) <= 0.003  # the last segment: no more than the goal's clearance
+    for k in range(segments):  # every segment: at most what either of its waypoints asks
+        assert required(k + 0.5) <= min(required(k), required(k + 1)) + 1e-15
+    assert required(segments - 4) == pytest.approx(margin)  # beyond the ramp: the margin
