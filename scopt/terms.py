@@ -410,6 +410,11 @@ class EndpointClearance:
                  self_collision: bool = True, ramp: int = ENDPOINT_RAMP):
         self.margin, self.ramp = float(margin), max(1, int(ramp))
         self.segments = num_waypoints - 1
+        # A sensor obstacle's boxes count as one obstacle (key -2 - group): its row at a state
+        # is its nearest box, which changes along the path, while the endpoint's clearance
+        # is the cloud's.
+        group = getattr(world, "_obs_group", None)
+        self._group = None if group is None or not np.any(group >= 0) else np.asarray(group)
         goals = np.zeros((0, len(start))) if goal is None else np.atleast_2d(np.asarray(goal, float))
         near_goal: dict = {}
         for q in goals:
@@ -421,10 +426,18 @@ class EndpointClearance:
         """(body, obstacle, other_body) -> distance, for pairs closer than the margin at q."""
         c = world.distances(q, query_distance=self.margin, self_collision=self_collision)
         out: dict = {}
-        for i in range(len(c)):
-            key = (int(c.body[i]), int(c.obstacle[i]), int(c.other_body[i]))
-            out[key] = min(out.get(key, np.inf), float(c.distance[i]))
+        for key, d in zip(self._keys(c), c.distance.tolist()):
+            out[key] = min(out.get(key, np.inf), d)
         return out
+
+    def _keys(self, c) -> list:
+        """(body, obstacle, other_body) of each pair of ContactSet c, a sensor obstacle's boxes as one."""
+        obstacle = c.obstacle
+        if self._group is not None and len(c):
+            boxes = obstacle >= 0
+            boxes[boxes] = self._group[obstacle[boxes]] >= 0
+            obstacle = np.where(boxes, -2 - self._group[np.maximum(obstacle, 0)], obstacle)
+        return list(zip(c.body.tolist(), obstacle.tolist(), c.other_body.tolist()))
 
     def required(self, contacts, position) -> np.ndarray:
         """Required clearance (P,), m, for the pairs of `contacts` at `position` (P,): the place
@@ -432,8 +445,7 @@ class EndpointClearance:
         req = np.full(len(contacts), self.margin)
         if not (self.at_endpoint[0] or self.at_endpoint[1]):
             return req
-        for i in range(len(contacts)):
-            key = (int(contacts.body[i]), int(contacts.obstacle[i]), int(contacts.other_body[i]))
+        for i, key in enumerate(self._keys(contacts)):
             for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
                                      (self.at_endpoint[1].get(key), self.segments - position[i])):
                 if clearance is not None:  # a segment (k + 0.5) asks what its nearer end asks

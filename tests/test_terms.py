@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 import scopt
-from scopt import Box, CollisionWorld, Obstacle
+from scopt import Box, CollisionWorld, Obstacle, PointCloud
 from scopt.terms import (CollisionPenalty, SmoothnessCost, VelocityLimits, difference_matrix,
                          reduced_smoothness, smoothness_hessian_full)
 
@@ -187,3 +187,27 @@ def test_endpoint_relaxation_never_asks_a_segment_for_more_than_its_nearer_end()
     for k in range(segments):  # every segment: at most what either of its waypoints asks
         assert required(k + 0.5) <= min(required(k), required(k + 1)) + 1e-15
     assert required(segments - 4) == pytest.approx(margin)  # beyond the ramp: the margin
+
+
+def test_endpoint_relaxation_counts_a_point_clouds_boxes_as_one_obstacle():
+    """A goal 3 mm from a sensed clump: a row near the goal may meet another box of the same
+    cloud (the nearest box changes along the path) and must get the same relaxation; keyed by
+    box it asked for the full margin next to a goal that cannot have it."""
+    from scopt.terms import EndpointClearance
+
+    robot = scopt.load_robot("point2d")
+    grid = np.arange(0.0, 0.04, 0.0025)
+    clump = np.array(np.meshgrid(grid, grid, grid)).reshape(3, -1).T  # a 4 cm cube of points
+    near = clump + [1.0, -0.02, -0.02]
+    beside = clump + [1.0, 0.06, -0.02]  # 4 cm beside it, in y
+    world = CollisionWorld(robot, [PointCloud(np.vstack([near, beside]), 0.01, "cloud")])
+    face = float(world.distances(np.zeros(2)).distance.min())  # x of the nearest face less the radius, m
+    goal = np.array([face - 0.003, 0.0])
+    margin, waypoints = 0.01, 12
+    need = EndpointClearance(world, np.array([0.0, 0.3]), goal, waypoints, margin, ramp=3)
+    row = world.distances(goal, query_distance=0.05)  # one row: the nearest box, in the clump
+    beside_boxes = [o for o, ob in enumerate(world.obstacles) if ob.pose[1, 3] > 0.05]
+    assert len(row) == 1 and beside_boxes and row.obstacle[0] not in beside_boxes
+    row.obstacle = np.array(beside_boxes[:1])  # the same body, now nearest to a box beside the clump
+    relaxed = float(need.required(row, np.array([waypoints - 2.0]))[0])  # one waypoint before the goal
+    assert relaxed == pytest.approx(0.0015 + margin / 3)
