@@ -3,13 +3,17 @@
     python benchmarks/point_clouds.py [--data ../shared/data/mbm-dev] [--limit N] [--ids 0003,0007]
                                       [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
                                       [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
+                                      [--camera-distance 1.6] [--elevation 1.3,0.3,1.3] [--spread 100]
+                                      [--wrist 0.4]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, 400 x 300
 pixels, 60 degrees, 1.6 m from the obstacles' centroid on a 100 degree arc facing the robot:
 the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
-undersides of tables are seen) see the obstacles (a map made with the robot out of the way;
+undersides of tables are seen; `--camera-distance`, `--elevation` (one height per camera),
+`--spread` change them; `--wrist D` adds a fourth, a wrist camera D m back from the grasp
+along its approach axis, looking at it) see the obstacles (a map made with the robot out of the way;
 `--robot-in-view`: the robot at its start too, which hides what is behind it); the cloud
 (thinned to one point per 5 mm) gets the space no camera saw by the `--unknown` rule
 (default occupied: every unknown cell inside the seen obstacles' extent; `near`: the unseen
@@ -42,7 +46,7 @@ from scopt.point_cloud import PointCloud, robot_mask  # noqa: E402
 from scopt.problem import Problem  # noqa: E402
 from scopt.scenes import load_scene  # noqa: E402
 from scopt.sensors import (  # noqa: E402
-    cameras_around, simulate_cloud, simulate_scan, thin_cloud, unknown_points, unseen_points)
+    DepthCamera, cameras_around, simulate_cloud, simulate_scan, thin_cloud, unknown_points, unseen_points)
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 from mbm import find_problems  # noqa: E402
@@ -60,9 +64,12 @@ ROBOT_SHADOW_RULES = ("occupied", "free", "near")
 
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
-                 robot_shadow="occupied", sample=None, unknown_depth=None, robot_in_view=False) -> PointCloud:
-    """The simulated 3-camera cloud of a problem's obstacles (and its robot at the start, then
-    self-filtered) as a PointCloud, with unobserved space by the `unknown` rule:
+                 robot_shadow="occupied", sample=None, unknown_depth=None, robot_in_view=False,
+                 distance=1.6, wrist=None, fov=60.0, pixels=(400, 300)) -> PointCloud:
+    """The simulated depth cloud of a problem's obstacles (and its robot at the start, then
+    self-filtered) as a PointCloud. Cameras: one per `elevation` (m above the obstacles'
+    centroid) on an arc of `spread` degrees, `distance` (m) from the centroid horizontally,
+    facing the robot; with `wrist` (m), also `wrist_camera`. Unobserved space by the `unknown` rule:
 
     - "occupied" (default): every cell inside the extent of the seen obstacle cells (their
       bounding box, one cell wider) that no camera ray crossed is occupied
@@ -89,7 +96,11 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
         frames = problem.robot.kinematics(problem.start[None]).frames[0]
         robot = [(b.shape, frames[b.link_index] @ b.origin) for b in problem.robot.collision_bodies]
     centre = np.mean([o.pose[:3, 3] for o in problem.world.obstacles], axis=0)
-    cameras = cameras_around(centre, 3, elevation=elevation, spread=np.radians(spread), width=400, height=300)
+    model = dict(width=int(pixels[0]), height=int(pixels[1]), fov=np.radians(fov))
+    cameras = cameras_around(centre, len(elevation), distance=distance, elevation=elevation, spread=np.radians(spread),
+                             **model)
+    if wrist is not None:
+        cameras.append(wrist_camera(problem, wrist, **model))
     if unknown == "occupied":
         scan = simulate_scan(placed + robot, cameras, noise=noise, seed=seed)
         points = thin_cloud(scan.hits, spacing)
@@ -112,6 +123,16 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
             fill = _outside_robot(problem, unseen_points(points, origins[kept], resolution, unseen, obstacle), padding)
         points = np.concatenate([_sample(points[obstacle], sample), fill])
     return PointCloud(points, resolution, "cloud", fit=fit).without_robot(problem.robot, problem.start, padding)
+
+
+def wrist_camera(problem, distance: float, **kwargs) -> DepthCamera:
+    """The view of the grasp before it: a camera `distance` (m) back from the robot's tool point
+    at the goal (its last link's frame: the Panda's panda_grasptarget) along the tool's approach
+    axis (its z), looking at that point, as a wrist camera sees the object from a pre-grasp pose."""
+    if problem.pose_goal is not None:
+        raise ValueError("the wrist view needs a joint goal")
+    tool = problem.robot.kinematics(problem.goal[None]).frames[0][-1]
+    return DepthCamera.looking_at(tool[:3, 3] - distance * tool[:3, 2], tool[:3, 3], **kwargs)
 
 
 def _sample(points: np.ndarray, count) -> np.ndarray:
@@ -141,7 +162,9 @@ def run_problem(scenario, scene, request, args) -> dict:
     t = time.perf_counter()
     cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen,
                          unknown=args.unknown, robot_shadow=args.robot_shadow, unknown_depth=args.unknown_depth,
-                         robot_in_view=args.robot_in_view)
+                         robot_in_view=args.robot_in_view,
+                         distance=args.camera_distance, elevation=args.elevation, spread=args.spread,
+                         wrist=args.wrist, fov=args.fov, pixels=args.pixels)
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
     cpu = time.process_time()
@@ -172,7 +195,9 @@ def speed_check(args) -> int:
     truth = load_scene(scene, request=request)
     cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
                          unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
-                         unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view)
+                         unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view,
+                         distance=args.camera_distance, elevation=args.elevation, spread=args.spread,
+                         wrist=args.wrist, fov=args.fov, pixels=args.pixels)
     sensed = cloud_problem(truth, cloud)
     cpu = time.process_time()
     primitive = scopt.plan(truth)
@@ -253,6 +278,16 @@ def main(argv=None) -> int:
     parser.add_argument("--robot-in-view", action="store_true",
                         help="the cameras also see the robot at its start (then self-filtered), which hides what is "
                              "behind it (default: the obstacles only, a map made with the robot out of the way)")
+    parser.add_argument("--camera-distance", type=float, default=1.6, help="cameras' horizontal distance from "
+                                                                           "where they look, m")
+    parser.add_argument("--elevation", type=lambda v: tuple(float(x) for x in v.split(",")), default=(1.3, 0.3, 1.3),
+                        help="the arc cameras' heights above where they look, m, comma-separated, one per camera")
+    parser.add_argument("--wrist", type=float, default=None,
+                        help="a wrist camera this far (m) back from the tool at the goal along its approach axis")
+    parser.add_argument("--fov", type=float, default=60.0, help="the cameras' horizontal field of view, degrees")
+    parser.add_argument("--pixels", type=lambda v: tuple(int(x) for x in v.split("x")), default=(400, 300),
+                        help="the cameras' image size, WIDTHxHEIGHT")
+    parser.add_argument("--spread", type=float, default=100.0, help="the cameras' arc, degrees")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")
