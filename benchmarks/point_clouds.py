@@ -4,7 +4,7 @@
                                       [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
                                       [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
                                       [--camera-distance 1.6] [--elevation 1.3,0.3,1.3] [--spread 100]
-                                      [--wrist 0.4]
+                                      [--fov 60] [--pixels 400x300] [--wrist 0.4]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
@@ -157,14 +157,18 @@ def cloud_problem(problem, cloud: PointCloud) -> Problem:
                    dict(problem.options), problem.name + " (cloud)", problem.source)
 
 
+def camera_options(args) -> dict:
+    """The cameras' `sensed_cloud` arguments from the command line."""
+    return dict(distance=args.camera_distance, elevation=args.elevation, spread=args.spread, wrist=args.wrist,
+                fov=args.fov, pixels=args.pixels)
+
+
 def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
     cloud = sensed_cloud(truth, args.resolution, args.noise, fit=args.fit, shadow=args.shadow, unseen=args.unseen,
                          unknown=args.unknown, robot_shadow=args.robot_shadow, unknown_depth=args.unknown_depth,
-                         robot_in_view=args.robot_in_view,
-                         distance=args.camera_distance, elevation=args.elevation, spread=args.spread,
-                         wrist=args.wrist, fov=args.fov, pixels=args.pixels)
+                         robot_in_view=args.robot_in_view, **camera_options(args))
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
     cpu = time.process_time()
@@ -195,9 +199,7 @@ def speed_check(args) -> int:
     truth = load_scene(scene, request=request)
     cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
                          unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
-                         unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view,
-                         distance=args.camera_distance, elevation=args.elevation, spread=args.spread,
-                         wrist=args.wrist, fov=args.fov, pixels=args.pixels)
+                         unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view, **camera_options(args))
     sensed = cloud_problem(truth, cloud)
     cpu = time.process_time()
     primitive = scopt.plan(truth)

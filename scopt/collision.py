@@ -343,6 +343,16 @@ class CollisionWorld:
 
     # ----------------------------------------------------------------- public queries
 
+    def source_obstacles(self, obstacle: np.ndarray) -> np.ndarray:
+        """What each obstacle index (a ContactSet's `obstacle`, -1 for a self pair) stands for:
+        itself for a primitive, -2 - k for any box of sensor obstacle k (a cloud is one obstacle
+        to whoever keys rows by obstacle: its row at a state is its nearest box, which changes)."""
+        obstacle = np.asarray(obstacle, dtype=int)
+        if not len(self._group_names) or not len(obstacle):
+            return obstacle
+        group = np.where(obstacle >= 0, self._obs_group[np.maximum(obstacle, 0)], -1)
+        return np.where(group >= 0, -2 - group, obstacle)
+
     def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True) -> ContactSet:
         """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))

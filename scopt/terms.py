@@ -410,11 +410,9 @@ class EndpointClearance:
                  self_collision: bool = True, ramp: int = ENDPOINT_RAMP):
         self.margin, self.ramp = float(margin), max(1, int(ramp))
         self.segments = num_waypoints - 1
-        # A sensor obstacle's boxes count as one obstacle (key -2 - group): its row at a state
-        # is its nearest box, which changes along the path, while the endpoint's clearance
-        # is the cloud's.
-        group = getattr(world, "_obs_group", None)
-        self._group = None if group is None or not np.any(group >= 0) else np.asarray(group)
+        # A sensor obstacle's boxes count as one obstacle: its row at a state is its nearest
+        # box, which changes along the path, while the endpoint's clearance is the cloud's.
+        self._source = world.source_obstacles
         goals = np.zeros((0, len(start))) if goal is None else np.atleast_2d(np.asarray(goal, float))
         near_goal: dict = {}
         for q in goals:
@@ -432,12 +430,7 @@ class EndpointClearance:
 
     def _keys(self, c) -> list:
         """(body, obstacle, other_body) of each pair of ContactSet c, a sensor obstacle's boxes as one."""
-        obstacle = c.obstacle
-        if self._group is not None and len(c):
-            boxes = obstacle >= 0
-            boxes[boxes] = self._group[obstacle[boxes]] >= 0
-            obstacle = np.where(boxes, -2 - self._group[np.maximum(obstacle, 0)], obstacle)
-        return list(zip(c.body.tolist(), obstacle.tolist(), c.other_body.tolist()))
+        return list(zip(c.body.tolist(), self._source(c.obstacle).tolist(), c.other_body.tolist()))
 
     def required(self, contacts, position) -> np.ndarray:
         """Required clearance (P,), m, for the pairs of `contacts` at `position` (P,): the place
