@@ -241,16 +241,27 @@ class CloudQueries:
                 np.einsum("mik,mjk->mji", to_local, V[i_high]) + t_local)
 
     @staticmethod
-    def _separation(low, high, at_low, at_high, grp, k):
-        """Bounds (C,) on the signed distance between a convex body of DOP (low, high) (C, 13)
-        and box k (C,). Lower: the largest gap along the axes (negative: the smallest
-        overlap). Upper: the distance to the box of the body point attaining that axis's
-        extent (the body holds it), or minus its depth inside."""
-        above, below = low - grp.high[k], grp.low[k] - high  # (C, 13): body above / below the box
+    def _box_gap(low, high, grp, k, u) -> np.ndarray:
+        """Lower bounds (C,) on the distance between convex body u[i] of DOP (low, high) (U, 13)
+        and box k[i]: the gap between the body's bounding box in the cloud's frame (the DOP's
+        first three axes) and the box. The DOP's own bound (`_separation`) is never lower, so
+        a candidate this bound puts beyond the query distance needs no DOP test."""
+        above = low[u, :3] - grp.high[k, :3]
+        np.maximum(above, grp.low[k, :3] - high[u, :3], out=above)
+        return above.max(axis=1)
+
+    @staticmethod
+    def _separation(low, high, at_low, at_high, grp, k, u):
+        """Bounds (C,) on the signed distance between convex body u[i] of DOP (low, high)
+        (U, 13), attained at body points at_low, at_high (U, 13, 3), and box k[i]. Lower: the
+        largest gap along the axes (negative: the smallest overlap). Upper: the distance to
+        the box of the body point attaining that axis's extent (the body holds it), or minus
+        its depth inside."""
+        above, below = low[u] - grp.high[k], grp.low[k] - high[u]  # (C, 13): body above / below the box
         j_above, j_below = above.argmax(axis=1), below.argmax(axis=1)
         r = np.arange(len(k))
         a, b = above[r, j_above], below[r, j_below]
-        point = np.where((a >= b)[:, None], at_low[r, j_above], at_high[r, j_below])  # (C, 3)
+        point = np.where((a >= b)[:, None], at_low[u, j_above], at_high[u, j_below])  # (C, 3)
         lo, hi = grp.lo[k], grp.hi[k]
         out = np.maximum(lo - point, 0.0) + np.maximum(point - hi, 0.0)
         outside = np.sqrt(np.einsum("ci,ci->c", out, out))
@@ -342,13 +353,18 @@ class CloudQueries:
             m, b, k, sphere_gap = m[ok], b[ok], k[ok], sphere_gap[ok]
             if not len(m):
                 continue
-            # The DOP once per (waypoint, body) with candidates.
-            pair = m * B + b
-            low, high, at_low, at_high = self._dop(grp, poses, m, b)
-            separation, upper = self._separation(low, high, at_low, at_high, grp, k)
-            bound = np.maximum(sphere_gap, separation)
+            # The DOP once per (waypoint, body) with candidates; its bounding box first.
+            keys, u = np.unique(m * B + b, return_inverse=True)
+            u = u.reshape(-1)
+            low, high, at_low, at_high = self._dop(grp, poses, keys // B, keys % B)
+            bound = np.maximum(sphere_gap, self._box_gap(low, high, grp, k, u))
+            near = bound < query_distance
+            m, b, k, bound, u = m[near], b[near], k[near], bound[near], u[near]
+            separation, upper = self._separation(low, high, at_low, at_high, grp, k, u)
+            bound = np.maximum(bound, separation)
             keep = bound < query_distance
-            m, b, k, bound, pair, upper = m[keep], b[keep], k[keep], bound[keep], pair[keep], upper[keep]
+            m, b, k, bound, upper = m[keep], b[keep], k[keep], bound[keep], upper[keep]
+            pair = m * B + b
             key = pair
             o = grp.index[k]
             fits = W._fits_inside(centres[m, b], W._body_radius[b], o)
@@ -446,32 +462,46 @@ class CloudQueries:
             s, b, k, sphere_gap, lower = s[ok], b[ok], k[ok], sphere_gap[ok], lower[ok]
             if not len(s):
                 continue
-            low0, high0, at_low0, at_high0 = self._dop(grp, poses, s, b)
-            low1, high1, at_low1, at_high1 = self._dop(grp, poses, s + 1, b)
+            # The hull's DOP once per (segment, body): the union of its ends'; its bounding box first.
+            keys, u = np.unique(s * B + b, return_inverse=True)
+            u = u.reshape(-1)
+            ks, kb = keys // B, keys % B
+            low0, high0, at_low0, at_high0 = self._dop(grp, poses, ks, kb)
+            low1, high1, at_low1, at_high1 = self._dop(grp, poses, ks + 1, kb)
             h_low, h_high = np.minimum(low0, low1), np.maximum(high0, high1)
+            bound = np.maximum(np.maximum(sphere_gap, lower), self._box_gap(h_low, h_high, grp, k, u))
+            near = bound < query_distance
+            s, b, k, bound, u = s[near], b[near], k[near], bound[near], u[near]
             at_low = np.where((low0 <= low1)[..., None], at_low0, at_low1)
             at_high = np.where((high0 >= high1)[..., None], at_high0, at_high1)
-            separation, upper = self._separation(h_low, h_high, at_low, at_high, grp, k)
-            bound = np.maximum(np.maximum(sphere_gap, lower), separation)
-            if normals:  # a separating axis along the body's contact normals at the ends
-                bound = np.maximum(bound, self._normal_separation(grp, poses, s, b, k, normals))
+            separation, upper = self._separation(h_low, h_high, at_low, at_high, grp, k, u)
+            bound = np.maximum(bound, separation)
             keep = bound < query_distance
             s, b, k, bound, upper = s[keep], b[keep], k[keep], bound[keep], upper[keep]
+            if normals and len(s):  # a separating axis along the body's contact normals at the ends
+                bound = np.maximum(bound, self._normal_separation(grp, poses, s, b, k, normals))
+                keep = bound < query_distance
+                s, b, k, bound, upper = s[keep], b[keep], k[keep], bound[keep], upper[keep]
             key = s * B + b
             o = grp.index[k]
             # A candidate that is an end's nearest box goes first: its discrete answer may be
             # the hull's (`_from_end`), and then no hull is built for the others either when
             # their bounds are no lower.
-            ends_of = [[at_end.get((si, bi, oi)), at_end.get((si + 1, bi, oi))]
-                       for si, bi, oi in zip(s.tolist(), b.tolist(), o.tolist())] if at_end else None
+            ends_of = None
+            if at_end:  # each candidate's discrete rows at the segment's ends, -1 for none: (C, 2)
+                O = len(W.obstacles)
+                row_keys = np.array([(m_ * B + b_) * O + o_ for m_, b_, o_ in at_end], dtype=np.int64)
+                ends_of = np.stack([_lookup(row_keys, np.array(list(at_end.values())), (s.astype(np.int64) * B + b) * O + o),
+                                    _lookup(row_keys, np.array(list(at_end.values())), ((s + 1).astype(np.int64) * B + b) * O + o)],
+                                   axis=1)
             first = _least(key, upper)  # and each key's candidate of least upper bound
             if ends_of is not None:
-                first |= np.array([e[0] is not None or e[1] is not None for e in ends_of], bool)
+                first |= (ends_of >= 0).any(axis=1)
 
             def exact(i, s=s, b=b, o=o, k=k, ends_of=ends_of, grp=grp):
                 si, bi, oi = int(s[i]), int(b[i]), int(o[i])
-                if ends_of is not None and (ends_of[i][0] is not None or ends_of[i][1] is not None):
-                    found = self._from_end(poses, si, bi, ends_of[i], discrete[0])
+                if ends_of is not None and (ends_of[i] >= 0).any():
+                    found = self._from_end(poses, si, bi, [int(e) if e >= 0 else None for e in ends_of[i]], discrete[0])
                     if found is not None:
                         return found
                 return self._swept_exact(grp, hulls, poses, si, bi, oi, int(k[i]), centres)
@@ -602,6 +632,15 @@ class CloudQueries:
         pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
+
+
+def _lookup(keys: np.ndarray, values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """values[i] where keys[i] == wanted[j] (distinct keys), -1 where no key matches: (J,)."""
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+    at = np.clip(np.searchsorted(sorted_keys, wanted), 0, max(len(keys) - 1, 0))
+    found = sorted_keys[at] == wanted if len(keys) else np.zeros(len(wanted), bool)
+    return np.where(found, values[order][at] if len(keys) else -1, -1)
 
 
 def _least(key, value) -> np.ndarray:

@@ -233,3 +233,38 @@ def test_dop_of_the_asked_pairs_bounds_each_body_exactly(worlds, panda):
         np.testing.assert_allclose(high[i], along.max(axis=0), atol=1e-12)
         np.testing.assert_allclose(np.einsum("ji,ji->j", at_low[i], axes), low[i], atol=1e-12)
         np.testing.assert_allclose(np.einsum("ji,ji->j", at_high[i], axes), high[i], atol=1e-12)
+
+
+def test_box_gap_prefilter_never_exceeds_the_dop_bound_nor_the_true_distance(worlds, panda):
+    """The bounding-box gap that screens candidates before the DOP test is a lower bound on
+    the body-box distance (FCL's) and never above the DOP's own lower bound, so screening by
+    it removes no candidate the DOP test would keep."""
+    import fcl
+
+    world, _ = worlds
+    queries = world._cloud
+    grp = queries.groups[0]
+    q = configurations(4, 11)
+    poses = world.body_poses(panda.kinematics(q).frames)
+    bodies = np.array([b for b in grp.bodies if not queries.sphere[b]])
+    m = np.repeat(np.arange(len(q)), len(bodies))
+    b = np.tile(bodies, len(q))
+    low, high, at_low, at_high = queries._dop(grp, poses, m, b)
+    rng = np.random.default_rng(4)
+    u = np.repeat(np.arange(len(m)), 6)
+    k = rng.integers(0, len(grp.index), len(u))
+    gap = queries._box_gap(low, high, grp, k, u)
+    lower, upper = queries._separation(low, high, at_low, at_high, grp, k, u)
+    assert np.all(gap <= lower) and np.all(lower <= upper)
+    request, checked = fcl.DistanceRequest(enable_signed_distance=True), 0
+    for i in range(0, len(u), 7):
+        body, obstacle = int(b[u[i]]), int(grp.index[k[i]])
+        T = poses[m[u[i]], body]
+        obj = world._body_fcl[body]
+        obj.setRotation(T[:3, :3])
+        obj.setTranslation(T[:3, 3])
+        d = fcl.distance(obj, world._obs_fcl[obstacle], request, fcl.DistanceResult())
+        if d > 0:
+            assert gap[i] <= d + 1e-9
+            checked += 1
+    assert checked > 10 and np.any(gap > 0.05)  # some candidates are screened out
