@@ -256,6 +256,26 @@ def test_a_rejected_steps_violations_become_cuts_that_hold_at_the_iterate():
     assert scp._with_cuts(sub, it) is None  # nothing violated: no cut
 
 
+def test_a_cut_that_would_not_cut_off_the_rejected_step_is_not_made():
+    """Shifted to hold at the iterate, a violated row may still hold at the rejected step
+    itself: the step then stays the augmented QP's optimum, so no cut is made (the SQP
+    shrinks the box instead of solving the same QP again). An iterate inside the disc and a
+    step outward that is still inside: no cut; the same step inward: cut."""
+    problem, opts, disc, scp = _disc_problem(centre=(0.5, 0.3))
+    scp.timings = {"collision_s": 0.0, "qp_build_s": 0.0, "qp_solve_s": 0.0}
+    line = np.linspace(problem.start, problem.goal, M)
+    bump = np.sin(np.linspace(0, np.pi, M))[:, None] * np.array([0.0, 1.0])
+    inside = line + 0.2 * bump  # the middle waypoints 0.1 m into the disc
+    it = scp.evaluate(inside)
+    assert it.violation > 0
+    sub = scp.convexify(it, 20.0, opts.qp_regularization, 1.0)
+    outward, inward = scp.evaluate(inside - 0.05 * bump), scp.evaluate(inside + 0.05 * bump)
+    assert outward.violation > 0 and inward.violation > 0
+    assert scp._with_cuts(sub, outward) is None
+    cut = scp._with_cuts(sub, inward)
+    assert cut is not None and cut.model_violation(inward.x) > sub.model_violation(inward.x)
+
+
 def test_scp_steers_around_what_a_rejected_step_hit():
     """The disc is 0.1 m above the straight line and its rows reach 2 cm: the smoothing
     steps of a bent start swing into it unseen; the plan still ends clear of it."""

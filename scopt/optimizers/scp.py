@@ -245,6 +245,11 @@ class SCP(Optimizer):
             return None
         A, b = cut.A[rows], cut.b[rows]
         b = b - np.maximum(0.0, A @ sub.x0 + b)  # no violation at the iterate that it does not have
+        if not np.any(A @ candidate.x + b > self.options.constraint_tolerance):
+            # Shifted to hold at the iterate, no row cuts the rejected step off: its hinges are
+            # zero there, so the step stays the augmented QP's optimum (the objective only grew
+            # elsewhere) and solving it would return the same step.
+            return None
         hinge = type(sub.hinge)(sp.vstack([sub.hinge.A, A], format="csr"), np.concatenate([sub.hinge.b, b]))
         augmented = ConvexSubproblem(self.H, self.g, sub.rho, sub.x0, hinge, sub.equality, self.G_hard, self.h_hard,
                                      self.lower, self.upper, sub.mu, Hx=self._regularized(sub.rho))
