@@ -33,17 +33,21 @@ _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a
 #: not per CollisionWorld (a robot's shapes outlive the worlds of many problems).
 _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
-#: How far (m) the vertex model of a body's swept hulls may lie inside its hull (0: the hull
-#: itself). An inner model: the optimizer's swept distances may read up to this much high
-#: between waypoints (the dense validation, on the exact model, still decides validity),
-#: and a swept hull's FCL build and GJK scans cost in proportion to its vertices. Measured
-#: at 0.5 mm (the Panda keeps 1433 of its 2325 vertices, link6's pieces a third of theirs):
-#: the 70 mbm-dev problems 70/70, CPU 1.07x, QPs 882 -> 849; but scenes/panda_cage.yaml, which
-#: plans from the straight line in 17 QPs with the exact model, then ends in a local minimum
-#: from every initialization (the SQP's path is that sensitive there), so the default is 0.
-#: Set it (before the first CollisionWorld) for robots with large hulls.
+#: How far (m) a swept hull handed to FCL may lie inside the body's swept hull. FCL gets the
+#: hull of a subset of the body's hull vertices at both poses that is within this of every
+#: vertex (`geometry.hull_vertex_subset`), and the distance it returns is lowered by the same
+#: amount: the whole swept hull lies inside that smaller hull grown by a ball of this radius,
+#: so every swept answer is a lower bound on the whole hull's, at most this much low
+#: (conservative). A hull's FCL build and GJK's support scans cost in proportion to its
+#: points. Measured at 1 mm on the Panda (FCL then gets 1340 instead of 3210 hull points per
+#: collision evaluation): an evaluation 1.12x cheaper (`benchmarks/collision_eval.py`), but
+#: planning the 70 mbm-dev problems only 1.01-1.03x (the plans' paths change; QPs 897 -> 895),
+#: and scenes/panda_cage.yaml, which plans from the straight line with the whole hulls, ends
+#: in a local minimum from every initialization at 0.25, 0.5 and 1 mm (not at 2 mm): the SQP
+#: is that sensitive on its thin bars. So the default is 0, the whole hull. Set it (before
+#: the first CollisionWorld) for robots with many-vertex hulls.
 SWEPT_MODEL_TOLERANCE = 0.0
-#: shape -> (tolerance, the vertices of its swept-hull model) (`_swept_vertices`)
+#: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
 _SWEPT_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
@@ -86,27 +90,28 @@ def _hull_vertices(body) -> np.ndarray | tuple:
     return model
 
 
-def _swept_vertices(body) -> np.ndarray:
-    """The vertices (V', 3) of a polytope model of `body` for its swept hulls (shape frame): the
-    fewest of its hull's vertices, in their order, whose hull is within SWEPT_MODEL_TOLERANCE of
-    every hull vertex (`geometry.hull_vertex_subset`), computed once per shape and process."""
+def _swept_subset(body) -> tuple:
+    """(indices (V',) into body's hull vertices (`_hull_vertices`), tolerance m): the fewest of
+    them, in their order, whose hull is within the tolerance (SWEPT_MODEL_TOLERANCE) of every
+    hull vertex (`geometry.hull_vertex_subset`), computed once per shape and process; every
+    vertex and tolerance 0 when the subset would keep them all."""
     model = _hull_vertices(body)
     tolerance = SWEPT_MODEL_TOLERANCE
     if tolerance <= 0.0:
-        return model
+        return np.arange(len(model)), 0.0
     try:
         kept_at, subset = _SWEPT_VERTICES[body.shape]
         if kept_at == tolerance:
-            return subset
+            return subset, (tolerance if len(subset) < len(model) else 0.0)
     except (KeyError, TypeError):
         pass
-    subset = np.ascontiguousarray(model[hull_vertex_subset(model, tolerance)])
+    subset = hull_vertex_subset(model, tolerance)
     subset.flags.writeable = False
     try:
         _SWEPT_VERTICES[body.shape] = (tolerance, subset)
     except TypeError:  # an unhashable shape: computed again next time
         pass
-    return subset
+    return subset, (tolerance if len(subset) < len(model) else 0.0)
 
 
 _EYE3 = np.eye(3)
@@ -292,7 +297,16 @@ class CollisionWorld:
         # separating-axis prefilters.
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
                              for b in bodies]
-        self._swept_models = [() if isinstance(b.shape, Sphere) else _swept_vertices(b) for b in bodies]
+        self._swept_models = [() if isinstance(b.shape, Sphere) else _hull_vertices(b) for b in bodies]
+        # Per body: which of the swept model's 2V points (both poses) FCL gets, and how far that
+        # hull may lie inside the whole one (subtracted from its answers; `SWEPT_MODEL_TOLERANCE`).
+        self._swept_fcl = []
+        for b, model in zip(bodies, self._swept_models):
+            if not len(model):
+                self._swept_fcl.append((None, 0.0))
+                continue
+            idx, excess = _swept_subset(b)
+            self._swept_fcl.append((None if excess == 0.0 else np.concatenate([idx, idx + len(model)]), excess))
         self.exact_calls = 0  # running count of exact FCL distance calls
         # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
         self._cloud = None
@@ -660,8 +674,8 @@ class CollisionWorld:
             key = (s, b)
             if key not in hulls:
                 at = _stacked_points(stacked, s, b)
-                hulls[key] = (None if not moved[s, b] else _SweptHull.of_points(at, poses[s, b], poses[s + 1, b])
-                              if at is not None else _SweptHull.build(bodies[b], self._swept_model(b), poses[s, b], poses[s + 1, b]))
+                hulls[key] = (None if not moved[s, b] else self._swept_hull(b, at, poses[s, b], poses[s + 1, b])
+                              if at is not None else self._swept_hull_of(b, poses[s, b], poses[s + 1, b]))
             hull = hulls[key]
             if hull is None:  # the body did not move
                 d, pa, pb = self._exact(self._set_pose(b, poses[s, b]), self._obs_fcl[o])
@@ -669,10 +683,12 @@ class CollisionWorld:
                     rows.append((j, (s, b, -1, o, d, pa, pb, self._normal(d, pa, pb, fallback), 1.0, pa)))
                 continue
             d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
-            if d >= query_distance:
+            if d - hull.excess >= query_distance:
                 continue
             n = self._normal(d, pa, pb, fallback)
             alpha, w0, w1 = hull.split(pa, n)
+            if hull.excess:  # the answer for the hull grown by `excess`: its witnesses move out by that
+                d, w0, w1 = d - hull.excess, w0 - hull.excess * n, w1 - hull.excess * n
             rows.append((j, (s, b, -1, o, d, w0, pb, n, alpha, w1)))
         rows.sort(key=lambda r: r[0])
         return _rows_to_set([r for _, r in rows], swept=True)
@@ -788,10 +804,23 @@ class CollisionWorld:
         return directions @ T[:3, 3] + self.obstacles[o].shape.support(u)
 
     def _swept_model(self, b):
-        """The vertices (V, 3) that body b's swept hulls are built from (shape frame): a subset
-        of its hull's vertices within `SWEPT_MODEL_TOLERANCE` of the hull (`_swept_vertices`);
-        () for a sphere (its swept hull is a capsule)."""
+        """The vertices (V, 3) that body b's swept hulls are made of (shape frame): its hull's
+        vertices; () for a sphere (its swept hull is a capsule). FCL gets a subset of them
+        (`_swept_fcl`, `SWEPT_MODEL_TOLERANCE`)."""
         return self._swept_models[b]
+
+    def _swept_hull_of(self, b, T0, T1) -> "_SweptHull | None":
+        """Body b's swept hull between poses T0 and T1, as FCL sees it; None when it does not move."""
+        body = self.robot.collision_bodies[b]
+        if isinstance(body.shape, Sphere) or np.abs(T1 - T0).max() < 1e-12:
+            return _SweptHull.build(body, self._swept_model(b), T0, T1)
+        V = self._swept_model(b)
+        return self._swept_hull(b, np.concatenate([V @ T0[:3, :3].T + T0[:3, 3], V @ T1[:3, :3].T + T1[:3, 3]]), T0, T1)
+
+    def _swept_hull(self, b, points, T0, T1) -> "_SweptHull":
+        """Body b's swept hull from its model's points at T0 and T1 (2V, 3), as FCL sees it."""
+        subset, excess = self._swept_fcl[b]
+        return _SweptHull.of_points(points if subset is None else points[subset], T0, T1, excess)
 
     def _pair_bounds(self, contacts: ContactSet, used_query: float, M: int) -> np.ndarray:
         """Lower bounds (M, P) on every world pair's distance from a discrete query's result."""
@@ -961,11 +990,11 @@ class _SweptHull:
     """The convex hull of one body at two poses, as an FCL object, with the bookkeeping to
     split a witness point on it between the two poses.
 
-    `points` are the body's hull vertices at both poses; FCL gets them all as a bare point
-    set, since GJK and EPA need only the support function, so no triangulation is ever built.
-    (A subset near the contact would be cheaper to build, but GJK stops differently on fewer
-    points: answers differed by up to 2e-5 m and, through the optimizer's sensitivity, lost
-    scenes/panda_cage.yaml.)
+    `points` are the body's hull vertices at both poses, or a subset of them within `excess`
+    (m) of every vertex (`SWEPT_MODEL_TOLERANCE`); FCL gets them as a bare point set, since
+    GJK and EPA need only the support function, so no triangulation is ever built. The
+    caller lowers FCL's answer by `excess`: the answer for these points' hull grown by a
+    ball of that radius, which holds the whole swept hull.
 
     Splitting (TrajOpt, Schulman et al. 2014, sec. V, with support points): the witness p on
     the hull lies in the hull's face whose outward normal is -n (n: the contact normal, from
@@ -976,7 +1005,7 @@ class _SweptHull:
     derivative of the swept distance while the closest feature stays the same.
     """
 
-    __slots__ = ("points", "first", "poses", "capsule", "_object")
+    __slots__ = ("points", "first", "poses", "capsule", "excess", "_object")
 
     @staticmethod
     def build(body, model, T0, T1):
@@ -986,7 +1015,7 @@ class _SweptHull:
             return None
         h = _SweptHull()
         h.poses = (T0, T1)
-        h._object = None
+        h._object, h.excess = None, 0.0
         if isinstance(body.shape, Sphere):  # exact: a capsule between the two centres
             a = T0[:3, :3] @ body.sphere_center + T0[:3, 3]
             b = T1[:3, :3] @ body.sphere_center + T1[:3, 3]
@@ -1001,10 +1030,11 @@ class _SweptHull:
                                     T0, T1)
 
     @staticmethod
-    def of_points(points, T0, T1):
-        """The hull of a body whose hull vertices at T0 and T1 are `points` (2V, 3), in that order."""
+    def of_points(points, T0, T1, excess: float = 0.0):
+        """The hull of a body whose hull vertices at T0 and T1 are `points` (2V, 3), in that order;
+        `excess` (m): how far the body's whole swept hull may stick out of theirs."""
         h = _SweptHull()
-        h.poses, h._object, h.capsule = (T0, T1), None, None
+        h.poses, h._object, h.capsule, h.excess = (T0, T1), None, None, excess
         h.points = points
         h.first = np.arange(len(points)) < len(points) // 2
         return h

@@ -247,13 +247,14 @@ def _swept_segments(rng, count):
         yield np.stack([a, a + rng.normal(size=7) * 0.08])
 
 
-@pytest.mark.parametrize("tolerance", [0.0, 0.5e-3])
-def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_shelf, monkeypatch, tolerance):
-    # FCL sees the swept model (the hull's vertices, or with SWEPT_MODEL_TOLERANCE > 0 an inner
-    # model within it of the hull), or nothing when the discrete answer at an end is certified
-    # (the support test). Every answer must lie between the distance of the whole hull of the
-    # body's exact hull vertices at both poses (less GJK's own accuracy) and that plus the
-    # tolerance: with 0, the whole hull's answer.
+@pytest.mark.parametrize("tolerance", [0.0, 1e-3])
+def test_swept_answers_lie_within_the_model_tolerance_below_the_whole_hull(panda_shelf, monkeypatch, tolerance):
+    # FCL sees a subset of the hull's vertices at both poses within SWEPT_MODEL_TOLERANCE of the
+    # whole hull, and its answer is lowered by the tolerance (or nothing reaches FCL when the
+    # discrete answer at an end is certified: the support test). Every answer must lie between
+    # the distance of the whole hull of the body's exact hull vertices at both poses less the
+    # tolerance and that distance (less and plus GJK's own accuracy): a conservative answer,
+    # never above the truth. With 0, the whole hull's answer.
     import fcl
 
     import scopt.collision as collision
@@ -261,9 +262,9 @@ def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_sh
     from scopt.geometry import fcl_convex_points
 
     monkeypatch.setattr(collision, "SWEPT_MODEL_TOLERANCE", tolerance)
-    world = panda_shelf.with_obstacles(panda_shelf.obstacles)  # swept models made with the tolerance
+    world = panda_shelf.with_obstacles(panda_shelf.obstacles)  # swept subsets made with the tolerance
     rng = np.random.default_rng(1)
-    checked = penetrating = coarser = 0
+    checked = penetrating = lower = 0
     for Q in _swept_segments(rng, 40):
         frames = world.robot.kinematics(Q).frames
         d = world.distances_from_frames(frames, 0.05)
@@ -276,16 +277,17 @@ def test_swept_answers_lie_within_the_model_tolerance_of_the_whole_hull(panda_sh
             whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(points), fcl.Transform()),
                                  world._obs_fcl[o], _REQUEST, fcl.DistanceResult())
             slack = 3e-4 if whole > 0 else 1e-6
-            assert whole - slack <= s.distance[i] <= whole + tolerance + slack
+            assert whole - tolerance - slack <= s.distance[i] <= whole + slack
             checked += 1
             penetrating += whole < 0
-            coarser += s.distance[i] > whole + 1e-5
+            lower += s.distance[i] < whole - slack
     assert checked > 30 and penetrating > 5
-    swept = sum(len(world._swept_model(b)) for b in range(len(world._hull_models)))
+    sent = sum(len(world._swept_model(b)) if world._swept_fcl[b][0] is None else len(world._swept_fcl[b][0]) // 2
+               for b in range(len(world._hull_models)))
     if tolerance:
-        assert coarser > 0 and swept < 0.8 * sum(len(m) for m in world._hull_models)  # fewer vertices
+        assert lower > 0 and sent < 0.8 * sum(len(m) for m in world._hull_models)  # fewer vertices to FCL
     else:
-        assert swept == sum(len(m) for m in world._hull_models)
+        assert lower == 0 and sent == sum(len(m) for m in world._hull_models)
 
 
 def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
