@@ -14,8 +14,9 @@ every box and by finite differences).
 
 The nearest box is found by branch and bound, per (configuration, body, cloud):
 
-1. candidates: the clusters (`CLUSTER_CELL` cells of the box centres) and then the boxes
-   within the query distance of the body's bounding sphere;
+1. candidates: the clusters (`CLUSTER_CELL` cells of the box centres), their subclusters
+   (`SUBCLUSTER_CELL` cells) and then the boxes within the query distance of the body's
+   bounding sphere;
 2. bounds without FCL: below, the separation of the body's 26-DOP (the extent of its hull
    vertices along 13 fixed axes, one matrix product per body and pose) from the box; above,
    the distance to the box of the body point attaining that extent;
@@ -55,6 +56,8 @@ NEAREST_TOLERANCE = 1e-4
 NEAREST_RELATIVE = 0.1
 #: m: side of the cells whose boxes (by centre) form one cluster of the prefilter
 CLUSTER_CELL = 0.15
+#: m: side of the cells that split each cluster into the prefilter's second level
+SUBCLUSTER_CELL = 0.05
 #: m: a swept hull's FCL object holds its points within this of its nearest point to a box
 SUBSET_BAND = 0.03
 #: hulls of at most this many points go to FCL whole
@@ -106,6 +109,18 @@ class _Group:
         # coordinate-major copies: numpy's loops are slow on a last axis of 3
         self.lo_t, self.hi_t = np.ascontiguousarray(self.lo.T), np.ascontiguousarray(self.hi.T)
         self.cluster_lo_t, self.cluster_hi_t = np.ascontiguousarray(self.cluster_lo.T), np.ascontiguousarray(self.cluster_hi.T)
+        # The second level: each cluster's boxes by SUBCLUSTER_CELL cells, the subclusters of
+        # cluster c being sub_first[c]:sub_first[c + 1], their boxes sub_members[sub_starts[f]:sub_starts[f + 1]].
+        self.cluster_of = cluster
+        fine = np.floor(self.centre / SUBCLUSTER_CELL).astype(np.int64)
+        _, sub = np.unique(np.column_stack([cluster, fine]), axis=0, return_inverse=True)  # sorted by cluster first
+        sub = sub.reshape(-1)
+        self.sub_members = np.argsort(sub, kind="stable")
+        self.sub_starts = np.concatenate([[0], np.cumsum(np.bincount(sub))])
+        sub_cluster = cluster[self.sub_members[self.sub_starts[:-1]]]
+        self.sub_first = np.searchsorted(sub_cluster, np.arange(len(counts) + 1))
+        self.sub_lo_t = np.ascontiguousarray(np.minimum.reduceat(self.lo[self.sub_members], self.sub_starts[:-1], axis=0).T)
+        self.sub_hi_t = np.ascontiguousarray(np.maximum.reduceat(self.hi[self.sub_members], self.sub_starts[:-1], axis=0).T)
         #: (B, K) whether body b is checked against box k (a moving link, no allowed pair)
         self.checked = world._pair_id[:, idx] >= 0 if len(world._pair_id) else np.zeros((0, len(idx)), bool)
         self.bodies = np.nonzero(self.checked.any(axis=1))[0]
@@ -134,18 +149,31 @@ class _Group:
         if not len(q):
             return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
         q = near[q]
-        size = self.starts[cl + 1] - self.starts[cl]
-        k = self.members[np.repeat(self.starts[cl], size) + np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)]
-        q = np.repeat(q, size)
+        q, f = _expand(q, self.sub_first[cl], self.sub_first[cl + 1])  # the clusters' subclusters
+        keep = self._gap2(centres, q, f, self.sub_lo_t, self.sub_hi_t) < reach2[q]
+        q, f = q[keep], f[keep]
+        q, j = _expand(q, self.sub_starts[f], self.sub_starts[f + 1])
+        k = self.sub_members[j]
+        gap2 = self._gap2(centres, q, k, self.lo_t, self.hi_t)
+        keep = gap2 < reach2[q]
+        q, k, gap2 = q[keep], k[keep], gap2[keep]
+        # In the one-level order (query, cluster, box), so that ties are met as they always were.
+        # q and the cluster are non-decreasing already: timsort merges the runs of boxes.
+        order = np.argsort((q * len(self.cluster_lo) + self.cluster_of[k]) * len(self.lo) + k, kind="stable")
+        q, k = q[order], k[order]
+        return q, k, np.sqrt(gap2[order]) - radius[q]
+
+    @staticmethod
+    def _gap2(centres, q, k, lo_t, hi_t) -> np.ndarray:
+        """Squared distances (C,) from points centres[q] to the boxes k of corners lo_t, hi_t
+        (3, K), axis by axis."""
         gap2 = np.zeros(len(k))
         for a in range(3):
             c = centres[q, a]
-            out = np.maximum(self.lo_t[a][k] - c, 0.0)
-            out += np.maximum(c - self.hi_t[a][k], 0.0)
+            out = np.maximum(lo_t[a][k] - c, 0.0)
+            out += np.maximum(c - hi_t[a][k], 0.0)
             gap2 += out * out
-        keep = gap2 < reach2[q]
-        q, k = q[keep], k[keep]
-        return q, k, np.sqrt(gap2[keep]) - radius[q]
+        return gap2
 
 
 class CloudQueries:
@@ -632,6 +660,14 @@ class CloudQueries:
         pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
+
+
+def _expand(rows: np.ndarray, begin: np.ndarray, end: np.ndarray) -> tuple:
+    """Every (rows[i], j) for j in begin[i]:end[i], in that order: two arrays (J,)."""
+    size = end - begin
+    total = int(size.sum())
+    j = np.repeat(begin - np.cumsum(size) + size, size) + np.arange(total)
+    return np.repeat(rows, size), j
 
 
 def _lookup(keys: np.ndarray, values: np.ndarray, wanted: np.ndarray) -> np.ndarray:

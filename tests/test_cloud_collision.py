@@ -268,3 +268,24 @@ def test_box_gap_prefilter_never_exceeds_the_dop_bound_nor_the_true_distance(wor
             assert gap[i] <= d + 1e-9
             checked += 1
     assert checked > 10 and np.any(gap > 0.05)  # some candidates are screened out
+
+
+def test_candidates_are_every_box_within_reach_in_query_cluster_box_order(worlds):
+    """The two-level prefilter (clusters, then their subclusters) keeps exactly the boxes whose
+    gap to a ball is below its radius plus the limit, with that gap less the radius, ordered
+    by query, then cluster, then box (the order the branch and bound meets ties in)."""
+    world, _ = worlds
+    grp = world._cloud.groups[0]
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(grp.all_lo - 0.2, grp.all_hi + 0.2, (300, 3))
+    radius = rng.uniform(0.02, 0.15, 300)
+    limit = 0.04
+    q, k, gap = grp.candidates(centres, radius, limit)
+    outside = np.maximum(grp.lo[None] - centres[:, None], 0.0) + np.maximum(centres[:, None] - grp.hi[None], 0.0)
+    every = np.sqrt((outside ** 2).sum(axis=2)) - radius[:, None]  # (queries, boxes)
+    want_q, want_k = np.nonzero(every < limit)
+    order = np.lexsort((want_k, grp.cluster_of[want_k], want_q))
+    assert len(want_q) > 1000 and len(want_q) < 0.5 * every.size  # a real screen
+    np.testing.assert_array_equal(q, want_q[order])
+    np.testing.assert_array_equal(k, want_k[order])
+    np.testing.assert_allclose(gap, every[want_q[order], want_k[order]], atol=1e-12)
