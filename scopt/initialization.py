@@ -73,7 +73,8 @@ def initializations(problem, opts: PlannerOptions, goal_configurations=None):
     Detours pass through joint-space via points: towards the robot's home posture (the SRDF
     'ready' state or the middle of the joint ranges), then the midpoint of start and goal
     with one joint moved by 35 % of its range either way (a base swing, an elbow fold),
-    then seeded random offsets from that midpoint. Via points in collision are skipped.
+    then seeded random offsets from that midpoint. Via points in collision are skipped, and
+    so are paths within SAME_PATH_TOLERANCE of one already produced (a via point on the line).
     A pose goal needs `goal_configurations` (K, n), K >= 1: see the module doc; at most
     `restarts` trajectories follow the first either way.
     """
@@ -142,20 +143,37 @@ def _initial_paths(problem, opts: PlannerOptions, goal):
             via[j] += sign * 0.35 * span[j]
             candidates.append((f"via {robot.joint_names[j]} {'+' if sign > 0 else '-'}", via))
     rng = np.random.default_rng(opts.seed)
+    tried = [straight_line(start, goal, M)]
     produced = 0
     tries = 0
     for name, via in candidates:
         via = np.clip(via, lower, upper)
-        if world.is_collision_free(via, margin=opts.safety_margin)[0]:
-            produced += 1
-            yield name, through_via(start, goal, via, M)
-            if produced >= opts.restarts:
-                return
+        path = through_via(start, goal, via, M)
+        if _already_tried(path, tried) or not world.is_collision_free(via, margin=opts.safety_margin)[0]:
+            continue
+        produced += 1
+        tried.append(path)
+        yield name, path
+        if produced >= opts.restarts:
+            return
     while produced < opts.restarts and tries < 50 * opts.restarts:
         tries += 1
         scale = 0.15 + 0.1 * min(produced, 4)
         via = np.clip(mid + rng.normal(0.0, scale, robot.dof) * span, lower, upper)
-        if not world.is_collision_free(via, margin=opts.safety_margin)[0]:
+        path = through_via(start, goal, via, M)
+        if _already_tried(path, tried) or not world.is_collision_free(via, margin=opts.safety_margin)[0]:
             continue
         produced += 1
-        yield f"random via point {produced}", through_via(start, goal, via, M)
+        tried.append(path)
+        yield f"random via point {produced}", path
+
+
+#: Two initial paths closer than this at every waypoint (rad) are the same attempt: a via point
+#: on the straight line (the home posture when the start is at it, as MoveIt scenes often are)
+#: would spend a restart's whole budget repeating the straight line.
+SAME_PATH_TOLERANCE = 0.05
+
+
+def _already_tried(path: np.ndarray, tried: list) -> bool:
+    """Whether `path` (M, n) is within SAME_PATH_TOLERANCE of one of the `tried` paths at every waypoint."""
+    return any(np.abs(path - other).max() < SAME_PATH_TOLERANCE for other in tried)

@@ -104,6 +104,9 @@ class PlannerOptions:
     constraint_tolerance: float = _opt(1e-4, float, "constraint violation counted as satisfied, m", **_NONNEG, high=0.1)
     stuck_violation: float = _opt(0.02, float, "give up an initialization whose violation stays above this after a "
                                   "penalty level converges, m", **_POS, high=10.0)
+    stall_window: int = _opt(15, int, "give up an initialization whose violation is above stuck_violation and has "
+                             "not fallen by a tenth over this many QP solves (0: never): a path caught on the "
+                             "wrong side of a thin obstacle crawls, and a restart is worth more", low=0, high=100000)
     max_iterations: int = _opt(60, int, "budget of QP solves per initialization", low=0, high=100000)
     work_budget: float = _opt(4.0, float, "total work over all initializations, in per-initialization budgets "
                               "(max_iterations QP solves for SCP, chomp_iterations for CHOMP): decides when "

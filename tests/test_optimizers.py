@@ -304,3 +304,17 @@ def test_a_penalty_increase_that_reduces_the_violation_goes_on():
     assert outcome.status == "converged", outcome.message
     assert outcome.penalty > opts.penalty_initial * opts.penalty_scale  # it took more than one increase
     assert outcome.violation_max <= opts.constraint_tolerance
+
+
+def test_a_violation_that_does_not_fall_by_a_tenth_over_the_window_has_stalled():
+    from scopt.optimizers.scp import _stalled
+
+    # (QP solves, max violation m) after each convexification
+    crawl = [(0, 0.045), (2, 0.081), (7, 0.053), (12, 0.055), (18, 0.040), (22, 0.040), (27, 0.0395), (33, 0.0391)]
+    assert not _stalled(crawl[:5], 15, 0.02)  # 40 mm now against 81 mm 15 QPs before (at QP 2)
+    assert _stalled(crawl, 15, 0.02)  # 39.1 mm against 40 mm at QP 18
+    assert not _stalled(crawl, 0, 0.02)  # window 0: never
+    assert not _stalled(crawl, 15, 0.05)  # below stuck_violation: the old rule's business
+    assert not _stalled(crawl[:3], 15, 0.02)  # fewer QPs than the window
+    falling = crawl[:-1] + [(33, 0.030)]  # down by a quarter since QP 18: still going
+    assert not _stalled(falling, 15, 0.02)

@@ -305,6 +305,7 @@ class SCP(Optimizer):
             if opts.verbose:
                 _print_row(row, header=len(log) == 1)
 
+        held = [(0, it.violation_max)]  # (QP solves so far, max violation of the iterate then)
         while status is None:  # penalty loop
             converged_mu = False
             while not converged_mu and status is None:  # convexify
@@ -312,6 +313,11 @@ class SCP(Optimizer):
                 step = self._trust_region(sub, it, mu, delta, deadline, counts, record)
                 status, message, it, delta, converged_mu, sol = step
                 last = sol or last
+                held.append((counts["qp_solves"], it.violation_max))
+                if status is None and _stalled(held, opts.stall_window, opts.stuck_violation):
+                    status, message = "infeasible", (
+                        f"stuck: constraints violated by {it.violation_max * 1000:.1f} mm, down by less than a "
+                        f"tenth over the last {opts.stall_window} QP solves (stall_window)")
                 if it.violation_max <= opts.constraint_tolerance and rho > rho_final:
                     # Proximal continuation, as soon as the path is feasible: the proximal term
                     # keeps the infeasible phase's steps stable, but it damps the flat,
@@ -409,6 +415,17 @@ class SCP(Optimizer):
             at_limit = (np.abs(x - self.lower) < 1e-7) | (np.abs(x - self.upper) < 1e-7)
             r = r + np.where(at_limit, zb, 0.0)
         return float(np.max(np.abs(r))) if len(r) else 0.0
+
+
+def _stalled(held: list, window: int, stuck_violation: float) -> bool:
+    """Whether the iterate's max violation (m), recorded as (QP solves, violation) after each
+    convexification, is above `stuck_violation` and above 0.9 times what it was `window` QP
+    solves ago (window 0: never)."""
+    solves, now = held[-1]
+    if window <= 0 or solves < window or now <= stuck_violation:
+        return False
+    then = next(v for k, v in reversed(held) if k <= solves - window)
+    return now > 0.9 * then
 
 
 def _stack(linearizations, nx):
