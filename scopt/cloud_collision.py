@@ -22,9 +22,11 @@ The nearest box is found by branch and bound, per (configuration, body, cloud):
    the distance to the box of the body point attaining that extent;
 3. exact FCL calls: first the candidate of least upper bound, then, lowest lower bound
    first, every candidate whose bound is below the best distance d found less
-   `NEAREST_TOLERANCE` + `NEAREST_RELATIVE` d (exact near contact, where the QP's hinge
-   acts; looser for the look-ahead rows), and every one not above zero while d is positive,
-   so that the sign is always exact: the dense validation's certificate rests on it.
+   `NEAREST_TOLERANCE` + `NEAREST_RELATIVE` |d| (exact near contact, where the QP's hinge
+   acts; looser for the look-ahead rows and deep penetrations), and every one not above
+   zero while d is positive, so that the sign is always exact: the dense validation's
+   certificate rests on it. A key is beyond the query distance once no bound is below the
+   distance whose answer could reach it within that tolerance.
 
 A swept segment works the same way on the convex hull of the body at both ends, whose 26-DOP
 is the union of the two ends' DOPs, with two more bounds from the discrete rows at the ends
@@ -49,9 +51,11 @@ from .collision import (_REQUEST, _SWEPT_CERTIFICATE, CollisionWorld, ContactSet
 from .errors import ModelError
 from .geometry import Sphere, fcl_convex_points
 
-#: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE d of the true
-#: smallest distance over the boxes (never below it; the sign always exact): exact near
-#: contact, where the hinge of the QP acts, looser for the rows that only look ahead
+#: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE |d| of the true
+#: smallest signed distance over the boxes (never below it; the sign always exact): exact
+#: near contact, where the hinge of the QP acts, looser for the rows that only look ahead
+#: and for deep penetrations (a depth to a tenth: measured to the 0.1 mm, a body deep in a
+#: surface of many boxes took 5.4 FCL calls a row)
 NEAREST_TOLERANCE = 1e-4
 NEAREST_RELATIVE = 0.1
 #: m: side of the cells whose boxes (by centre) form one cluster of the prefilter
@@ -301,9 +305,11 @@ class CloudQueries:
         """Branch and bound over candidates grouped by `key` (C,) with lower bounds `bound`
         (C,) on their distances: `exact(i)` -> (distance, ...) of candidate i. Per key, the
         candidates are measured lowest bound first while a bound is below the best distance d
-        found less NEAREST_TOLERANCE + NEAREST_RELATIVE d, or not above zero while d is
-        positive (so that the sign is exact), or below `limit` (the query distance) while d
-        is not (so that every key nearer than the limit is reported); candidates marked
+        found less NEAREST_TOLERANCE + NEAREST_RELATIVE |d|, or not above zero while d is
+        positive (so that the sign is exact), or, while d is not below `limit` (the query
+        distance), below the distance (limit - NEAREST_TOLERANCE) / (1 + NEAREST_RELATIVE)
+        whose answer could reach the limit (so that every key nearer than that is reported:
+        one left out is within the tolerance of the limit); candidates marked
         `first` (C,) bool go before the others of their key. Returns {key: (distance, i, result)}, each key's nearest."""
         if not len(key):
             return {}
@@ -319,6 +325,9 @@ class CloudQueries:
             for a in np.unique(np.searchsorted(starts, np.nonzero(priority[order])[0], side="right") - 1).tolist():
                 j0, j1 = starts[a], ends[a]
                 rest[j0:j1] = np.minimum.accumulate(bound[j0:j1][::-1])[::-1]
+        # A key is beyond a positive limit once no bound is below the nearest distance whose
+        # answer, within the tolerance, could reach the limit.
+        reach = (limit - NEAREST_TOLERANCE) / (1.0 + NEAREST_RELATIVE) if limit > 0 else limit
         ptr = starts.copy()
         best = np.full(len(starts), np.inf)
         found: dict = {}
@@ -327,8 +336,8 @@ class CloudQueries:
             active = active[ptr[active] < ends[active]]
             lb, b = rest[ptr[active]], best[active]
             with np.errstate(invalid="ignore"):  # inf - inf before a key's first call
-                below = lb < np.where(np.isinf(b), np.inf, b - NEAREST_TOLERANCE - NEAREST_RELATIVE * np.maximum(b, 0.0))
-            active = active[below | ((b > 0) & (lb <= 0)) | ((b >= limit) & (lb < limit))]
+                below = lb < np.where(np.isinf(b), np.inf, b - NEAREST_TOLERANCE - NEAREST_RELATIVE * np.abs(b))
+            active = active[below | ((b > 0) & (lb <= 0)) | ((b >= limit) & (lb < reach))]
             for a in active.tolist():
                 i = int(order[ptr[a]])
                 result = exact(i)

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ModelError
+from .geometry import Sphere
 
 #: waypoints over which the required clearance ramps up from an endpoint that is itself
 #: closer than the margin (`EndpointClearance`; shared by SCP and CHOMP)
@@ -432,9 +433,15 @@ class EndpointClearance:
         """(body, obstacle, other_body) of each pair of ContactSet c, a sensor obstacle's boxes as one."""
         return list(zip(c.body.tolist(), self._source(c.obstacle).tolist(), c.other_body.tolist()))
 
-    def required(self, contacts, position) -> np.ndarray:
+    def required(self, contacts, position, bulge=None) -> np.ndarray:
         """Required clearance (P,), m, for the pairs of `contacts` at `position` (P,): the place
-        along the trajectory in waypoint units (k for waypoint k, k + 0.5 for a segment)."""
+        along the trajectory in waypoint units (k for waypoint k, k + 0.5 for a segment).
+
+        `bulge` (P,), m, for swept rows: how far the body's true sweep over the segment strays
+        from the hull of its two poses (`CollisionPenalty`). A relaxed segment asks at least
+        that much of its hull, up to 0.9 of the endpoint's clearance (which bounds the hull's:
+        the hull holds the endpoint's pose), so that the curved sweep clears the obstacle
+        where the relaxation alone let the hull pass within a millimetre of it."""
         req = np.full(len(contacts), self.margin)
         if not (self.at_endpoint[0] or self.at_endpoint[1]):
             return req
@@ -442,7 +449,11 @@ class EndpointClearance:
             for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
                                      (self.at_endpoint[1].get(key), self.segments - position[i])):
                 if clearance is not None:  # a segment (k + 0.5) asks what its nearer end asks
-                    req[i] = min(req[i], max(0.0, clearance) * 0.5 + self.margin * np.floor(steps) / self.ramp)
+                    ramp = self.margin * np.floor(steps) / self.ramp
+                    asked = max(0.0, clearance) * 0.5 + ramp
+                    if bulge is not None:
+                        asked = max(asked, min(bulge[i], 0.9 * max(0.0, clearance) + ramp))
+                    req[i] = min(req[i], asked)
         return req
 
 
@@ -489,6 +500,8 @@ class CollisionPenalty(HingePenalty):
         self.margin, self.buffer = float(margin), float(buffer)
         self.swept, self.self_collision, self.ramp = swept, self_collision, max(1, int(ramp))
         self.swept_buffer = 0.25 * self.buffer
+        #: relaxed swept rows (next to an endpoint) ask at least their segment's bulge (`_bulge`)
+        self.swept_bulge = True
         self.dof = self.robot.dof
         self.free_goal = bool(free_goal)
         self.start = np.asarray(start, float)
@@ -549,8 +562,35 @@ class CollisionPenalty(HingePenalty):
             if not len(c):
                 continue
             position = c.config + (0.0 if kind == "discrete" else 0.5)
-            out.append((kind, c, self.requirement.required(c, position) - c.distance))
+            req = self.requirement.required(c, position)
+            if kind == "swept" and self.swept_bulge:
+                relaxed = np.nonzero(req < self.requirement.margin)[0]  # next to an endpoint
+                bulge = self._bulge(kin, c, len(trajectory), relaxed)
+                if bulge is not None:
+                    req[relaxed] = self.requirement.required(c.select(relaxed), position[relaxed], bulge)
+            out.append((kind, c, req - c.distance))
         return kin, out
+
+    def _bulge(self, kin, c, N1: int, rows: np.ndarray) -> np.ndarray | None:
+        """How far the body of each swept row `rows` (R,) strays over its segment from the hull
+        of its two poses (R,), m: the largest distance of a hull vertex at the segment's
+        midpoint configuration from the midpoint of its two end positions (the sagitta of a
+        short, nearly quadratic path). None without rows or midpoint kinematics."""
+        if len(kin.frames) < 2 * N1 - 1 or not len(rows):
+            return None
+        world = self.world
+        out = np.zeros(len(rows))
+        for s in np.unique(c.config[rows]).tolist():
+            here = np.nonzero(c.config[rows] == s)[0]
+            poses = world.body_poses(kin.frames[[s, s + 1, N1 + s]])  # (3, B, 4, 4): ends, midpoint
+            for i in here.tolist():
+                b = int(c.body[rows[i]])
+                V = world._hull_models[b] if not isinstance(self.robot.collision_bodies[b].shape, Sphere) \
+                    else self.robot.collision_bodies[b].sphere_center[None]
+                T0, T1, Tm = poses[0, b], poses[1, b], poses[2, b]
+                gap = V @ (Tm[:3, :3] - 0.5 * (T0[:3, :3] + T1[:3, :3])).T + (Tm[:3, 3] - 0.5 * (T0[:3, 3] + T1[:3, 3]))
+                out[i] = np.sqrt((gap * gap).sum(axis=1).max())
+        return out
 
     def residuals(self, trajectory: np.ndarray) -> np.ndarray:
         _, rows = self._rows(trajectory)

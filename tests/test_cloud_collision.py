@@ -54,6 +54,14 @@ def smallest(contacts, keys):
     return {k: out[k] for k in out if keys is None or k in keys}
 
 
+def assert_same_keys_but_at_the_limit(got, want, query, slack=1e-6):
+    """The (waypoint, body) keys reported are the ones every box reports, but for keys whose
+    distance is within the tolerance of the query distance (they may be left out)."""
+    assert set(got) <= set(want)
+    reach = (query - NEAREST_TOLERANCE) / (1 + NEAREST_RELATIVE)
+    assert all(want[key] >= reach - slack for key in set(want) - set(got))
+
+
 def test_nearest_box_is_the_smallest_distance_over_every_box(worlds):
     world, every_box = worlds
     q = configurations(60, 1)
@@ -62,10 +70,11 @@ def test_nearest_box_is_the_smallest_distance_over_every_box(worlds):
     brute = every_box.distances(q, query_distance=query, self_collision=False)
     got, want = smallest(nearest, None), smallest(brute, None)
     assert len(want) > 50 and min(want.values()) < 0 < max(want.values())  # near, touching and inside
-    assert set(got) == set(want)
+    assert_same_keys_but_at_the_limit(got, want, query)
     for key, d in want.items():  # never below the smallest, within the tolerance above it, the sign exact
-        assert d - 1e-6 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * max(d, 0) + 1e-6
-        assert (got[key] > 0) == (d > 0)
+        if key in got:
+            assert d - 1e-6 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * abs(d) + 1e-6
+            assert (got[key] > 0) == (d > 0)
     # One row per waypoint, body and cloud, where every box gives one per box.
     assert len(nearest) == len(got) < len(brute) / 3
 
@@ -79,9 +88,10 @@ def test_swept_nearest_box_is_the_smallest_swept_distance_over_every_box(worlds)
     got = smallest(world.swept_distances(q, query), None)
     want = smallest(every_box.swept_distances(q, query), None)
     assert len(want) > 20
-    assert set(got) == set(want)
+    assert_same_keys_but_at_the_limit(got, want, query, slack=2e-5)
     for key, d in want.items():  # GJK's tolerance on the hulls: 2e-5 m
-        assert d - 2e-5 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * max(d, 0) + 2e-5
+        if key in got:
+            assert d - 2e-5 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * abs(d) + 2e-5
 
 
 def test_nearest_distance_gradient_on_an_arm_matches_finite_differences(worlds, panda, monkeypatch):
@@ -157,7 +167,7 @@ def test_dense_check_against_a_cloud_agrees_with_every_box(worlds, panda):
         p_boxes = scopt.Problem(panda, every_box, a, b)
         r_cloud, r_boxes = scopt.validate(p_cloud, path), scopt.validate(p_boxes, path)
         assert r_cloud.collision_free == r_boxes.collision_free
-        slack = NEAREST_TOLERANCE + NEAREST_RELATIVE * np.maximum(r_boxes.clearance, 0) + 1e-6
+        slack = NEAREST_TOLERANCE + NEAREST_RELATIVE * np.abs(r_boxes.clearance) + 1e-6
         assert np.all(r_cloud.clearance >= r_boxes.clearance - 1e-6) and np.all(r_cloud.clearance <= r_boxes.clearance + slack)
         assert (r_cloud.clearance > 0).tolist() == (r_boxes.clearance > 0).tolist()
         verdicts.add(r_cloud.collision_free)

@@ -189,6 +189,58 @@ def test_endpoint_relaxation_never_asks_a_segment_for_more_than_its_nearer_end()
     assert required(segments - 4) == pytest.approx(margin)  # beyond the ramp: the margin
 
 
+def test_a_relaxed_segment_asks_its_bulge_up_to_most_of_the_endpoints_clearance():
+    """Next to a goal 3 mm from a wall the last segment asks half that (1.5 mm) of its hull;
+    with the segment's bulge (how far the curved sweep strays from the hull) it asks the bulge
+    instead when larger, but never more than 0.9 of the goal's clearance (which bounds the
+    hull's), nor more than the ramp's value further back."""
+    from scopt.terms import EndpointClearance
+
+    robot = scopt.load_robot("point2d")
+    world = CollisionWorld(robot, [Obstacle.at("wall", Box((0.2, 0.2, 0.2)), position=(1.0, 0.0, 0.0))])
+    face = float(world.distances(np.zeros(2)).distance.min())
+    goal = np.array([face - 0.003, 0.0])
+    contacts = world.distances(goal, query_distance=0.05)
+    one = contacts.select(np.array([int(np.argmin(contacts.distance))]))
+    margin, waypoints = 0.01, 12
+    need = EndpointClearance(world, np.array([0.0, 0.3]), goal, waypoints, margin, ramp=3)
+    last = np.array([waypoints - 1.5])
+
+    def asked(bulge, position=last):
+        return float(need.required(one, position, np.array([bulge]))[0])
+
+    assert asked(0.0) == pytest.approx(0.0015)  # no bulge: as before
+    assert asked(0.002) == pytest.approx(0.002)  # the bulge, above half the clearance
+    assert asked(0.05) == pytest.approx(0.9 * 0.003)  # capped below the goal's own clearance
+    assert asked(0.05, np.array([2.5])) == pytest.approx(margin)  # far from the goal: the margin
+
+
+def test_the_bulge_is_how_far_the_sweep_strays_from_its_two_poses(panda_world):
+    """`CollisionPenalty._bulge` against the densely sampled sweep: the largest distance of a
+    hull vertex, along the joint-space segment, from the chord between its two end positions."""
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
+    M = 8
+    term = CollisionPenalty(panda_world, start, goal, M, margin=0.05, buffer=0.1, swept=True, self_collision=True)
+    traj = np.linspace(start, goal, M)
+    kin, parts = term._query(traj)
+    swept = dict(parts)["swept"]
+    rows = np.arange(len(swept))
+    bulge = term._bulge(kin, swept, M, rows)
+    assert len(rows) > 5 and np.all(bulge > 0)
+    robot = panda_world.robot
+    t = np.linspace(0.0, 1.0, 41)
+    for i in rows.tolist():
+        s, b = int(swept.config[i]), int(swept.body[i])
+        q = traj[s] + t[:, None] * (traj[s + 1] - traj[s])
+        poses = panda_world.body_poses(robot.kinematics(q).frames)[:, b]
+        V = panda_world._hull_models[b]
+        x = np.einsum("tij,vj->tvi", poses[:, :3, :3], V) + poses[:, None, :3, 3]  # (t, V, 3)
+        chord = x[0][None] + t[:, None, None] * (x[-1] - x[0])[None]
+        strays = np.linalg.norm(x - chord, axis=2).max()
+        assert strays * 0.95 <= bulge[i] <= strays * 1.0 + 1e-12, (i, strays, bulge[i])
+
+
 def test_endpoint_relaxation_counts_a_point_clouds_boxes_as_one_obstacle():
     """A goal 3 mm from a sensed clump: a row near the goal may meet another box of the same
     cloud (the nearest box changes along the path) and must get the same relaxation; keyed by
