@@ -528,9 +528,9 @@ class CloudQueries:
             if at_end:  # each candidate's discrete rows at the segment's ends, -1 for none: (C, 2)
                 O = len(W.obstacles)
                 row_keys = np.array([(m_ * B + b_) * O + o_ for m_, b_, o_ in at_end], dtype=np.int64)
-                ends_of = np.stack([_lookup(row_keys, np.array(list(at_end.values())), (s.astype(np.int64) * B + b) * O + o),
-                                    _lookup(row_keys, np.array(list(at_end.values())), ((s + 1).astype(np.int64) * B + b) * O + o)],
-                                   axis=1)
+                row_of = np.array(list(at_end.values()))
+                ends_of = np.stack([_lookup(row_keys, row_of, ((s + end).astype(np.int64) * B + b) * O + o)
+                                    for end in (0, 1)], axis=1)
             first = _least(key, upper)  # and each key's candidate of least upper bound
             if ends_of is not None:
                 first |= (ends_of >= 0).any(axis=1)

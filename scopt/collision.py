@@ -101,16 +101,15 @@ def _swept_subset(body) -> tuple:
         return np.arange(len(model)), 0.0
     try:
         kept_at, subset = _SWEPT_VERTICES[body.shape]
-        if kept_at == tolerance:
-            return subset, (tolerance if len(subset) < len(model) else 0.0)
     except (KeyError, TypeError):
-        pass
-    subset = hull_vertex_subset(model, tolerance)
-    subset.flags.writeable = False
-    try:
-        _SWEPT_VERTICES[body.shape] = (tolerance, subset)
-    except TypeError:  # an unhashable shape: computed again next time
-        pass
+        kept_at = None
+    if kept_at != tolerance:
+        subset = hull_vertex_subset(model, tolerance)
+        subset.flags.writeable = False
+        try:
+            _SWEPT_VERTICES[body.shape] = (tolerance, subset)
+        except TypeError:  # an unhashable shape: computed again next time
+            pass
     return subset, (tolerance if len(subset) < len(model) else 0.0)
 
 
@@ -297,7 +296,7 @@ class CollisionWorld:
         # separating-axis prefilters.
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
                              for b in bodies]
-        self._swept_models = [() if isinstance(b.shape, Sphere) else _hull_vertices(b) for b in bodies]
+        self._swept_models = [() if isinstance(b.shape, Sphere) else m for b, m in zip(bodies, self._hull_models)]
         # Per body: which of the swept model's 2V points (both poses) FCL gets, and how far that
         # hull may lie inside the whole one (subtracted from its answers; `SWEPT_MODEL_TOLERANCE`).
         self._swept_fcl = []
@@ -811,11 +810,8 @@ class CollisionWorld:
 
     def _swept_hull_of(self, b, T0, T1) -> "_SweptHull | None":
         """Body b's swept hull between poses T0 and T1, as FCL sees it; None when it does not move."""
-        body = self.robot.collision_bodies[b]
-        if isinstance(body.shape, Sphere) or np.abs(T1 - T0).max() < 1e-12:
-            return _SweptHull.build(body, self._swept_model(b), T0, T1)
-        V = self._swept_model(b)
-        return self._swept_hull(b, np.concatenate([V @ T0[:3, :3].T + T0[:3, 3], V @ T1[:3, :3].T + T1[:3, 3]]), T0, T1)
+        hull = _SweptHull.build(self.robot.collision_bodies[b], self._swept_model(b), T0, T1)
+        return hull if hull is None or hull.capsule is not None else self._swept_hull(b, hull.points, T0, T1)
 
     def _swept_hull(self, b, points, T0, T1) -> "_SweptHull":
         """Body b's swept hull from its model's points at T0 and T1 (2V, 3), as FCL sees it."""

@@ -500,8 +500,6 @@ class CollisionPenalty(HingePenalty):
         self.margin, self.buffer = float(margin), float(buffer)
         self.swept, self.self_collision, self.ramp = swept, self_collision, max(1, int(ramp))
         self.swept_buffer = 0.25 * self.buffer
-        #: relaxed swept rows (next to an endpoint) ask at least their segment's bulge (`_bulge`)
-        self.swept_bulge = True
         self.dof = self.robot.dof
         self.free_goal = bool(free_goal)
         self.start = np.asarray(start, float)
@@ -563,7 +561,7 @@ class CollisionPenalty(HingePenalty):
                 continue
             position = c.config + (0.0 if kind == "discrete" else 0.5)
             req = self.requirement.required(c, position)
-            if kind == "swept" and self.swept_bulge:
+            if kind == "swept":  # relaxed rows (next to an endpoint) ask at least their segment's bulge
                 relaxed = np.nonzero(req < self.requirement.margin)[0]  # next to an endpoint
                 bulge = self._bulge(kin, c, len(trajectory), relaxed)
                 if bulge is not None:

@@ -215,18 +215,22 @@ def test_dense_check_against_a_cloud_is_conservative_against_its_cells(panda):
     assert verdicts == {True, False}
 
 
+def posed_polytopes(world, panda, q):
+    """The cloud queries, the cloud's group, the body poses at configurations q (M, 7), and
+    every (waypoint m, polytope body b) pair checked against the cloud."""
+    queries = world._cloud
+    grp = queries.groups[0]
+    poses = world.body_poses(panda.kinematics(q).frames)
+    bodies = np.array([b for b in grp.bodies if not queries.sphere[b]])
+    return queries, grp, poses, np.repeat(np.arange(len(q)), len(bodies)), np.tile(bodies, len(q))
+
+
 def test_dop_of_the_asked_pairs_bounds_each_body_exactly(worlds, panda):
     """Each asked (waypoint, body)'s 26-DOP is its hull's exact extent along the 13 axes
     (attained by the body points it reports, which lie on the body's hull), the pairs asked
     one query apart agreeing with those asked together."""
     world, _ = worlds
-    queries = world._cloud
-    grp = queries.groups[0]
-    q = configurations(5, 7)
-    poses = world.body_poses(panda.kinematics(q).frames)
-    bodies = np.array([b for b in grp.bodies if not queries.sphere[b]])
-    m = np.repeat(np.arange(len(q)), len(bodies))
-    b = np.tile(bodies, len(q))
+    queries, grp, poses, m, b = posed_polytopes(world, panda, configurations(5, 7))
     half = len(m) // 2  # asked in two parts, then all at once: the second call reuses the first's
     first = queries._dop(grp, poses, m[:half], b[:half])
     second = queries._dop(grp, poses, m[half:], b[half:])
@@ -252,13 +256,7 @@ def test_box_gap_prefilter_never_exceeds_the_dop_bound_nor_the_true_distance(wor
     import fcl
 
     world, _ = worlds
-    queries = world._cloud
-    grp = queries.groups[0]
-    q = configurations(4, 11)
-    poses = world.body_poses(panda.kinematics(q).frames)
-    bodies = np.array([b for b in grp.bodies if not queries.sphere[b]])
-    m = np.repeat(np.arange(len(q)), len(bodies))
-    b = np.tile(bodies, len(q))
+    queries, grp, poses, m, b = posed_polytopes(world, panda, configurations(4, 11))
     low, high, at_low, at_high = queries._dop(grp, poses, m, b)
     rng = np.random.default_rng(4)
     u = np.repeat(np.arange(len(m)), 6)
