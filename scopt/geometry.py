@@ -8,6 +8,7 @@ capsules centred on the origin, cylinder and capsule axes along z).
 
 from __future__ import annotations
 
+import threading
 import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -651,9 +652,74 @@ def fcl_convex_points(points: np.ndarray) -> fcl.Convex:
     FCL's GJK and EPA only evaluate the support function, which python-fcl's FCL computes by
     scanning the vertices; faces are needed by neither (tests/test_collision.py checks this
     against the qhull-faced hull, penetrating cases included). Points inside the hull are
-    harmless.
+    harmless. The points go in through this thread's staging buffer (`_StagingBuffer`).
     """
-    return fcl.Convex(np.ascontiguousarray(points, dtype=float), 0, [])
+    points = np.asarray(points, dtype=float)
+    if _staging_works() and points.ndim == 2 and points.shape[1] == 3:
+        return fcl.Convex(_STAGING.rows_holding(points), 0, [])
+    return fcl.Convex(np.ascontiguousarray(points), 0, [])
+
+
+class _StagingBuffer(threading.local):
+    """A per-thread (P, 3) buffer whose rows python-fcl reads without converting them.
+
+    python-fcl's Convex copies its vertices one by one, each through `vertex.astype(float64)`
+    and a typed memoryview: about 0.8 us a point, 17 % of planning time on the Panda's swept
+    hulls. Here each vertex is a holder whose `astype` is a dict lookup returning a ready
+    memoryview of one row of the buffer, so only the memoryview read remains (2.7x cheaper
+    a hull). FCL copies the values, so the buffer is free for the next build at once; it is
+    per thread because a build writes it. `_staging_works` checks the result once against
+    python-fcl's own build and falls back to that if they ever differ."""
+
+    def __init__(self):
+        self.points = np.empty((0, 3))
+        self.rows: list = []
+
+    def rows_holding(self, points: np.ndarray) -> list:
+        """Holders of the buffer's first len(points) rows, which now hold `points`."""
+        n = len(points)
+        if n > len(self.rows):
+            self.points = np.empty((max(n, 2 * len(self.rows), 256), 3))
+            self.rows = [_RowHolder(memoryview(row)) for row in self.points]
+        self.points[:n] = points
+        return self.rows[:n]
+
+
+class _RowHolder:
+    """One staged vertex: `astype(numpy.float64)` gives the memoryview of its buffer row."""
+
+    __slots__ = ("astype",)
+
+    def __init__(self, row: memoryview):
+        self.astype = {np.float64: row}.get
+
+
+_STAGING = _StagingBuffer()
+_STAGING_OK: bool | None = None
+
+
+def _staging_works() -> bool:
+    """Whether python-fcl builds the same Convex from staged rows as from an array (checked
+    once per process, on distances and nearest points to a few boxes)."""
+    global _STAGING_OK
+    if _STAGING_OK is None:
+        points = np.random.default_rng(0).normal(size=(40, 3))
+        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        try:
+            built = (fcl.Convex(np.ascontiguousarray(points), 0, []), fcl.Convex(_STAGING.rows_holding(points), 0, []))
+            _STAGING.points[:len(points)] = 0.0  # the staged build must not depend on the buffer after it
+            answers = []
+            for convex in built:
+                for x in (-3.0, 0.5, 3.0):
+                    result = fcl.DistanceResult()
+                    d = fcl.distance(fcl.CollisionObject(convex, fcl.Transform()),
+                                     fcl.CollisionObject(fcl.Box(0.2, 0.2, 0.2), fcl.Transform(np.array([x, 0.3, 0.0]))),
+                                     request, result)
+                    answers.append((d, *result.nearest_points[0]))
+            _STAGING_OK = bool(np.array_equal(answers[:3], answers[3:]))
+        except Exception:  # noqa: BLE001 - a python-fcl that reads vertices another way: its own build
+            _STAGING_OK = False
+    return _STAGING_OK
 
 
 def fcl_convex(vertices: np.ndarray, triangles: np.ndarray) -> fcl.Convex:

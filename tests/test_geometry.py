@@ -194,3 +194,53 @@ def test_hull_vertex_subset_without_tolerance_keeps_every_hull_vertex():
 def test_hull_vertex_subset_of_flat_points_keeps_them_all():
     points = np.c_[np.random.default_rng(5).uniform(size=(20, 2)), np.zeros(20)]
     np.testing.assert_array_equal(hull_vertex_subset(points, 1e-3), np.arange(20))
+
+
+def _answers(convex, probes):
+    """FCL's distance and nearest point on `convex` for each probe object."""
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    out = []
+    for probe in probes:
+        result = fcl.DistanceResult()
+        d = fcl.distance(fcl.CollisionObject(convex, fcl.Transform()), probe, request, result)
+        out.append((d, *result.nearest_points[0]))
+    return np.array(out)
+
+
+def test_staged_convex_is_the_plain_convex_in_every_thread():
+    # fcl_convex_points hands python-fcl its points through a reused per-thread staging
+    # buffer (2-3x cheaper than python-fcl's own per-vertex conversion): the geometry FCL
+    # gets must be exactly the plain build's, growing the buffer, from several threads at
+    # once, and after the buffer is overwritten by the next build.
+    import threading
+
+    from scopt import geometry
+    from scopt.geometry import fcl_convex_points
+
+    assert geometry._staging_works(), "the staged build should work with this python-fcl"
+    rng = np.random.default_rng(0)
+    probes = [fcl.CollisionObject(fcl.Box(*rng.uniform(0.05, 0.3, 3)), fcl.Transform(rng.normal(size=3) * 0.4))
+              for _ in range(6)]
+    clouds = [rng.normal(size=(n, 3)) * 0.2 for n in (4, 30, 300, 900, 50)]
+    expected = [_answers(fcl.Convex(np.ascontiguousarray(c), 0, []), probes) for c in clouds]
+    failures = []
+
+    def work(seed):
+        order = np.random.default_rng(seed).permutation(len(clouds))
+        built = [(i, fcl_convex_points(clouds[i])) for i in order for _ in range(3)]
+        for i, convex in built:  # every build checked after all of this thread's later ones
+            if not np.array_equal(_answers(convex, probes), expected[i]):
+                failures.append((seed, i))
+
+    threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not failures
+    # Strided and integer input is accepted like the plain build's.
+    assert np.array_equal(_answers(fcl_convex_points(clouds[2][::2]), probes),
+                          _answers(fcl.Convex(np.ascontiguousarray(clouds[2][::2]), 0, []), probes))
+    corners = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    assert np.array_equal(_answers(fcl_convex_points(np.array(corners)), probes),
+                          _answers(fcl.Convex(np.array(corners, dtype=float), 0, []), probes))
