@@ -372,13 +372,16 @@ class CollisionWorld:
         frames = self.robot.kinematics(q).frames
         return self.distances_from_frames(frames, query_distance, world, self_collision)
 
-    def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True) -> ContactSet:
-        """As `distances`, from precomputed link frames (M, L, 4, 4).
+    def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True,
+                              self_query_distance=None) -> ContactSet:
+        """As `distances`, from precomputed link frames (M, L, 4, 4); self pairs within
+        `self_query_distance` (m; default `query_distance`).
 
         A sensor obstacle (point cloud, octree) gives one row per waypoint and body: its
         nearest box (`scopt.cloud_collision`)."""
         if self._cloud is not None:
-            return self._cloud.distances(frames, query_distance, world, self_collision)
+            return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance)
+        self_query = query_distance if self_query_distance is None else self_query_distance
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
         # python-fcl converts contiguous arrays three times faster than strided views.
@@ -426,10 +429,10 @@ class CollisionWorld:
             a_idx, c_idx = self.self_pairs[:, 0], self.self_pairs[:, 1]
             gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
                    - self._body_radius[a_idx] - self._body_radius[c_idx])  # (M, pairs)
-            m_sel, p_sel = np.nonzero(gap < query_distance)
+            m_sel, p_sel = np.nonzero(gap < self_query)
             if len(m_sel):  # a separating axis along the line between the bounding spheres' centres
                 keep = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
-                                               c_idx[p_sel]) < query_distance
+                                               c_idx[p_sel]) < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
             for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
                 exact += 1
@@ -443,7 +446,7 @@ class CollisionWorld:
                     posed[c] = m
                 result.min_distance = _FAR
                 d = fcl.distance(self._body_fcl[a], self._body_fcl[c], _REQUEST, result)
-                if d < query_distance:
+                if d < self_query:
                     pa, pc = result.nearest_points
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)

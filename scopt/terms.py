@@ -485,7 +485,8 @@ class CollisionPenalty(HingePenalty):
 
     d_required is the safety margin, relaxed near an endpoint that is itself closer than the
     margin (`EndpointClearance`), so grasps a few millimetres from an object stay feasible.
-    Pairs with sd > d_required + buffer are not linearized (their hinge is zero nearby).
+    World pairs with sd > d_required + buffer are not linearized (their hinge is zero nearby);
+    swept and self pairs only within a quarter of the buffer (`near_buffer`).
     free_goal: the last waypoint is a decision variable (a pose goal); `goal` is then None
     or the reference configurations (K, n) of the endpoint rule (`EndpointClearance`).
     """
@@ -499,7 +500,13 @@ class CollisionPenalty(HingePenalty):
         self.num_waypoints = num_waypoints
         self.margin, self.buffer = float(margin), float(buffer)
         self.swept, self.self_collision, self.ramp = swept, self_collision, max(1, int(ramp))
-        self.swept_buffer = 0.25 * self.buffer
+        # Swept and self pairs enter within a smaller buffer. Swept hulls are the expensive
+        # part of a query. A self pair's distance moves only with the joints between its two
+        # links, and on the Panda the pairs this leaves out were half of every QP's rows and
+        # never near active: link5 - link7 sits at 20-38 mm, link5 - hand at 32-50 mm, on
+        # every waypoint and midpoint (3 of 8,538 such rows within 5 mm of their margin over 14
+        # mbm-dev plans). A step that brings one closer is rejected and cut (`SCP._with_cuts`).
+        self.near_buffer = 0.25 * self.buffer
         self.dof = self.robot.dof
         self.free_goal = bool(free_goal)
         self.start = np.asarray(start, float)
@@ -528,7 +535,9 @@ class CollisionPenalty(HingePenalty):
         parts = []
         t0 = time.perf_counter()
         # Discrete pairs at internal waypoints (world and self).
-        d_all = world.distances_from_frames(frames, query, world=True, self_collision=self.self_collision)
+        near = self.margin + self.near_buffer
+        d_all = world.distances_from_frames(frames, query, world=True, self_collision=self.self_collision,
+                                            self_query_distance=near)
         internal = (d_all.config >= 1) & (d_all.config <= self._last_free(N1))
         parts.append(("discrete", d_all.select(internal)))
         t1 = time.perf_counter()
@@ -539,12 +548,12 @@ class CollisionPenalty(HingePenalty):
             # the expensive part of a query. (World pairs at the midpoints would sharpen its
             # prefilter, but cost more than the hulls they spare: 11 % more per query on the
             # collision_eval cases, the same rows.)
-            s = world.swept_distances_from_frames(frames, self.margin + self.swept_buffer, discrete=(d_all, query))
+            s = world.swept_distances_from_frames(frames, near, discrete=(d_all, query))
             parts.append(("swept", s))
             t2 = time.perf_counter()
             self.query_timings["swept_s"] += t2 - t1
             if self.self_collision and len(world.self_pairs):
-                m = world.distances_from_frames(kin.frames[N1:], query, world=False, self_collision=True)
+                m = world.distances_from_frames(kin.frames[N1:], near, world=False, self_collision=True)
                 parts.append(("midpoint", m))
                 self.query_timings["discrete_s"] += time.perf_counter() - t2
         if len(self._cache) >= _QUERY_CACHE_SIZE:

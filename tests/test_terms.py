@@ -160,6 +160,35 @@ def test_collision_linearization_matches_finite_differences(panda_world):
     assert {"discrete", "swept"} <= kinds_checked
 
 
+def test_self_pairs_enter_within_the_near_buffer(panda_world):
+    # World pairs enter the penalty within margin + buffer, self pairs (at the waypoints and
+    # the midpoints) only within margin + buffer / 4: exactly the self pairs an independent
+    # query finds that near, no others, while farther ones exist in the full query.
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
+    M = 8
+    margin, buffer = 0.015, 0.04
+    term = CollisionPenalty(panda_world, start, goal, M, margin=margin, buffer=buffer, swept=True, self_collision=True)
+    traj = np.linspace(start, goal, M)
+    near = margin + buffer / 4
+    mids = 0.5 * (traj[:-1] + traj[1:])
+    expected = {}
+    for kind, configs, offset in (("discrete", traj[1:-1], 1), ("midpoint", mids, 0)):
+        found = panda_world.distances(configs, query_distance=margin + buffer, world=False)
+        assert np.any(found.distance >= near)  # some self pairs lie between the two buffers
+        for i in np.nonzero(found.distance < near)[0]:
+            expected[(kind, int(found.config[i]) + offset, int(found.body[i]), int(found.other_body[i]))] = \
+                found.distance[i]
+    got = {}
+    for kind, c, _ in term.contacts(traj):
+        for i in np.nonzero(c.other_body >= 0)[0]:
+            got[(kind, int(c.config[i]), int(c.body[i]), int(c.other_body[i]))] = c.distance[i]
+    assert expected and set(got) == set(expected)
+    assert all(got[k] == pytest.approx(expected[k], abs=1e-9) for k in got)
+    world_rows = [c.distance[c.obstacle >= 0] for kind, c, _ in term.contacts(traj) if kind == "discrete"]
+    assert np.concatenate(world_rows).max() > near  # world pairs keep the whole buffer
+
+
 def test_endpoint_relaxation_never_asks_a_segment_for_more_than_its_nearer_end():
     """A goal 3 mm from a wall (margin 10 mm): the requirement ramps up from half that clearance,
     and a swept segment asks what its nearer waypoint asks. Its hull holds both poses, so the
