@@ -74,7 +74,7 @@ class Kinematics:
         p = np.asarray(points_world, dtype=float).reshape(-1, 3)
         axes = self.axes[ci]  # (P, K, 3)
         lever = p[:, None, :] - self.origins[ci]  # (P, K, 3)
-        cols = np.where(r._tree_prismatic[None, :, None], axes, np.cross(axes, lever))  # (P, K, 3)
+        cols = np.where(r._tree_prismatic[None, :, None], axes, _cross(axes, lever))  # (P, K, 3)
         cols = cols * r._ancestor[li][:, :, None]  # (P, K, 3), zero for non-ancestors
         # Map tree joints to group columns (with mimic multipliers): (K, n).
         J = np.einsum("pkc,kn->pcn", cols, r._tree_to_group)
@@ -89,6 +89,18 @@ class Kinematics:
         cols = np.where(r._tree_prismatic[None, :, None], 0.0, self.axes[ci])  # (P, K, 3)
         cols = cols * r._ancestor[li][:, :, None]
         return np.einsum("pkc,kn->pcn", cols, r._tree_to_group)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (3) of two same-shape arrays: `np.cross`'s arithmetic, bit for
+    bit, without its axis bookkeeping (which cost more than the products on the Jacobians)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(a.shape)
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    return out
 
 
 @dataclass

@@ -186,3 +186,11 @@ def test_model_errors_name_what_was_expected(panda):
     box = scopt.Obstacle("b", scopt.Box((1, 1, 1)))
     with pytest.raises(ModelError, match="used more than once: 'b'"):
         scopt.CollisionWorld(panda, [box, box])
+
+
+def test_jacobian_cross_product_is_numpys_bit_for_bit():
+    from scopt.robot import _cross
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 50, 7, 3))
+    assert np.array_equal(_cross(a, b), np.cross(a, b))
