@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .collision import ContactSet
 from .errors import ModelError
 from .geometry import Sphere
 
@@ -433,6 +434,18 @@ class EndpointClearance:
         """(body, obstacle, other_body) of each pair of ContactSet c, a sensor obstacle's boxes as one."""
         return list(zip(c.body.tolist(), self._source(c.obstacle).tolist(), c.other_body.tolist()))
 
+    def bulge_cap(self, contacts, position) -> np.ndarray:
+        """The most a relaxed swept row may ask for its bulge (P,), m (`required`): 0.9 of its
+        nearer endpoint's clearance plus the ramp, the smallest over the endpoints that relax
+        it; inf for a row no endpoint relaxes."""
+        cap = np.full(len(contacts), np.inf)
+        for i, key in enumerate(self._keys(contacts)):
+            for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
+                                     (self.at_endpoint[1].get(key), self.segments - position[i])):
+                if clearance is not None:
+                    cap[i] = min(cap[i], 0.9 * max(0.0, clearance) + self.margin * np.floor(steps) / self.ramp)
+        return cap
+
     def required(self, contacts, position, bulge=None) -> np.ndarray:
         """Required clearance (P,), m, for the pairs of `contacts` at `position` (P,): the place
         along the trajectory in waypoint units (k for waypoint k, k + 0.5 for a segment).
@@ -570,34 +583,90 @@ class CollisionPenalty(HingePenalty):
                 continue
             position = c.config + (0.0 if kind == "discrete" else 0.5)
             req = self.requirement.required(c, position)
+            bulging = None
             if kind == "swept":  # relaxed rows (next to an endpoint) ask at least their segment's bulge
                 relaxed = np.nonzero(req < self.requirement.margin)[0]  # next to an endpoint
-                bulge = self._bulge(kin, c, len(trajectory), relaxed)
-                if bulge is not None:
-                    req[relaxed] = self.requirement.required(c.select(relaxed), position[relaxed], bulge)
+                geo = (self._bulge_geometry(kin, c.config[relaxed], c.body[relaxed], len(trajectory))
+                       if len(relaxed) else None)
+                if geo is not None:
+                    sub = c.select(relaxed)
+                    req[relaxed] = self.requirement.required(sub, position[relaxed], geo[0])
+                    bulging = self._bulge_rows(sub, geo, self.requirement.bulge_cap(sub, position[relaxed]))
             out.append((kind, c, req - c.distance))
+            if bulging is not None:
+                out.append(("bulge", *bulging))
         return kin, out
+
+    def _bulge_rows(self, c, geo, cap: np.ndarray):
+        """One row per (segment, body) of the relaxed swept rows `c`: bulge - cap <= 0, with
+        its smallest cap (`EndpointClearance.bulge_cap`, (P,) m); `geo`: the rows'
+        `_bulge_geometry`. A relaxed row asks its hull
+        for at most the cap, so a segment whose curved sweep strays farther than that from its
+        hull may touch what the hull clears; this row shortens such a segment instead (the
+        bulge, a sagitta, shrinks with the square of its length). Returns (ContactSet, h) or
+        None; the set holds, per row, the segment (config), body, the obstacle of the row
+        that set the cap, the bulge (distance), its vertex at q_s, q_{s+1} and the midpoint
+        configuration (point, point_next, other_point) and its direction (normal)."""
+        finite = np.nonzero(np.isfinite(cap))[0]
+        if not len(finite):
+            return None
+        key = c.config[finite] * len(self.robot.collision_bodies) + c.body[finite]
+        order = np.lexsort((cap[finite], key))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = key[order[1:]] != key[order[:-1]]
+        pick = finite[order[first]]  # the row with the smallest cap of each (segment, body)
+        value, p0, p1, pm, direction = (part[pick] for part in geo)
+        rows = ContactSet(c.config[pick], c.body[pick], np.full(len(pick), -1), c.obstacle[pick], value,
+                          p0, pm, direction, np.full(len(pick), 0.5), p1, True)
+        return rows, value - cap[pick]
+
+    def _bulge_geometry(self, kin, segments, bodies, N1: int):
+        """(bulge (R,), m; its vertex at q_s, q_{s+1} and the midpoint configuration (R, 3)
+        each; the unit direction (R, 3) from the chord's midpoint to it) of body bodies[i] over
+        segment segments[i]: the hull vertex farthest, at the midpoint configuration, from the
+        midpoint of its two end positions. None without midpoint kinematics."""
+        if len(kin.frames) < 2 * N1 - 1:
+            return None
+        world = self.world
+        R = len(segments)
+        value, direction = np.zeros(R), np.zeros((R, 3))
+        p0, p1, pm = np.zeros((R, 3)), np.zeros((R, 3)), np.zeros((R, 3))
+        for s in np.unique(segments).tolist():
+            poses = world.body_poses(kin.frames[[s, s + 1, N1 + s]])  # (3, B, 4, 4): ends, midpoint
+            for i in np.nonzero(segments == s)[0].tolist():
+                b = int(bodies[i])
+                V = world._hull_models[b] if not isinstance(self.robot.collision_bodies[b].shape, Sphere) \
+                    else self.robot.collision_bodies[b].sphere_center[None]
+                x0, x1, xm = (V @ T[:3, :3].T + T[:3, 3] for T in (poses[0, b], poses[1, b], poses[2, b]))
+                gap = xm - 0.5 * (x0 + x1)
+                norms = np.sqrt((gap * gap).sum(axis=1))
+                v = int(np.argmax(norms))
+                value[i] = norms[v]
+                if norms[v] > 1e-12:
+                    direction[i] = gap[v] / norms[v]
+                p0[i], p1[i], pm[i] = x0[v], x1[v], xm[v]
+        return value, p0, p1, pm, direction
+
+    def bulge_gradients(self, kin, rows, N1: int) -> tuple:
+        """d bulge / d q_s and d bulge / d q_{s+1} (R, n) of bulge rows (`_bulge_rows`), their
+        vertex held fixed in its link (envelope theorem): the bulge u.(p(q_mid) - (p(q_s) +
+        p(q_{s+1})) / 2), q_mid = (q_s + q_{s+1}) / 2, moves by u^T (J_mid - J_end) / 2."""
+        link_of = np.array([b.link_index for b in self.robot.collision_bodies])[rows.body]
+        Jm = kin.point_jacobians(N1 + rows.config, link_of, rows.other_point)
+        J0 = kin.point_jacobians(rows.config, link_of, rows.point)
+        J1 = kin.point_jacobians(rows.config + 1, link_of, rows.point_next)
+        u = rows.normal
+        return 0.5 * np.einsum("pc,pcn->pn", u, Jm - J0), 0.5 * np.einsum("pc,pcn->pn", u, Jm - J1)
 
     def _bulge(self, kin, c, N1: int, rows: np.ndarray) -> np.ndarray | None:
         """How far the body of each swept row `rows` (R,) strays over its segment from the hull
         of its two poses (R,), m: the largest distance of a hull vertex at the segment's
         midpoint configuration from the midpoint of its two end positions (the sagitta of a
         short, nearly quadratic path). None without rows or midpoint kinematics."""
-        if len(kin.frames) < 2 * N1 - 1 or not len(rows):
+        if not len(rows):
             return None
-        world = self.world
-        out = np.zeros(len(rows))
-        for s in np.unique(c.config[rows]).tolist():
-            here = np.nonzero(c.config[rows] == s)[0]
-            poses = world.body_poses(kin.frames[[s, s + 1, N1 + s]])  # (3, B, 4, 4): ends, midpoint
-            for i in here.tolist():
-                b = int(c.body[rows[i]])
-                V = world._hull_models[b] if not isinstance(self.robot.collision_bodies[b].shape, Sphere) \
-                    else self.robot.collision_bodies[b].sphere_center[None]
-                T0, T1, Tm = poses[0, b], poses[1, b], poses[2, b]
-                gap = V @ (Tm[:3, :3] - 0.5 * (T0[:3, :3] + T1[:3, :3])).T + (Tm[:3, 3] - 0.5 * (T0[:3, 3] + T1[:3, 3]))
-                out[i] = np.sqrt((gap * gap).sum(axis=1).max())
-        return out
+        geo = self._bulge_geometry(kin, c.config[rows], c.body[rows], N1)
+        return None if geo is None else geo[0]
 
     def residuals(self, trajectory: np.ndarray) -> np.ndarray:
         _, rows = self._rows(trajectory)
@@ -633,6 +702,10 @@ class CollisionPenalty(HingePenalty):
                 g1 = (1 - c.alpha)[:, None] * np.einsum("pc,pcn->pn", c.normal, J1)
                 self._scatter(data_r, data_c, data_v, r, c.config, -g0, N1)
                 self._scatter(data_r, data_c, data_v, r, c.config + 1, -g1, N1)
+            elif kind == "bulge":  # h = bulge - cap: the bulge's own gradient
+                g0, g1 = self.bulge_gradients(kin, c, N1)
+                self._scatter(data_r, data_c, data_v, r, c.config, g0, N1)
+                self._scatter(data_r, data_c, data_v, r, c.config + 1, g1, N1)
             else:  # midpoint self pairs: q_mid = (q_k + q_{k+1}) / 2
                 grads = distance_gradients(kin, N1 + c.config, c, link_of)
                 self._scatter(data_r, data_c, data_v, r, c.config, -0.5 * grads, N1)

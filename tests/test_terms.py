@@ -270,6 +270,73 @@ def test_the_bulge_is_how_far_the_sweep_strays_from_its_two_poses(panda_world):
         assert strays * 0.95 <= bulge[i] <= strays * 1.0 + 1e-12, (i, strays, bulge[i])
 
 
+def test_bulge_rows_gradient_matches_finite_differences(panda_world):
+    """A bulge row's gradient (`CollisionPenalty.bulge_gradients`, on both waypoints of its
+    segment) against central differences of the bulge itself, along random directions."""
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
+    M = 8
+    term = CollisionPenalty(panda_world, start, goal, M, margin=0.05, buffer=0.1, swept=True, self_collision=True)
+    traj = np.linspace(start, goal, M)
+    traj[1:-1] += np.random.default_rng(5).normal(size=(M - 2, 7)) * 0.05  # curved: larger bulges
+    kin, parts = term._query(traj)
+    swept = dict(parts)["swept"]
+    geo = term._bulge_geometry(kin, swept.config, swept.body, M)
+    rows, h = term._bulge_rows(swept, geo, np.full(len(swept), 0.001))
+    assert len(rows) > 5 and np.allclose(h, rows.distance - 0.001)
+    keys = list(zip(rows.config.tolist(), rows.body.tolist()))
+    assert len(set(keys)) == len(keys)  # one row per segment and body
+    g0, g1 = term.bulge_gradients(kin, rows, M)
+    rng = np.random.default_rng(6)
+    eps = 1e-6
+    for _ in range(3):
+        d = rng.normal(size=traj.shape)
+        d[[0, -1]] = 0.0
+        values = []
+        for sign in (1.0, -1.0):
+            q = traj + sign * eps * d
+            values.append(term._bulge_geometry(term.robot.kinematics(np.vstack([q, 0.5 * (q[:-1] + q[1:])])),
+                                               rows.config, rows.body, M)[0])
+        fd = (values[0] - values[1]) / (2 * eps)
+        predicted = np.einsum("rn,rn->r", g0, d[rows.config]) + np.einsum("rn,rn->r", g1, d[rows.config + 1])
+        np.testing.assert_allclose(predicted, fd, rtol=1e-4, atol=1e-7)
+
+
+def test_a_bulging_segment_next_to_a_tight_goal_gets_a_bulge_row():
+    """A goal 3 mm from a wall: the last segment's swept rows are relaxed and ask at most 0.9
+    of the goal's clearance of their hull; the segment also gets one bulge row per body,
+    bulge - that cap (the 2R arm's links sweep arcs: a bulge), linearized with the bulge's
+    own gradient on the last free waypoint."""
+    robot = scopt.load_robot("planar2r")
+    goal = np.array([1.2, 0.25])
+    tip = robot.kinematics(goal[None]).frames[0, -1, :3, 3]
+    wall = tip + np.array([0.0, 0.3, 0.0])  # a wall beyond the tip, then moved to 3 mm from the arm
+    probe = CollisionWorld(robot, [Obstacle.at("wall", Box((0.4, 0.1, 0.4)), position=wall)])
+    first = probe.distances(goal, query_distance=1.0)
+    i = int(np.argmin(first.distance))
+    wall = wall + first.normal[i] * (first.distance[i] - 0.003)
+    world = CollisionWorld(robot, [Obstacle.at("wall", Box((0.4, 0.1, 0.4)), position=wall)])
+    clearance = float(world.distances(goal, query_distance=0.5).distance.min())
+    assert 0.002 < clearance < 0.004, clearance
+    start = np.array([-0.6, 0.9])
+    M = 6
+    term = CollisionPenalty(world, start, goal, M, margin=0.01, buffer=0.04, swept=True, self_collision=False)
+    traj = np.linspace(start, goal, M)
+    found = {kind: (c, h) for kind, c, h in term.contacts(traj)}
+    assert "bulge" in found, list(found)
+    rows, h = found["bulge"]
+    assert np.all(rows.config == M - 2) and np.all(rows.distance > 0)  # the last segment only
+    np.testing.assert_allclose(h, rows.distance - (0.9 * clearance), atol=1e-12)
+    lin = term.linearize(traj)
+    x0 = traj[1:-1].ravel()
+    offset = sum(len(c) for kind, c, _ in term.contacts(traj)[:[k for k, _, _ in term.contacts(traj)].index("bulge")])
+    g0, _ = term.bulge_gradients(term._query(traj)[0], rows, M)
+    n = robot.dof
+    A = lin.A.toarray()[offset:offset + len(rows)]
+    np.testing.assert_allclose(A[:, (M - 3) * n:(M - 2) * n], g0, atol=1e-12)  # q_{N-1}: the only free one
+    np.testing.assert_allclose(lin.A[offset:offset + len(rows)] @ x0 + lin.b[offset:offset + len(rows)], h, atol=1e-12)
+
+
 def test_endpoint_relaxation_counts_a_point_clouds_boxes_as_one_obstacle():
     """A goal 3 mm from a sensed clump: a row near the goal may meet another box of the same
     cloud (the nearest box changes along the path) and must get the same relaxation; keyed by
