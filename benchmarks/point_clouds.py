@@ -211,7 +211,8 @@ def speed_check(args) -> int:
           f"{len(cloud.boxes())} boxes; primitives "
           f"{primitive.metrics['planning_time_s']:.2f} s ({primitive.success}), cloud "
           f"{result.metrics['planning_time_s']:.2f} s ({result.success}), ratio {ratio:.2f} (target <= 3); "
-          f"CPU {primitive_cpu:.2f} s and {cloud_cpu:.2f} s, ratio {cloud_cpu / primitive_cpu:.2f}")
+          f"CPU {primitive_cpu:.2f} s and {cloud_cpu:.2f} s, ratio {cloud_cpu / primitive_cpu:.2f}; "
+          f"QP solves {primitive.metrics.get('qp_solves_all_attempts')} and {result.metrics.get('qp_solves_all_attempts')}")
     return 0
 
 
