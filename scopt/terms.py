@@ -434,16 +434,31 @@ class EndpointClearance:
         """(body, obstacle, other_body) of each pair of ContactSet c, a sensor obstacle's boxes as one."""
         return list(zip(c.body.tolist(), self._source(c.obstacle).tolist(), c.other_body.tolist()))
 
-    def bulge_cap(self, contacts, position) -> np.ndarray:
-        """The most a relaxed swept row may ask for its bulge (P,), m (`required`): 0.9 of its
-        nearer endpoint's clearance plus the ramp, the smallest over the endpoints that relax
-        it; inf for a row no endpoint relaxes."""
-        cap = np.full(len(contacts), np.inf)
+    def _relaxing(self, contacts, position):
+        """(row, endpoint clearance m, ramp m) for each endpoint closer than the margin that
+        relaxes row i of `contacts` at `position` (P,), waypoint units; a segment (k + 0.5)
+        counts the whole waypoints to its nearer end (the ramp's floor)."""
+        if not (self.at_endpoint[0] or self.at_endpoint[1]):
+            return
         for i, key in enumerate(self._keys(contacts)):
             for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
                                      (self.at_endpoint[1].get(key), self.segments - position[i])):
                 if clearance is not None:
-                    cap[i] = min(cap[i], 0.9 * max(0.0, clearance) + self.margin * np.floor(steps) / self.ramp)
+                    yield i, clearance, self.margin * np.floor(steps) / self.ramp
+
+    @staticmethod
+    def _bulge_limit(clearance: float, ramp: float) -> float:
+        """The most a relaxed swept row may ask of its hull for its bulge, m: 0.9 of the
+        endpoint's clearance (which bounds the hull's: the hull holds the endpoint's pose) plus
+        the ramp."""
+        return 0.9 * max(0.0, clearance) + ramp
+
+    def bulge_cap(self, contacts, position) -> np.ndarray:
+        """The most a relaxed swept row may ask for its bulge (P,), m (`required`), the smallest
+        over the endpoints that relax it; inf for a row no endpoint relaxes."""
+        cap = np.full(len(contacts), np.inf)
+        for i, clearance, ramp in self._relaxing(contacts, position):
+            cap[i] = min(cap[i], self._bulge_limit(clearance, ramp))
         return cap
 
     def required(self, contacts, position, bulge=None) -> np.ndarray:
@@ -452,12 +467,15 @@ class EndpointClearance:
 
         `bulge` (P,), m, for swept rows: how far the body's true sweep over the segment strays
         from the hull of its two poses (`CollisionPenalty`). A relaxed segment asks at least
-        that much of its hull, up to 0.9 of the endpoint's clearance (which bounds the hull's:
-        the hull holds the endpoint's pose), so that the curved sweep clears the obstacle
-        where the relaxation alone let the hull pass within a millimetre of it."""
+        that much of its hull, up to `_bulge_limit`, so that the curved sweep clears the
+        obstacle where the relaxation alone let the hull pass within a millimetre of it."""
         req = np.full(len(contacts), self.margin)
-        if not (self.at_endpoint[0] or self.at_endpoint[1]):
-            return req
+        for i, clearance, ramp in self._relaxing(contacts, position):  # a segment asks what its nearer end asks
+            asked = max(0.0, clearance) * 0.5 + ramp
+            if bulge is not None:
+                asked = max(asked, min(bulge[i], self._bulge_limit(clearance, ramp)))
+            req[i] = min(req[i], asked)
+        return req
         for i, key in enumerate(self._keys(contacts)):
             for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
                                      (self.at_endpoint[1].get(key), self.segments - position[i])):
@@ -657,16 +675,6 @@ class CollisionPenalty(HingePenalty):
         J1 = kin.point_jacobians(rows.config + 1, link_of, rows.point_next)
         u = rows.normal
         return 0.5 * np.einsum("pc,pcn->pn", u, Jm - J0), 0.5 * np.einsum("pc,pcn->pn", u, Jm - J1)
-
-    def _bulge(self, kin, c, N1: int, rows: np.ndarray) -> np.ndarray | None:
-        """How far the body of each swept row `rows` (R,) strays over its segment from the hull
-        of its two poses (R,), m: the largest distance of a hull vertex at the segment's
-        midpoint configuration from the midpoint of its two end positions (the sagitta of a
-        short, nearly quadratic path). None without rows or midpoint kinematics."""
-        if not len(rows):
-            return None
-        geo = self._bulge_geometry(kin, c.config[rows], c.body[rows], N1)
-        return None if geo is None else geo[0]
 
     def residuals(self, trajectory: np.ndarray) -> np.ndarray:
         _, rows = self._rows(trajectory)

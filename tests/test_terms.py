@@ -245,7 +245,7 @@ def test_a_relaxed_segment_asks_its_bulge_up_to_most_of_the_endpoints_clearance(
 
 
 def test_the_bulge_is_how_far_the_sweep_strays_from_its_two_poses(panda_world):
-    """`CollisionPenalty._bulge` against the densely sampled sweep: the largest distance of a
+    """`CollisionPenalty._bulge_geometry` against the densely sampled sweep: the largest distance of a
     hull vertex, along the joint-space segment, from the chord between its two end positions."""
     start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
     goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
@@ -255,7 +255,7 @@ def test_the_bulge_is_how_far_the_sweep_strays_from_its_two_poses(panda_world):
     kin, parts = term._query(traj)
     swept = dict(parts)["swept"]
     rows = np.arange(len(swept))
-    bulge = term._bulge(kin, swept, M, rows)
+    bulge = term._bulge_geometry(kin, swept.config[rows], swept.body[rows], M)[0]
     assert len(rows) > 5 and np.all(bulge > 0)
     robot = panda_world.robot
     t = np.linspace(0.0, 1.0, 41)
