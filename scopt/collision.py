@@ -10,6 +10,8 @@ body, an oriented box around each obstacle) can be within the query distance.
 
 from __future__ import annotations
 
+import math
+
 import weakref
 from dataclasses import dataclass, field
 
@@ -47,6 +49,8 @@ _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 #: is that sensitive on its thin bars. So the default is 0, the whole hull. Set it (before
 #: the first CollisionWorld) for robots with many-vertex hulls.
 SWEPT_MODEL_TOLERANCE = 0.0
+#: states per block in the near-pair search of a long run of states (`_near_world_pairs`)
+_GAP_BLOCK = 8
 #: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
 _SWEPT_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
@@ -192,10 +196,22 @@ class ContactSet:
         z3 = np.zeros((0, 3))
         return ContactSet(zi, zi, zi, zi, z, z3, z3, z3, z, z3, swept)
 
+    @staticmethod
+    def concatenate(sets, swept: bool = False) -> "ContactSet":
+        """One set holding the rows of `sets` (ContactSets), in that order."""
+        sets = [c for c in sets if len(c)]
+        if not sets:
+            return ContactSet.empty(swept)
+        return ContactSet(*(np.concatenate([getattr(c, f) for c in sets]) for f in _CONTACT_FIELDS), swept)
+
     def select(self, mask) -> "ContactSet":
         return ContactSet(self.config[mask], self.body[mask], self.other_body[mask], self.obstacle[mask],
                           self.distance[mask], self.point[mask], self.other_point[mask], self.normal[mask],
                           self.alpha[mask], self.point_next[mask], self.swept)
+
+
+_CONTACT_FIELDS = ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal", "alpha",
+                   "point_next")
 
 
 class CollisionWorld:
@@ -341,11 +357,11 @@ class CollisionWorld:
     def _normal(d, pa, pb, fallback):
         """Unit normal from pb to pa (flipped when penetrating); `fallback` when they touch."""
         v = pa - pb
-        norm = np.linalg.norm(v)
+        norm = math.sqrt(float(v @ v))  # np.linalg.norm's value, without its per-call cost
         if norm > 1e-9:
             n = v / norm
             return n if d >= 0 else -n
-        norm = np.linalg.norm(fallback)
+        norm = math.sqrt(float(fallback @ fallback))
         return fallback / norm if norm > 1e-12 else np.array([0.0, 0.0, 1.0])
 
     def _set_pose(self, b, T):
@@ -394,8 +410,7 @@ class CollisionWorld:
         result = fcl.DistanceResult()
         exact = 0
         if world and len(self.world_pairs):
-            gap = self._world_gap(centres, limit=query_distance)  # (M, B, O), inf for unchecked pairs
-            m_c, b_c, o_c = np.nonzero(gap < query_distance)
+            m_c, b_c, o_c = self._near_world_pairs(centres, query_distance)
             general = ~self._analytic[b_c, o_c]
             if np.any(general):  # GJK pairs: a separating axis of the obstacle's box first
                 keep = np.ones(len(m_c), dtype=bool)
@@ -483,8 +498,10 @@ class CollisionWorld:
         u /= np.maximum(np.linalg.norm(u, axis=1), 1e-12)[:, None]
         ua = np.einsum("kji,kj->ki", rotations[m, a], u)  # u in each body's own frame
         uc = np.einsum("kji,kj->ki", rotations[m, c], u)
-        top_a = self._vertex_ranges(a, ua)[1] + np.einsum("ki,ki->k", u, translations[m, a])
-        low_c = self._vertex_ranges(c, uc)[0] + np.einsum("ki,ki->k", u, translations[m, c])
+        K = len(m)
+        low, high = self._vertex_ranges(np.concatenate([a, c]), np.concatenate([ua, uc]))  # one pass for both
+        top_a = high[:K] + np.einsum("ki,ki->k", u, translations[m, a])
+        low_c = low[K:] + np.einsum("ki,ki->k", u, translations[m, c])
         return low_c - top_a
 
     def _vertex_ranges(self, bodies, directions) -> tuple:
@@ -517,6 +534,53 @@ class CollisionWorld:
         depth, normal_local = found
         n = T[:3, :3] @ normal_local
         return -(depth - radius), np.array(centre, float), centre + depth * n, n
+
+    def _near_world_pairs(self, centres, query_distance: float) -> tuple:
+        """(state, body, obstacle) index arrays of the world pairs whose bounding-sphere gap
+        (`_world_gap`) at centres (M, B, 3) is below `query_distance` (m), in that
+        lexicographic order.
+
+        A long run of nearby states (the dense check's) is first bounded in blocks of
+        `_GAP_BLOCK` consecutive states: the sphere about a block's middle state grown by the
+        farthest a centre strays from it within the block holds every state's sphere, so its
+        gap is a lower bound for all of them, and only the block pairs under the query are
+        checked state by state (bit for bit the same gaps)."""
+        M, B = centres.shape[:2]
+        O = len(self.obstacles)
+        if M < 4 * _GAP_BLOCK or self._clusters is not None:
+            return np.nonzero(self._world_gap(centres, limit=query_distance) < query_distance)
+        blocks = -(-M // _GAP_BLOCK)
+        owner = np.arange(M) // _GAP_BLOCK
+        middle = np.minimum(np.arange(blocks) * _GAP_BLOCK + _GAP_BLOCK // 2, M - 1)
+        stray = np.sqrt(((centres - centres[middle][owner]) ** 2).sum(axis=2))  # (M, B)
+        grown = np.zeros((blocks, B))
+        np.maximum.at(grown, owner, stray)
+        coarse = self._world_gap(centres[middle], self._body_radius[None, :] + grown, limit=query_distance)
+        k, b, o = np.nonzero(coarse < query_distance)
+        if len(k) * _GAP_BLOCK > 0.5 * M * B * O:  # little to spare: the plain pass is cheaper
+            return np.nonzero(self._world_gap(centres, limit=query_distance) < query_distance)
+        if not len(k):
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, empty
+        # Every state of each selected block, in (state, body, obstacle) order.
+        first = k * _GAP_BLOCK
+        size = np.minimum(first + _GAP_BLOCK, M) - first
+        offset = np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)
+        m = np.repeat(first, size) + offset
+        b, o = np.repeat(b, size), np.repeat(o, size)
+        order = np.argsort((m * B + b) * O + o, kind="stable")
+        m, b, o = m[order], b[order], o[order]
+        gap = self._pair_gap(centres[m, b], self._body_radius[b], o)
+        keep = gap < query_distance
+        return m[keep], b[keep], o[keep]
+
+    def _pair_gap(self, centres, radius, o) -> np.ndarray:
+        """`_world_gap` of single pairs: balls (centres (K, 3), radii (K,)) against obstacles o (K,)."""
+        R = self._obs_pose[o, :3, :3]
+        local = np.einsum("ki,kij->kj", centres, R) - self._obs_offset[o]
+        lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
+        out = np.maximum(np.maximum(lo - local, local - hi), 0.0)
+        return np.sqrt(np.einsum("ki,ki->k", out, out)) - radius
 
     def _world_gap(self, centres, radius=None, limit: float = np.inf) -> np.ndarray:
         """Lower bounds (M, B, O) on the distance of every body's bounding sphere (centres
@@ -1050,7 +1114,7 @@ class _SweptHull:
             a, b, r = self.capsule
             axis = b - a
             centre = witness + r * normal  # the witness sits r below the closest centre
-            t = float(np.clip((centre - a) @ axis / (axis @ axis), 0.0, 1.0))
+            t = min(max(float((centre - a) @ axis / (axis @ axis)), 0.0), 1.0)
             return 1.0 - t, a - r * normal, b - r * normal
         height = self.points @ normal  # the witness side of the hull minimizes n.p
         lowest = height.min()
@@ -1064,9 +1128,9 @@ class _SweptHull:
             idx = np.sort(np.argsort(np.linalg.norm(self.points - witness, axis=1), kind="stable")[:8])
             lam, err = _convex_weights(self.points[idx], witness)
         first = self.first[idx]
-        alpha = float(lam[first].sum())
-        pts = self.points[idx]
-        p0 = (lam[first] @ pts[first]) / alpha if alpha > 1e-12 else None
+        lam0, pts = lam[first], self.points[idx]
+        alpha = float(lam0.sum())
+        p0 = (lam0 @ pts[first]) / alpha if alpha > 1e-12 else None
         p1 = (lam[~first] @ pts[~first]) / (1.0 - alpha) if alpha < 1.0 - 1e-12 else None
         # A pose without weight: the same body point at that pose (it carries no gradient).
         if p0 is None:
@@ -1108,13 +1172,16 @@ def _carried(point: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
 
 def _convex_weights(points: np.ndarray, target: np.ndarray):
     """Weights l >= 0, sum l = 1 (K,) with sum l_i points_i closest to target; and the miss, m."""
+    # Python floats for the scalars: np.clip and np.linalg.norm cost 10-25 us on a scalar or a
+    # 3-vector, this runs once per swept row (the same values: norm is sqrt(v . v)).
     K = len(points)
     if K == 1:
-        return np.ones(1), float(np.linalg.norm(points[0] - target))
+        v = points[0] - target
+        return np.ones(1), math.sqrt(float(v @ v))
     D = (points - target).T  # (3, K)
     if K == 2:
         e = D[:, 1] - D[:, 0]
-        t = float(np.clip(-(D[:, 0] @ e) / max(e @ e, 1e-300), 0.0, 1.0))
+        t = min(max(float(-(D[:, 0] @ e) / max(e @ e, 1e-300)), 0.0), 1.0)
         lam = np.array([1.0 - t, t])
     else:
         scale = max(float(np.abs(D).max()), 1e-12)
@@ -1124,4 +1191,5 @@ def _convex_weights(points: np.ndarray, target: np.ndarray):
         lam = nnls(A, b)[0]
         total = lam.sum()
         lam = lam / total if total > 1e-12 else np.full(K, 1.0 / K)
-    return lam, float(np.linalg.norm(D @ lam))
+    miss = D @ lam
+    return lam, math.sqrt(float(miss @ miss))

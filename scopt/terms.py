@@ -548,6 +548,7 @@ class CollisionPenalty(HingePenalty):
         # reject it, and then asks again about the iterate it kept (for the linearization,
         # the result).
         self._cache: dict = {}
+        self._ends = None  # (N + 1, query, near), the fixed endpoints' discrete ContactSet
         #: seconds spent in the discrete (waypoints, midpoints) and swept queries, running totals
         self.query_timings = {"discrete_s": 0.0, "swept_s": 0.0}
 
@@ -567,8 +568,7 @@ class CollisionPenalty(HingePenalty):
         t0 = time.perf_counter()
         # Discrete pairs at internal waypoints (world and self).
         near = self.margin + self.near_buffer
-        d_all = world.distances_from_frames(frames, query, world=True, self_collision=self.self_collision,
-                                            self_query_distance=near)
+        d_all = self._discrete(frames, query, near)
         internal = (d_all.config >= 1) & (d_all.config <= self._last_free(N1))
         parts.append(("discrete", d_all.select(internal)))
         t1 = time.perf_counter()
@@ -591,6 +591,32 @@ class CollisionPenalty(HingePenalty):
             self._cache.pop(next(iter(self._cache)))  # the least recently used
         self._cache[key] = (kin, parts)
         return kin, parts
+
+    def _discrete(self, frames, query: float, near: float) -> ContactSet:
+        """`CollisionWorld.distances_from_frames` of the trajectory's frames (N+1, L, 4, 4),
+        world pairs within `query`, self pairs within `near` (m), in its row order; the
+        fixed endpoints' rows (the start, and the goal unless it is free) come from the
+        first query's answer, which every later query would repeat."""
+        world, N1 = self.world, len(frames)
+        ends = [0] if self.free_goal else [0, N1 - 1]
+        if N1 < 4:
+            return world.distances_from_frames(frames, query, True, self.self_collision, near)
+        key = (N1, query, near)
+        if self._ends is None or self._ends[0] != key:
+            self._ends = (key, world.distances_from_frames(frames[ends], query, True, self.self_collision, near))
+        fixed = self._ends[1]
+        moving = world.distances_from_frames(frames[1:ends[-1] if len(ends) == 2 else N1], query, True,
+                                             self.self_collision, near)
+        moving.config = moving.config + 1
+        parts = [fixed.select(fixed.config == 0), moving]
+        if len(ends) == 2:
+            goal = fixed.select(fixed.config == 1)
+            goal.config = np.full(len(goal), N1 - 1)
+            parts.append(goal)
+        merged = ContactSet.concatenate(parts)
+        # The order one query over all waypoints gives: world rows, then self rows, each by waypoint.
+        order = np.lexsort((merged.config, merged.obstacle < 0))
+        return merged.select(order)
 
     def _rows(self, trajectory):
         """Residuals h = d_required - sd and, lazily, their gradients."""

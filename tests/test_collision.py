@@ -400,3 +400,21 @@ def test_robot_copies_share_shapes_and_fcl_geometry_safely():
     after = second.distances(q, query_distance=0.5)
     np.testing.assert_array_equal(before.distance, after.distance)
     np.testing.assert_array_equal(before.point, after.point)
+
+
+@pytest.mark.parametrize("step", [0.01, 0.2])
+def test_block_bounded_near_pairs_are_the_plain_sphere_gap_pairs(panda_shelf, step):
+    """A long run of states is searched block by block (`_near_world_pairs`): the same
+    (state, body, obstacle) pairs, in the same order, as the plain per-state sphere gap,
+    for dense states (the blocks prune) and scattered ones (the plain fallback)."""
+    world = panda_shelf
+    rng = np.random.default_rng(3)
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    q = start + np.cumsum(rng.normal(size=(203, 7)) * step, axis=0)
+    centres = world._sphere_centres(world.body_poses(panda_shelf.robot.kinematics(q).frames))
+    for query in (0.0, 0.02, 0.1):
+        want = np.nonzero(world._world_gap(centres, limit=query) < query)
+        got = world._near_world_pairs(centres, query)
+        assert len(want[0]) > 0 or query == 0.0
+        for w, g in zip(want, got):
+            np.testing.assert_array_equal(w, g)
