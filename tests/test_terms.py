@@ -189,6 +189,29 @@ def test_self_pairs_enter_within_the_near_buffer(panda_world):
     assert np.concatenate(world_rows).max() > near  # world pairs keep the whole buffer
 
 
+@pytest.mark.parametrize("free_goal", [False, True])
+def test_discrete_query_with_the_fixed_endpoints_computed_once_is_the_single_query(panda_world, free_goal):
+    # CollisionPenalty keeps the fixed endpoints' discrete rows from its first query: every
+    # later query gives the rows, values and order of one query over all waypoints.
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.5, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])  # the hand near the shelf at the goal
+    M = 8
+    term = CollisionPenalty(panda_world, start, None if free_goal else goal, M, margin=0.015, buffer=0.04,
+                            swept=True, self_collision=True, free_goal=free_goal)
+    rng = np.random.default_rng(5)
+    for trial in range(3):
+        traj = np.linspace(start, goal, M) + np.vstack([np.zeros(7), rng.normal(size=(M - 2, 7)) * 0.2 * trial,
+                                                        np.zeros(7)])
+        if free_goal:
+            traj[-1] += rng.normal(size=7) * 0.1 * trial
+        frames = panda_world.robot.kinematics(traj).frames
+        want = panda_world.distances_from_frames(frames, 0.055, True, True, 0.025)
+        got = term._discrete(frames, 0.055, 0.025)
+        assert np.any(want.config == 0) and np.any(want.config == M - 1)
+        for name in ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+
+
 def test_endpoint_relaxation_never_asks_a_segment_for_more_than_its_nearer_end():
     """A goal 3 mm from a wall (margin 10 mm): the requirement ramps up from half that clearance,
     and a swept segment asks what its nearer waypoint asks. Its hull holds both poses, so the
