@@ -149,6 +149,7 @@ class Robot:
         self._tree_index = {j.name: k for k, j in enumerate(tree)}
         K, n = len(tree), len(self.joint_names)
         self._tree_prismatic = np.array([j.type == "prismatic" for j in tree], bool)
+        self._tree_plane = [_rotation_plane(j.axis) for j in tree]
         self._tree_to_group = np.zeros((K, n))
         self._tree_offset = np.zeros(K)
         for k, j in enumerate(tree):
@@ -240,6 +241,7 @@ class Robot:
         axes = np.zeros((M, K, 3))
         origins = np.zeros((M, K, 3))
         eye = np.eye(4)
+        cos, sin = np.cos(tree_q), np.sin(tree_q)
         for li in range(L):
             pi = self._parent[li]
             j = self._link_joint[li]
@@ -251,15 +253,23 @@ class Robot:
                 frames[:, li] = base
                 continue
             k = self._tree_index[j.name]
-            axis_w = base[:, :3, :3] @ j.axis
-            axes[:, k] = axis_w
+            plane = self._tree_plane[k]
+            # about a frame axis the world axis is that column of the frame (sign * e_k: exact)
+            axes[:, k] = base[:, :3, :3] @ j.axis if plane is None else plane[2] * base[:, :3, 3 - plane[0] - plane[1]]
             origins[:, k] = base[:, :3, 3]
             if j.type == "prismatic":
                 motion = np.broadcast_to(eye, (M, 4, 4)).copy()
                 motion[:, :3, 3] = tree_q[:, k, None] * j.axis
+                frames[:, li] = base @ motion
+            elif plane is not None:  # about a frame axis: only two columns of the rotation turn
+                a, b, sign = plane
+                c, s = cos[:, k, None], sign * sin[:, k, None]
+                out = frames[:, li]
+                out[:] = base
+                out[:, :3, a] = c * base[:, :3, a] + s * base[:, :3, b]
+                out[:, :3, b] = c * base[:, :3, b] - s * base[:, :3, a]
             else:
-                motion = _axis_angle_transforms(j.axis, tree_q[:, k])
-            frames[:, li] = base @ motion
+                frames[:, li] = base @ _axis_angle_transforms(j.axis, tree_q[:, k])
         return Kinematics(self, frames, axes, origins)
 
     def forward_kinematics(self, positions) -> np.ndarray:
@@ -343,6 +353,17 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, links={len(self.link_names)}, bodies={len(self.collision_bodies)})"
+
+
+def _rotation_plane(axis: np.ndarray) -> tuple | None:
+    """(a, b, sign) when `axis` (3,) is +-x, +-y or +-z: a rotation by t about it turns
+    columns a, b of a frame by (cos t, sign sin t), b following a (x: 1, 2; y: 2, 0; z: 0, 1);
+    None for any other axis."""
+    axis = np.asarray(axis, float)
+    for k in range(3):
+        if abs(abs(axis[k]) - 1.0) < 1e-15 and np.all(axis[np.arange(3) != k] == 0.0):
+            return (k + 1) % 3, (k + 2) % 3, float(np.sign(axis[k]))
+    return None
 
 
 def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
