@@ -49,6 +49,10 @@ _HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 #: is that sensitive on its thin bars. So the default is 0, the whole hull. Set it (before
 #: the first CollisionWorld) for robots with many-vertex hulls.
 SWEPT_MODEL_TOLERANCE = 0.0
+#: m: single-configuration queries are computed at least this far and remembered
+#: (`CollisionWorld._single_state`), the last _STATE_MEMO_SIZE of them
+_STATE_MEMO_QUERY = 0.02
+_STATE_MEMO_SIZE = 16
 #: states per block in the near-pair search of a long run of states (`_near_world_pairs`)
 _GAP_BLOCK = 8
 #: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
@@ -323,6 +327,7 @@ class CollisionWorld:
             idx, excess = _swept_subset(b)
             self._swept_fcl.append((None if excess == 0.0 else np.concatenate([idx, idx + len(model)]), excess))
         self.exact_calls = 0  # running count of exact FCL distance calls
+        self._state_memo: dict = {}  # single configurations' queries (`_single_state`)
         # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
         self._cloud = None
         if self._group_names:
@@ -385,8 +390,25 @@ class CollisionWorld:
     def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True) -> ContactSet:
         """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
+        if len(q) == 1 and self._cloud is None:
+            return self._single_state(q, float(query_distance), world, self_collision)
         frames = self.robot.kinematics(q).frames
         return self.distances_from_frames(frames, query_distance, world, self_collision)
+
+    def _single_state(self, q, query_distance: float, world: bool, self_collision: bool) -> ContactSet:
+        """`distances` of one configuration q (1, n), remembered: a plan asks about its start
+        and goal several times (the endpoint check, the endpoint clearances) at different
+        query distances. Each is computed at least to `_STATE_MEMO_QUERY` (m) and a nearer
+        query takes the rows under its distance, the rows and order a direct query gives."""
+        key = (q.tobytes(), world, self_collision)
+        hit = self._state_memo.get(key)
+        if hit is None or hit[0] < query_distance:
+            used = max(query_distance, _STATE_MEMO_QUERY)
+            hit = (used, self.distances_from_frames(self.robot.kinematics(q).frames, used, world, self_collision))
+            if len(self._state_memo) >= _STATE_MEMO_SIZE:
+                self._state_memo.pop(next(iter(self._state_memo)))  # the oldest
+            self._state_memo[key] = hit
+        return hit[1].select(hit[1].distance < query_distance)  # a copy: callers may rebind its fields
 
     def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True,
                               self_query_distance=None) -> ContactSet:

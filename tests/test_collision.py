@@ -418,3 +418,19 @@ def test_block_bounded_near_pairs_are_the_plain_sphere_gap_pairs(panda_shelf, st
         assert len(want[0]) > 0 or query == 0.0
         for w, g in zip(want, got):
             np.testing.assert_array_equal(w, g)
+
+
+def test_a_remembered_configuration_answers_every_query_distance_as_a_direct_query(panda_shelf):
+    """Single configurations are computed at least to a few cm and remembered; a nearer query
+    then takes the rows under its distance: the same rows, values and order as a direct query."""
+    world = panda_shelf
+    q = np.array([0.3, 0.2, 0.0, -1.8, 0.0, 2.0, 0.7])
+    frames = world.robot.kinematics(q[None]).frames
+    for query in (0.0, 0.01, 0.3, 0.05, np.inf, 0.001):
+        want = world.distances_from_frames(frames, query)
+        got = world.distances(q, query_distance=query)
+        assert len(got) == len(want) and (query < 0.05 or len(got) > 0)
+        for name in ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    got.distance[:] = -1.0  # a caller's changes stay its own
+    assert world.distances(q, query_distance=np.inf).distance.min() > -1.0
