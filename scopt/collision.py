@@ -427,8 +427,8 @@ class CollisionWorld:
         # Per pair: waypoint, body, other body, obstacle, distance, witnesses, fallback normal.
         cfg, bod, oth, obs, dist, pa_l, pb_l = [], [], [], [], [], [], []
         normals = {}  # row -> exact normal (closed-form pairs)
-        fallback = []
-        posed = np.full(len(self._body_fcl), -1)  # waypoint each body's FCL object is posed at
+        posed = [-1] * len(self._body_fcl)  # waypoint each body's FCL object is posed at
+        body_fcl, obs_fcl, distance = self._body_fcl, self._obs_fcl, fcl.distance
         result = fcl.DistanceResult()
         exact = 0
         if world and len(self.world_pairs):
@@ -439,10 +439,11 @@ class CollisionWorld:
                 keep[general] = self._box_separation(rotations, translations, m_c[general], b_c[general],
                                                      o_c[general]) < query_distance
                 m_c, b_c, o_c = m_c[keep], b_c[keep], o_c[keep]
-            fits = self._fits_inside(centres[m_c, b_c], self._body_radius[b_c], o_c)  # may be engulfed
+            fits = self._fits_inside(centres[m_c, b_c], self._body_radius[b_c], o_c).tolist()  # may be engulfed
+            analytic = self._analytic[b_c, o_c].tolist()
+            exact += len(m_c)
             for k, (m, b, o) in enumerate(zip(m_c.tolist(), b_c.tolist(), o_c.tolist())):
-                exact += 1
-                if self._analytic[b, o]:  # a sphere against a primitive: exact, no GJK tolerance
+                if analytic[k]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
                                                         self.obstacles[o].shape, self._obs_pose[o])
                     if d < query_distance:
@@ -452,16 +453,15 @@ class CollisionWorld:
                     normals[len(dist)] = n
                 else:
                     if posed[b] != m:
-                        self._body_fcl[b].setRotation(rotations[m, b])
-                        self._body_fcl[b].setTranslation(translations[m, b])
+                        body_fcl[b].setRotation(rotations[m, b])
+                        body_fcl[b].setTranslation(translations[m, b])
                         posed[b] = m
                     result.min_distance = _FAR
-                    d = fcl.distance(self._body_fcl[b], self._obs_fcl[o], _REQUEST, result)
+                    d = distance(body_fcl[b], obs_fcl[o], _REQUEST, result)
                     pa, pb = result.nearest_points
                 if d < query_distance:
                     cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
                     pa_l.append(pa), pb_l.append(pb)
-                    fallback.append(centres[m, b] - self._obs_pose[o, :3, 3])
         if self_collision and len(self.self_pairs):
             a_idx, c_idx = self.self_pairs[:, 0], self.self_pairs[:, 1]
             gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
@@ -471,33 +471,35 @@ class CollisionWorld:
                 keep = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
                                                c_idx[p_sel]) < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
+            exact += len(m_sel)
             for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
-                exact += 1
                 if posed[a] != m:
-                    self._body_fcl[a].setRotation(rotations[m, a])
-                    self._body_fcl[a].setTranslation(translations[m, a])
+                    body_fcl[a].setRotation(rotations[m, a])
+                    body_fcl[a].setTranslation(translations[m, a])
                     posed[a] = m
                 if posed[c] != m:
-                    self._body_fcl[c].setRotation(rotations[m, c])
-                    self._body_fcl[c].setTranslation(translations[m, c])
+                    body_fcl[c].setRotation(rotations[m, c])
+                    body_fcl[c].setTranslation(translations[m, c])
                     posed[c] = m
                 result.min_distance = _FAR
-                d = fcl.distance(self._body_fcl[a], self._body_fcl[c], _REQUEST, result)
+                d = distance(body_fcl[a], body_fcl[c], _REQUEST, result)
                 if d < self_query:
                     pa, pc = result.nearest_points
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)
-                    fallback.append(centres[m, a] - centres[m, c])
         self.exact_calls += exact
         if not dist:
             return ContactSet.empty(False)
         d = np.array(dist)
         pa, pb = np.array(pa_l), np.array(pb_l)
-        n = _normals(d, pa, pb, np.array(fallback))
+        cfg, bod, oth, obs = np.array(cfg), np.array(bod), np.array(oth), np.array(obs)
+        # Where the witnesses coincide: from the other body's (or obstacle's) origin to the body's centre.
+        fallback = centres[cfg, bod] - np.where((obs >= 0)[:, None], self._obs_pose[np.maximum(obs, 0), :3, 3],
+                                                centres[cfg, np.maximum(oth, 0)])
+        n = _normals(d, pa, pb, fallback)
         for i, ni in normals.items():
             n[i] = ni
-        return ContactSet(np.array(cfg), np.array(bod), np.array(oth), np.array(obs), d, pa, pb, n,
-                          np.ones(len(d)), pa.copy(), False)
+        return ContactSet(cfg, bod, oth, obs, d, pa, pb, n, np.ones(len(d)), pa.copy(), False)
 
     def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
         """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)
