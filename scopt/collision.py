@@ -494,8 +494,10 @@ class CollisionWorld:
         pa, pb = np.array(pa_l), np.array(pb_l)
         cfg, bod, oth, obs = np.array(cfg), np.array(bod), np.array(oth), np.array(obs)
         # Where the witnesses coincide: from the other body's (or obstacle's) origin to the body's centre.
-        fallback = centres[cfg, bod] - np.where((obs >= 0)[:, None], self._obs_pose[np.maximum(obs, 0), :3, 3],
-                                                centres[cfg, np.maximum(oth, 0)])
+        fallback = centres[cfg, bod]
+        w = obs >= 0
+        fallback[w] -= self._obs_pose[obs[w], :3, 3]
+        fallback[~w] -= centres[cfg[~w], oth[~w]]
         n = _normals(d, pa, pb, fallback)
         for i, ni in normals.items():
             n[i] = ni

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .collision import ContactSet
+from .csr import csr_from_blocks
 from .errors import ModelError
 from .geometry import Sphere
 
@@ -719,50 +720,50 @@ class CollisionPenalty(HingePenalty):
         kin, rows = self._rows(trajectory)
         n, N1 = self.dof, len(trajectory)
         nx = n * self._last_free(N1)
-        data_r, data_c, data_v, b_all = [], [], [], []
-        row0 = 0
+        values, columns, kept, b_all = [], [], [], []
         bodies = self.robot.collision_bodies
         link_of = np.array([b.link_index for b in bodies])
         for kind, c, h in rows:
-            P = len(c)
-            r = row0 + np.arange(P)
             if kind == "discrete":
                 grads = distance_gradients(kin, c.config, c, link_of)
-                self._scatter(data_r, data_c, data_v, r, c.config, -grads, N1)
+                blocks = self._blocks(c.config, -grads, None, None, N1)
             elif kind == "swept":
                 J0 = kin.point_jacobians(c.config, link_of[c.body], c.point)
                 J1 = kin.point_jacobians(c.config + 1, link_of[c.body], c.point_next)
                 g0 = c.alpha[:, None] * np.einsum("pc,pcn->pn", c.normal, J0)
                 g1 = (1 - c.alpha)[:, None] * np.einsum("pc,pcn->pn", c.normal, J1)
-                self._scatter(data_r, data_c, data_v, r, c.config, -g0, N1)
-                self._scatter(data_r, data_c, data_v, r, c.config + 1, -g1, N1)
+                blocks = self._blocks(c.config, -g0, c.config + 1, -g1, N1)
             elif kind == "bulge":  # h = bulge - cap: the bulge's own gradient
                 g0, g1 = self.bulge_gradients(kin, c, N1)
-                self._scatter(data_r, data_c, data_v, r, c.config, g0, N1)
-                self._scatter(data_r, data_c, data_v, r, c.config + 1, g1, N1)
+                blocks = self._blocks(c.config, g0, c.config + 1, g1, N1)
             else:  # midpoint self pairs: q_mid = (q_k + q_{k+1}) / 2
                 grads = distance_gradients(kin, N1 + c.config, c, link_of)
-                self._scatter(data_r, data_c, data_v, r, c.config, -0.5 * grads, N1)
-                self._scatter(data_r, data_c, data_v, r, c.config + 1, -0.5 * grads, N1)
+                blocks = self._blocks(c.config, -0.5 * grads, c.config + 1, -0.5 * grads, N1)
+            for out, part in zip((values, columns, kept), blocks):
+                out.append(part)
             b_all.append(h)
-            row0 += P
-        if row0 == 0:
+        if not b_all:
             return Linearization(sp.csr_matrix((0, nx)), np.zeros(0))
-        A = sp.csr_matrix((np.concatenate(data_v), (np.concatenate(data_r), np.concatenate(data_c))), shape=(row0, nx))
+        A = csr_from_blocks(np.concatenate(values), np.concatenate(columns), np.concatenate(kept), nx)
         h = np.concatenate(b_all)
         x0 = trajectory[1:self._last_free(N1) + 1].reshape(-1)
         return Linearization(A, h - A @ x0)
 
-    def _scatter(self, rr, cc, vv, rows, waypoint, grads, N1):
-        inside = (waypoint >= 1) & (waypoint <= self._last_free(N1))
-        if not np.any(inside):
-            return
-        n = self.dof
-        rows, waypoint, grads = rows[inside], waypoint[inside], grads[inside]
+    def _blocks(self, waypoint, grads, next_waypoint, next_grads, N1) -> tuple:
+        """(values, columns, kept), each (P, 2n), of rows whose gradient is `grads` (P, n) at
+        `waypoint` (P,) and `next_grads` at `next_waypoint` (or nothing: None): a waypoint's
+        block is kept when it is free (the endpoints are not variables)."""
+        n, last = self.dof, self._last_free(N1)
+        P = len(waypoint)
         cols = (waypoint[:, None] - 1) * n + np.arange(n)[None, :]
-        rr.append(np.repeat(rows, n))
-        cc.append(cols.ravel())
-        vv.append(grads.ravel())
+        inside = np.repeat(((waypoint >= 1) & (waypoint <= last))[:, None], n, axis=1)
+        if next_waypoint is None:
+            pad = np.zeros((P, n))
+            return (np.hstack([grads, pad]), np.hstack([cols, pad.astype(np.int64)]),
+                    np.hstack([inside, np.zeros((P, n), dtype=bool)]))
+        cols_next = (next_waypoint[:, None] - 1) * n + np.arange(n)[None, :]
+        inside_next = np.repeat(((next_waypoint >= 1) & (next_waypoint <= last))[:, None], n, axis=1)
+        return np.hstack([grads, next_grads]), np.hstack([cols, cols_next]), np.hstack([inside, inside_next])
 
 
 # --------------------------------------------------------------------------- pose goal

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ..csr import row_abs_sums, select_rows, stack_rows, with_slack_columns
 from ..qp import CAREFUL_SETTINGS, QP, QPSolution, solve_qp
 from .base import Optimizer, OptimizerOutcome, register
 
@@ -71,31 +72,21 @@ class ConvexSubproblem:
         P = sp.csc_matrix((Hx.data, Hx.indices, np.concatenate([Hx.indptr, np.full(ns, Hx.indptr[-1])])),
                           shape=(nx + ns, nx + ns))
         q = np.concatenate([g - rho * x0, np.full(ns, mu)])
-        r_parts, c_parts, v_parts, rhs = [], [], [], []
-        row0 = 0
-
-        def block(A, col0=0, sign=1.0):
-            A = sp.coo_matrix(A)
-            r_parts.append(A.row + row0), c_parts.append(A.col + col0), v_parts.append(sign * A.data)
-
-        def eye(n, col0, value):
-            r_parts.append(row0 + np.arange(n)), c_parts.append(col0 + np.arange(n)), v_parts.append(np.full(n, value))
-
+        # Built row block by row block from the CSR rows (`scopt.csr`): scipy's hstack/vstack
+        # and triplet constructors cost more than the QP solve on small problems.
+        blocks, rhs = [], []
         if mh:
-            block(hinge.A), eye(mh, nx, -1.0)
+            blocks.append(with_slack_columns(hinge.A, [(nx, -1.0)], nx + ns))
             rhs.append(-hinge.b)
-            row0 += mh
         if me:
             for sign in (1.0, -1.0):  # A_e x - s_plus + s_minus <= -b_e and its negation
-                block(equality.A, 0, sign), eye(me, nx + mh, -sign), eye(me, nx + mh + me, sign)
+                blocks.append(with_slack_columns(sp.csr_matrix(equality.A), [(nx + mh, -sign), (nx + mh + me, sign)],
+                                                 nx + ns, sign))
                 rhs.append(-sign * equality.b)
-                row0 += me
         if G_hard is not None:
-            block(G_hard)
+            blocks.append(with_slack_columns(sp.csr_matrix(G_hard), [], nx + ns))
             rhs.append(h_hard)
-            row0 += G_hard.shape[0]
-        G = (sp.csc_matrix((np.concatenate(v_parts), (np.concatenate(r_parts), np.concatenate(c_parts))),
-                           shape=(row0, nx + ns)) if row0 else None)
+        G = stack_rows(blocks, nx + ns).tocsc() if blocks else None
         self.P, self.q = P, q
         self.G = G
         self.h = np.concatenate(rhs) if rhs else None
@@ -207,10 +198,10 @@ class SCP(Optimizer):
         hinge = _stack([p.linearize(it.trajectory) for p in self.terms.penalties], self.nx)
         if len(hinge.b) and np.isfinite(delta):
             h0 = hinge.A @ it.x + hinge.b
-            reach = abs(hinge.A).sum(axis=1).A1 * delta
+            reach = row_abs_sums(hinge.A) * delta
             keep = np.nonzero(h0 + reach >= 0.0)[0]
             if len(keep) < len(hinge.b):
-                hinge = type(hinge)(hinge.A[keep], hinge.b[keep])
+                hinge = type(hinge)(select_rows(hinge.A, keep), hinge.b[keep])
         equality = _stack([e.linearize(it.trajectory) for e in self.terms.equalities], self.nx)
         t1 = time.perf_counter()
         self.timings["collision_s"] += t1 - t0
@@ -243,14 +234,14 @@ class SCP(Optimizer):
         rows = np.nonzero(cut.A @ candidate.x + cut.b > self.options.constraint_tolerance)[0]
         if not len(rows):
             return None
-        A, b = cut.A[rows], cut.b[rows]
+        A, b = select_rows(cut.A, rows), cut.b[rows]
         b = b - np.maximum(0.0, A @ sub.x0 + b)  # no violation at the iterate that it does not have
         if not np.any(A @ candidate.x + b > self.options.constraint_tolerance):
             # Shifted to hold at the iterate, no row cuts the rejected step off: its hinges are
             # zero there, so the step stays the augmented QP's optimum (the objective only grew
             # elsewhere) and solving it would return the same step.
             return None
-        hinge = type(sub.hinge)(sp.vstack([sub.hinge.A, A], format="csr"), np.concatenate([sub.hinge.b, b]))
+        hinge = type(sub.hinge)(stack_rows([sub.hinge.A, A], self.nx), np.concatenate([sub.hinge.b, b]))
         augmented = ConvexSubproblem(self.H, self.g, sub.rho, sub.x0, hinge, sub.equality, self.G_hard, self.h_hard,
                                      self.lower, self.upper, sub.mu, Hx=self._regularized(sub.rho))
         self.timings["qp_build_s"] += time.perf_counter() - t1
@@ -434,8 +425,9 @@ def _stack(linearizations, nx):
 
     if not linearizations:
         return Linearization(sp.csr_matrix((0, nx)), np.zeros(0))
-    return Linearization(sp.vstack([l.A for l in linearizations], format="csr"),
-                         np.concatenate([l.b for l in linearizations]))
+    if len(linearizations) == 1 and linearizations[0].A.format == "csr":
+        return linearizations[0]
+    return Linearization(stack_rows([l.A for l in linearizations], nx), np.concatenate([l.b for l in linearizations]))
 
 
 def _row(counts, mu, delta, merit, model_impr, true_impr, it, qp_time, note):
