@@ -258,6 +258,7 @@ class CollisionWorld:
         self._body_fcl = [fcl.CollisionObject(_fcl_geometry(b.shape), fcl.Transform()) for b in bodies]
         self._body_link = np.array([b.link_index for b in bodies], dtype=int)
         self._body_origin = np.array([b.origin for b in bodies]).reshape(-1, 4, 4)
+        self._offset_bodies = np.nonzero(~np.all(self._body_origin == np.eye(4), axis=(1, 2)))[0]
         self._body_centre = np.array([b.sphere_center for b in bodies]).reshape(-1, 3)
         self._body_radius = np.array([b.sphere_radius for b in bodies])
         # Obstacles: FCL objects (static) and oriented bounding boxes.
@@ -344,7 +345,11 @@ class CollisionWorld:
 
     def body_poses(self, frames: np.ndarray) -> np.ndarray:
         """World poses (M, B, 4, 4) of every collision body, from link frames (M, L, 4, 4)."""
-        return frames[:, self._body_link] @ self._body_origin
+        poses = frames[:, self._body_link]
+        if len(self._offset_bodies):  # most bodies sit at their link's frame: no product for them
+            k = self._offset_bodies
+            poses[:, k] = poses[:, k] @ self._body_origin[k]
+        return poses
 
     def _sphere_centres(self, poses):
         return (poses[..., :3, :3] @ self._body_centre[:, :, None])[..., 0] + poses[..., :3, 3]
