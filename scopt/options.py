@@ -11,6 +11,8 @@ key=value` on the command line. Each field carries an `OptionSpec` (kind, range,
 
 from __future__ import annotations
 
+import functools
+
 import math
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 
@@ -192,10 +194,16 @@ def option_names() -> list:
 
 def option_spec(name: str) -> OptionSpec:
     """The `OptionSpec` of option `name` (OptionError when there is no such option)."""
-    for f in fields(PlannerOptions):
-        if f.name == name:
-            return f.metadata["spec"]
-    raise OptionError(name, None, "a planner option; valid options: " + ", ".join(option_names()), unknown=True)
+    spec = _specs().get(name)
+    if spec is None:
+        raise OptionError(name, None, "a planner option; valid options: " + ", ".join(option_names()), unknown=True)
+    return spec
+
+
+@functools.lru_cache(maxsize=1)
+def _specs() -> dict:
+    """name -> OptionSpec of every option (a planner run looks them up ~50 times)."""
+    return {f.name: f.metadata["spec"] for f in fields(PlannerOptions)}
 
 
 def option_default(name: str):
