@@ -194,3 +194,30 @@ def test_jacobian_cross_product_is_numpys_bit_for_bit():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(2, 50, 7, 3))
     assert np.array_equal(_cross(a, b), np.cross(a, b))
+
+
+@pytest.mark.parametrize("axis", [(1, 0, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.6, 0.0, 0.8)])
+def test_a_joint_about_a_frame_axis_turns_its_frame_as_the_general_rotation(axis):
+    # Kinematics turns two frame columns for a revolute joint about +-x, +-y or +-z; any other
+    # axis takes the general axis-angle product. Both are the rotation about the axis.
+    from scopt.robot import _axis_angle_transforms, _rotation_plane
+
+    axis = np.asarray(axis, float)
+    plane = _rotation_plane(axis)
+    assert (plane is None) == (np.count_nonzero(axis) > 1)
+    if plane is None:
+        return
+    rng = np.random.default_rng(4)
+    base = np.eye(4)
+    base[:3, :3] = rpy_to_matrix(rng.uniform(-3, 3, 3))
+    base[:3, 3] = rng.normal(size=3)
+    angles = rng.uniform(-3, 3, 20)
+    want = base @ _axis_angle_transforms(axis, angles)
+    a, b, sign = plane
+    got = np.broadcast_to(base, (20, 4, 4)).copy()
+    c, s = np.cos(angles)[:, None], sign * np.sin(angles)[:, None]
+    got[:, :3, a] = c * base[:3, a] + s * base[:3, b]
+    got[:, :3, b] = c * base[:3, b] - s * base[:3, a]
+    np.testing.assert_allclose(got, want, atol=1e-15)
+    # and the world axis is the frame's column along it
+    np.testing.assert_allclose(base[:3, :3] @ axis, sign * base[:3, 3 - a - b], atol=1e-15)
