@@ -8,6 +8,8 @@ Positions are joint values in rad (revolute, continuous) or m (prismatic), order
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -149,7 +151,6 @@ class Robot:
         self._tree_index = {j.name: k for k, j in enumerate(tree)}
         K, n = len(tree), len(self.joint_names)
         self._tree_prismatic = np.array([j.type == "prismatic" for j in tree], bool)
-        self._tree_plane = [_rotation_plane(j.axis) for j in tree]
         self._tree_to_group = np.zeros((K, n))
         self._tree_offset = np.zeros(K)
         for k, j in enumerate(tree):
@@ -241,7 +242,6 @@ class Robot:
         axes = np.zeros((M, K, 3))
         origins = np.zeros((M, K, 3))
         eye = np.eye(4)
-        cos, sin = np.cos(tree_q), np.sin(tree_q)
         for li in range(L):
             pi = self._parent[li]
             j = self._link_joint[li]
@@ -253,23 +253,15 @@ class Robot:
                 frames[:, li] = base
                 continue
             k = self._tree_index[j.name]
-            plane = self._tree_plane[k]
-            # about a frame axis the world axis is that column of the frame (sign * e_k: exact)
-            axes[:, k] = base[:, :3, :3] @ j.axis if plane is None else plane[2] * base[:, :3, 3 - plane[0] - plane[1]]
+            axis_w = base[:, :3, :3] @ j.axis
+            axes[:, k] = axis_w
             origins[:, k] = base[:, :3, 3]
             if j.type == "prismatic":
                 motion = np.broadcast_to(eye, (M, 4, 4)).copy()
                 motion[:, :3, 3] = tree_q[:, k, None] * j.axis
-                frames[:, li] = base @ motion
-            elif plane is not None:  # about a frame axis: only two columns of the rotation turn
-                a, b, sign = plane
-                c, s = cos[:, k, None], sign * sin[:, k, None]
-                out = frames[:, li]
-                out[:] = base
-                out[:, :3, a] = c * base[:, :3, a] + s * base[:, :3, b]
-                out[:, :3, b] = c * base[:, :3, b] - s * base[:, :3, a]
             else:
-                frames[:, li] = base @ _axis_angle_transforms(j.axis, tree_q[:, k])
+                motion = _axis_angle_transforms(j.axis, tree_q[:, k])
+            frames[:, li] = base @ motion
         return Kinematics(self, frames, axes, origins)
 
     def forward_kinematics(self, positions) -> np.ndarray:
@@ -355,33 +347,40 @@ class Robot:
         return f"Robot({self.name!r}, dof={self.dof}, links={len(self.link_names)}, bodies={len(self.collision_bodies)})"
 
 
-def _rotation_plane(axis: np.ndarray) -> tuple | None:
-    """(a, b, sign) when `axis` (3,) is +-x, +-y or +-z: a rotation by t about it turns
-    columns a, b of a frame by (cos t, sign sin t), b following a (x: 1, 2; y: 2, 0; z: 0, 1);
-    None for any other axis."""
-    axis = np.asarray(axis, float)
-    for k in range(3):
-        if abs(abs(axis[k]) - 1.0) < 1e-15 and np.all(axis[np.arange(3) != k] == 0.0):
-            return (k + 1) % 3, (k + 2) % 3, float(np.sign(axis[k]))
-    return None
-
-
 def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rotations about a unit `axis` (3,) by `angles` (M,) rad, as (M, 4, 4) transforms."""
-    x, y, z = axis
+    """Rotations about a unit `axis` (3,) by `angles` (M,) rad, as (M, 4, 4) transforms.
+
+    Entry by entry c + a C or a C -+ b s (c, s: cosine and sine, C = 1 - c; a, b from the axis).
+    A term whose coefficient is +0.0 adds exactly +0.0, so it is left out (a joint about a
+    frame axis needs 5 of the 9 products): the same bits as the full formula, in a third
+    of the time. (Turning two columns of the parent frame instead changes the last bits, and
+    planar scenes then meet FCL's EPA in exact ties it breaks differently from process to
+    process.)"""
+    x, y, z = (float(v) for v in axis)
     c, s = np.cos(angles), np.sin(angles)
     C = 1 - c
     M = len(angles)
     T = np.zeros((M, 4, 4))
-    T[:, 0, 0] = c + x * x * C
-    T[:, 0, 1] = x * y * C - z * s
-    T[:, 0, 2] = x * z * C + y * s
-    T[:, 1, 0] = y * x * C + z * s
-    T[:, 1, 1] = c + y * y * C
-    T[:, 1, 2] = y * z * C - x * s
-    T[:, 2, 0] = z * x * C - y * s
-    T[:, 2, 1] = z * y * C + x * s
-    T[:, 2, 2] = c + z * z * C
+
+    def vanishes(k: float) -> bool:  # +0.0: k C is +0.0 for every C >= 0
+        return k == 0.0 and math.copysign(1.0, k) > 0
+
+    def diagonal(k):
+        return c + 0.0 if vanishes(k) else c + k * C
+
+    def off(a, b, sign):
+        if vanishes(a):
+            if b == 0.0:
+                return None  # +0.0 -+ (+-0.0) is +0.0: the zeros already there
+            return 0.0 + b * s if sign > 0 else 0.0 - b * s
+        return a * C + b * s if sign > 0 else a * C - b * s
+
+    entries = {(0, 0): diagonal(x * x), (0, 1): off(x * y, z, -1), (0, 2): off(x * z, y, 1),
+               (1, 0): off(y * x, z, 1), (1, 1): diagonal(y * y), (1, 2): off(y * z, x, -1),
+               (2, 0): off(z * x, y, -1), (2, 1): off(z * y, x, 1), (2, 2): diagonal(z * z)}
+    for (i, j), value in entries.items():
+        if value is not None:
+            T[:, i, j] = value
     T[:, 3, 3] = 1.0
     return T
 

@@ -196,28 +196,22 @@ def test_jacobian_cross_product_is_numpys_bit_for_bit():
     assert np.array_equal(_cross(a, b), np.cross(a, b))
 
 
-@pytest.mark.parametrize("axis", [(1, 0, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.6, 0.0, 0.8)])
-def test_a_joint_about_a_frame_axis_turns_its_frame_as_the_general_rotation(axis):
-    # Kinematics turns two frame columns for a revolute joint about +-x, +-y or +-z; any other
-    # axis takes the general axis-angle product. Both are the rotation about the axis.
-    from scopt.robot import _axis_angle_transforms, _rotation_plane
 
-    axis = np.asarray(axis, float)
-    plane = _rotation_plane(axis)
-    assert (plane is None) == (np.count_nonzero(axis) > 1)
-    if plane is None:
-        return
-    rng = np.random.default_rng(4)
-    base = np.eye(4)
-    base[:3, :3] = rpy_to_matrix(rng.uniform(-3, 3, 3))
-    base[:3, 3] = rng.normal(size=3)
-    angles = rng.uniform(-3, 3, 20)
-    want = base @ _axis_angle_transforms(axis, angles)
-    a, b, sign = plane
-    got = np.broadcast_to(base, (20, 4, 4)).copy()
-    c, s = np.cos(angles)[:, None], sign * np.sin(angles)[:, None]
-    got[:, :3, a] = c * base[:3, a] + s * base[:3, b]
-    got[:, :3, b] = c * base[:3, b] - s * base[:3, a]
-    np.testing.assert_allclose(got, want, atol=1e-15)
-    # and the world axis is the frame's column along it
-    np.testing.assert_allclose(base[:3, :3] @ axis, sign * base[:3, 3 - a - b], atol=1e-15)
+@pytest.mark.parametrize("axis", [(1, 0, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.6, 0.0, 0.8), (0.48, 0.6, 0.64)])
+def test_axis_angle_transforms_are_the_full_formula_bit_for_bit(axis):
+    # The joint rotations leave out products with a +0.0 coefficient; the result must be the
+    # full Rodrigues formula's, every bit (signed zeros included): planar scenes meet FCL's
+    # EPA in exact ties, and a last-bit change there made plans differ between processes.
+    from scopt.robot import _axis_angle_transforms
+
+    x, y, z = (float(v) for v in np.asarray(axis, float) / np.linalg.norm(axis))
+    angles = np.concatenate([np.random.default_rng(2).uniform(-7, 7, 200), [0.0, -0.0, np.pi, -np.pi, np.pi / 2]])
+    c, s = np.cos(angles), np.sin(angles)
+    C = 1 - c
+    want = np.zeros((len(angles), 4, 4))
+    want[:, 0, 0], want[:, 0, 1], want[:, 0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
+    want[:, 1, 0], want[:, 1, 1], want[:, 1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
+    want[:, 2, 0], want[:, 2, 1], want[:, 2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
+    want[:, 3, 3] = 1.0
+    got = _axis_angle_transforms(np.array([x, y, z]), angles)
+    assert got.tobytes() == want.tobytes()
