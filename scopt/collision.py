@@ -11,7 +11,6 @@ body, an oriented box around each obstacle) can be within the query distance.
 from __future__ import annotations
 
 import math
-
 import weakref
 from dataclasses import dataclass, field
 
@@ -164,6 +163,11 @@ class Obstacle:
         return Obstacle(name, shape, pose_matrix(position, quaternion_xyzw))
 
 
+#: a ContactSet's array fields, in its constructor's order
+_CONTACT_FIELDS = ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal", "alpha",
+                   "point_next")
+
+
 @dataclass
 class ContactSet:
     """Pairs reported by a distance query, one row each (P rows).
@@ -212,10 +216,6 @@ class ContactSet:
         return ContactSet(self.config[mask], self.body[mask], self.other_body[mask], self.obstacle[mask],
                           self.distance[mask], self.point[mask], self.other_point[mask], self.normal[mask],
                           self.alpha[mask], self.point_next[mask], self.swept)
-
-
-_CONTACT_FIELDS = ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal", "alpha",
-                   "point_next")
 
 
 class CollisionWorld:
@@ -575,7 +575,7 @@ class CollisionWorld:
         `_GAP_BLOCK` consecutive states: the sphere about a block's middle state grown by the
         farthest a centre strays from it within the block holds every state's sphere, so its
         gap is a lower bound for all of them, and only the block pairs under the query are
-        checked state by state (bit for bit the same gaps)."""
+        checked state by state (the same gap formula, pair by pair)."""
         M, B = centres.shape[:2]
         O = len(self.obstacles)
         if M < 4 * _GAP_BLOCK or self._clusters is not None:

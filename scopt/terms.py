@@ -599,18 +599,18 @@ class CollisionPenalty(HingePenalty):
         fixed endpoints' rows (the start, and the goal unless it is free) come from the
         first query's answer, which every later query would repeat."""
         world, N1 = self.world, len(frames)
-        ends = [0] if self.free_goal else [0, N1 - 1]
         if N1 < 4:
             return world.distances_from_frames(frames, query, True, self.self_collision, near)
+        ends = [0] if self.free_goal else [0, N1 - 1]  # the waypoints no step moves
         key = (N1, query, near)
         if self._ends is None or self._ends[0] != key:
             self._ends = (key, world.distances_from_frames(frames[ends], query, True, self.self_collision, near))
         fixed = self._ends[1]
-        moving = world.distances_from_frames(frames[1:ends[-1] if len(ends) == 2 else N1], query, True,
+        moving = world.distances_from_frames(frames[1:N1 if self.free_goal else N1 - 1], query, True,
                                              self.self_collision, near)
         moving.config = moving.config + 1
         parts = [fixed.select(fixed.config == 0), moving]
-        if len(ends) == 2:
+        if not self.free_goal:
             goal = fixed.select(fixed.config == 1)
             goal.config = np.full(len(goal), N1 - 1)
             parts.append(goal)
