@@ -278,3 +278,22 @@ def test_a_valid_path_inside_the_safety_margin_gets_a_warning(tmp_path):
     assert notes["margin_shortfall_m"] == pytest.approx(0.01 - report.min_distance)
     assert "inside the safety margin" in notes["warnings"][0]
     assert "margin_shortfall_m" not in _report_notes(report, safety_margin=report.min_distance / 2)
+
+
+def test_plans_are_the_same_bytes_in_fresh_processes():
+    # Determinism across processes, not only within one: memory layout differs from process
+    # to process, and a computation whose result depends on it (FCL's EPA breaking exact
+    # ties on a planar scene did, after a kinematics change) makes plans differ run to run.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "PYTHONPATH": str(Path(scopt.__file__).resolve().parents[1])}  # this scopt
+    script = ("import hashlib, warnings, scopt; warnings.simplefilter('ignore'); "
+              f"r = scopt.plan(scopt.load_scene({str(SCENES / 'planar2r_links.yaml')!r})); "
+              "print(hashlib.sha1(r.positions.tobytes()).hexdigest(), r.success)")
+    outputs = {subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
+                              env=env).stdout for _ in range(5)}
+    assert len(outputs) == 1, outputs
+    assert outputs.pop().split()[1] == "True"
