@@ -357,7 +357,7 @@ class CloudQueries:
         if not world or not self.groups:
             return base
         cloud = self._nearest(self.world.body_poses(frames), query_distance)
-        return _concat(base, cloud) if len(cloud) else base if len(base) else ContactSet.empty(False)
+        return ContactSet.concatenate([base, cloud])
 
     def static_distances(self, poses, query_distance) -> dict:
         """{pair name: distance} of the static bodies (posed by `poses` (B, 4, 4)) within
@@ -453,7 +453,7 @@ class CloudQueries:
         if poses.shape[0] < 2 or not self.groups:
             return base
         cloud = self._nearest_swept(poses, query_distance, discrete)
-        return _concat(base, cloud) if len(cloud) else base
+        return ContactSet.concatenate([base, cloud], swept=True)
 
     def _nearest_swept(self, poses, query_distance, discrete):
         """The nearest box of each cloud to each checked body's swept hull on each
@@ -698,15 +698,3 @@ def _least(key, value) -> np.ndarray:
     first = np.r_[True, key[order][1:] != key[order][:-1]]
     mask[order[first]] = True
     return mask
-
-
-def _concat(a, b):
-    """Two ContactSets of the same kind, one after the other."""
-
-    if not len(a):
-        return b
-    if not len(b):
-        return a
-    return ContactSet(*(np.concatenate([getattr(a, f), getattr(b, f)]) for f in
-                        ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal",
-                         "alpha", "point_next")), a.swept)

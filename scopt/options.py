@@ -12,7 +12,6 @@ key=value` on the command line. Each field carries an `OptionSpec` (kind, range,
 from __future__ import annotations
 
 import functools
-
 import math
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 

@@ -9,7 +9,6 @@ Positions are joint values in rad (revolute, continuous) or m (prismatic), order
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -352,8 +351,8 @@ def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 
     Entry by entry c + a C or a C -+ b s (c, s: cosine and sine, C = 1 - c; a, b from the axis).
     A term whose coefficient is +0.0 adds exactly +0.0, so it is left out (a joint about a
-    frame axis needs 5 of the 9 products): the same bits as the full formula, in a third
-    of the time. (Turning two columns of the parent frame instead changes the last bits, and
+    frame axis needs 5 of the 9 products): the same bits as the full formula, 0.7 of the
+    time. (Turning two columns of the parent frame instead changes the last bits, and
     planar scenes then meet FCL's EPA in exact ties it breaks differently from process to
     process.)"""
     x, y, z = (float(v) for v in axis)

@@ -477,16 +477,6 @@ class EndpointClearance:
                 asked = max(asked, min(bulge[i], self._bulge_limit(clearance, ramp)))
             req[i] = min(req[i], asked)
         return req
-        for i, key in enumerate(self._keys(contacts)):
-            for clearance, steps in ((self.at_endpoint[0].get(key), position[i]),
-                                     (self.at_endpoint[1].get(key), self.segments - position[i])):
-                if clearance is not None:  # a segment (k + 0.5) asks what its nearer end asks
-                    ramp = self.margin * np.floor(steps) / self.ramp
-                    asked = max(0.0, clearance) * 0.5 + ramp
-                    if bulge is not None:
-                        asked = max(asked, min(bulge[i], 0.9 * max(0.0, clearance) + ramp))
-                    req[i] = min(req[i], asked)
-        return req
 
 
 def distance_gradients(kinematics, config_rows, contacts, link_of) -> np.ndarray:
@@ -754,16 +744,15 @@ class CollisionPenalty(HingePenalty):
         `waypoint` (P,) and `next_grads` at `next_waypoint` (or nothing: None): a waypoint's
         block is kept when it is free (the endpoints are not variables)."""
         n, last = self.dof, self._last_free(N1)
-        P = len(waypoint)
-        cols = (waypoint[:, None] - 1) * n + np.arange(n)[None, :]
-        inside = np.repeat(((waypoint >= 1) & (waypoint <= last))[:, None], n, axis=1)
-        if next_waypoint is None:
-            pad = np.zeros((P, n))
-            return (np.hstack([grads, pad]), np.hstack([cols, pad.astype(np.int64)]),
-                    np.hstack([inside, np.zeros((P, n), dtype=bool)]))
-        cols_next = (next_waypoint[:, None] - 1) * n + np.arange(n)[None, :]
-        inside_next = np.repeat(((next_waypoint >= 1) & (next_waypoint <= last))[:, None], n, axis=1)
-        return np.hstack([grads, next_grads]), np.hstack([cols, cols_next]), np.hstack([inside, inside_next])
+
+        def block(w, g):  # one waypoint's n columns, kept when that waypoint is free
+            inside = np.repeat(((w >= 1) & (w <= last))[:, None], n, axis=1)
+            return g, (w[:, None] - 1) * n + np.arange(n)[None, :], inside
+
+        first = block(waypoint, grads)
+        second = (block(next_waypoint, next_grads) if next_waypoint is not None else
+                  (np.zeros_like(first[0]), np.zeros_like(first[1]), np.zeros_like(first[2])))
+        return tuple(np.hstack(pair) for pair in zip(first, second))
 
 
 # --------------------------------------------------------------------------- pose goal
