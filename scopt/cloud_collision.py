@@ -66,6 +66,13 @@ SUBCLUSTER_CELL = 0.05
 SUBSET_BAND = 0.03
 #: hulls of at most this many points go to FCL whole
 SUBSET_MIN = 40
+#: m: smallest cell of a cloud's clearance grid (`_Group.clearance`), which holds at most
+#: CLEARANCE_CELLS cells (coarser cells for larger clouds)
+CLEARANCE_CELL = 0.02
+CLEARANCE_CELLS = 1_000_000
+#: m: how far a convex body may reach past the plane through its FCL witness, normal to the
+#: witness pair (GJK's tolerance, and more): subtracted from `_search`'s plane bounds
+PLANE_SLACK = 1e-5
 
 
 def _dop_axes() -> np.ndarray:
@@ -110,6 +117,7 @@ class _Group:
         self.cluster_lo = np.minimum.reduceat(self.lo[self.members], self.starts[:-1], axis=0)
         self.cluster_hi = np.maximum.reduceat(self.hi[self.members], self.starts[:-1], axis=0)
         self.all_lo, self.all_hi = self.lo.min(axis=0), self.hi.max(axis=0)
+        self._clearance_grid()
         # coordinate-major copies: numpy's loops are slow on a last axis of 3
         self.lo_t, self.hi_t = np.ascontiguousarray(self.lo.T), np.ascontiguousarray(self.hi.T)
         self.cluster_lo_t, self.cluster_hi_t = np.ascontiguousarray(self.cluster_lo.T), np.ascontiguousarray(self.cluster_hi.T)
@@ -134,12 +142,40 @@ class _Group:
         self.static_checked[static[:, 0], np.searchsorted(idx, static[:, 1])] = True
         self.static_bodies = np.nonzero(self.static_checked.any(axis=1))[0]
 
+    def _clearance_grid(self):
+        """A coarse grid over the boxes' extent whose cells hold a lower bound (m) on the distance
+        from any point of the cell to any box: `clearance`."""
+        from scipy.ndimage import distance_transform_edt
+
+        extent = self.all_hi - self.all_lo
+        cell = max(CLEARANCE_CELL, float(np.cbrt(np.prod(extent + CLEARANCE_CELL) / CLEARANCE_CELLS)))
+        shape = np.maximum(np.ceil(extent / cell).astype(np.int64), 1)
+        occupied = np.zeros(shape, bool)
+        first = np.clip(np.floor((self.lo - self.all_lo) / cell).astype(np.int64), 0, shape - 1)
+        last = np.clip(np.ceil((self.hi - self.all_lo) / cell).astype(np.int64), first + 1, shape)
+        for (a, b, c), (d, e, f) in zip(first.tolist(), last.tolist()):
+            occupied[a:d, b:e, c:f] = True
+        # A point x in cell i and a box point y in (occupied) cell j: |x - y| >= |c_i - c_j| - sqrt(3) cell.
+        self.grid_cell, self.grid_shape = cell, shape
+        self.grid_bound = ((distance_transform_edt(~occupied) - np.sqrt(3.0)) * cell - 1e-6).astype(np.float32)
+
+    def clearance(self, points) -> np.ndarray:
+        """Lower bounds (Q,) on the distance (m) from points (Q, 3), local frame, to the
+        nearest box: from the clearance grid (-inf outside it)."""
+        cell = np.floor((points - self.all_lo) / self.grid_cell).astype(np.int64)
+        inside = np.all((cell >= 0) & (cell < self.grid_shape), axis=1)
+        out = np.full(len(points), -np.inf)
+        c = cell[inside]
+        out[inside] = self.grid_bound[c[:, 0], c[:, 1], c[:, 2]]
+        return out
+
     def candidates(self, centres, radius, limit):
         """Boxes that may lie within `limit` (m) of balls (centres (Q, 3) local, radii (Q,)):
         (query row (C,), box (C,), lower bound on the ball-box distance (C,))."""
         reach2 = (radius + limit) ** 2
         out = np.maximum(self.all_lo - centres, 0.0) + np.maximum(centres - self.all_hi, 0.0)
         near = np.nonzero(np.einsum("qi,qi->q", out, out) < reach2)[0]  # the whole cloud's box first
+        near = near[self.clearance(centres[near]) < radius[near] + limit]  # then the clearance grid
         if not len(near):
             return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
         gap2 = np.zeros((len(near), len(self.cluster_lo)))  # (Q', clusters), axis by axis (numpy is slow on a last axis of 3)
@@ -301,7 +337,25 @@ class CloudQueries:
         return np.maximum(a, b), np.where(outside > 0, outside, -np.maximum(depth, 0.0))
 
     @staticmethod
-    def _search(key, bound, exact, first=None, limit=np.inf):
+    def _plane_bounds(grp, k):
+        """`_search`'s plane bounds for candidate boxes k (C,) of a group: for a separated
+        answer with body witness pa and box witness pb (world frame), the gap of each box
+        idx below the plane through pa normal to n = (pa - pb) / |pa - pb|: n . pa minus
+        the box's support along n. The convex body lies on the far side of that plane."""
+
+        def plane(idx, pa, pb):
+            n = pa - pb
+            length = float(np.sqrt(n @ n))
+            if length < 1e-9:
+                return np.full(len(idx), -np.inf)
+            n = (n / length) @ grp.R  # in the cloud's frame
+            kk = k[idx]
+            return float(n @ (pa @ grp.R)) - PLANE_SLACK - (grp.centre[kk] @ n + grp.half[kk] @ np.abs(n))
+
+        return plane
+
+    @staticmethod
+    def _search(key, bound, exact, first=None, limit=np.inf, plane=None):
         """Branch and bound over candidates grouped by `key` (C,) with lower bounds `bound`
         (C,) on their distances: `exact(i)` -> (distance, ...) of candidate i. Per key, the
         candidates are measured lowest bound first while a bound is below the best distance d
@@ -310,7 +364,14 @@ class CloudQueries:
         distance), below the distance (limit - NEAREST_TOLERANCE) / (1 + NEAREST_RELATIVE)
         whose answer could reach the limit (so that every key nearer than that is reported:
         one left out is within the tolerance of the limit); candidates marked
-        `first` (C,) bool go before the others of their key. Returns {key: (distance, i, result)}, each key's nearest."""
+        `first` (C,) bool go before the others of their key. Returns {key: (distance, i, result)}, each key's nearest.
+
+        `plane(idx, pa, pb)`: lower bounds on the distances of candidates idx from the plane
+        through a separated answer's body witness pa normal to pb -> pa (the convex body
+        lies beyond it); each separated answer that improves a key raises its remaining
+        candidates' bounds by it, and a candidate whose own bound no longer qualifies is
+        passed over. Boxes on the far side of that plane (the rest of a sensed surface
+        behind the nearest box) need no FCL call."""
         if not len(key):
             return {}
         priority = first
@@ -339,11 +400,23 @@ class CloudQueries:
                 below = lb < np.where(np.isinf(b), np.inf, b - NEAREST_TOLERANCE - NEAREST_RELATIVE * np.abs(b))
             active = active[below | ((b > 0) & (lb <= 0)) | ((b >= limit) & (lb < reach))]
             for a in active.tolist():
-                i = int(order[ptr[a]])
+                j = int(ptr[a])
+                d = best[a]
+                if plane is not None and d < np.inf:  # the candidate's own bound, raised by a plane
+                    lb = bound[j]
+                    if not (lb < d - NEAREST_TOLERANCE - NEAREST_RELATIVE * abs(d) or (d > 0 and lb <= 0)
+                            or (d >= limit and lb < reach)):
+                        continue
+                i = int(order[j])
                 result = exact(i)
-                if result[0] < best[a]:
+                if result[0] < d:
                     best[a] = result[0]
-                    found[int(key[ptr[a]])] = (result[0], i, result)
+                    found[int(key[j])] = (result[0], i, result)
+                    j1 = ends[a]
+                    if plane is not None and result[0] > 0 and j + 1 < j1 and result[1] is not None:
+                        raised = np.maximum(bound[j + 1:j1], plane(order[j + 1:j1], result[1], result[2]))
+                        bound[j + 1:j1] = raised
+                        rest[j + 1:j1] = np.minimum.accumulate(raised[::-1])[::-1]
             ptr[active] += 1
         return found
 
@@ -427,7 +500,9 @@ class CloudQueries:
                 d = fcl.distance(obj, W._obs_fcl[oi], _REQUEST, result)
                 return d, np.array(result.nearest_points[0]), np.array(result.nearest_points[1]), None
 
-            for d, i, (_, pa, pb, n) in self._search(key, bound, exact, _least(key, upper), query_distance).values():
+            plane = self._plane_bounds(grp, k)
+            for d, i, (_, pa, pb, n) in self._search(key, bound, exact, _least(key, upper), query_distance,
+                                                     plane).values():
                 if d < query_distance:
                     rows.append((int(m[i]), int(b[i]), int(o[i]), d, pa, pb, n,
                                  centres[m[i], b[i]] - W._obs_pose[o[i], :3, 3]))
@@ -544,7 +619,8 @@ class CloudQueries:
                         return found
                 return self._swept_exact(grp, hulls, poses, si, bi, oi, int(k[i]), centres)
 
-            for d, i, (_, pa, pb, n, split) in self._search(key, bound, exact, first, query_distance).values():
+            plane = self._plane_bounds(grp, k)
+            for d, i, (_, pa, pb, n, split) in self._search(key, bound, exact, first, query_distance, plane).values():
                 if d >= query_distance:
                     continue
                 alpha, w0, w1 = split()

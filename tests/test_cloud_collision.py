@@ -297,3 +297,46 @@ def test_candidates_are_every_box_within_reach_in_query_cluster_box_order(worlds
     np.testing.assert_array_equal(q, want_q[order])
     np.testing.assert_array_equal(k, want_k[order])
     np.testing.assert_allclose(gap, every[want_q[order], want_k[order]], atol=1e-12)
+
+
+def test_clearance_grid_never_exceeds_the_distance_to_the_nearest_box(worlds):
+    world, _ = worlds
+    grp = world._cloud.groups[0]
+    rng = np.random.default_rng(7)
+    points = rng.uniform(grp.all_lo - 0.1, grp.all_hi + 0.1, (4000, 3))  # the cloud's frame
+    gap = np.maximum(grp.lo[None] - points[:, None], 0.0) + np.maximum(points[:, None] - grp.hi[None], 0.0)
+    true = np.sqrt((gap ** 2).sum(axis=2)).min(axis=1)  # 0 inside a box
+    bound = grp.clearance(points)
+    assert np.all(bound <= true + 1e-9)
+    inside = np.isfinite(bound)
+    assert inside.sum() > 1000 and np.mean(bound[inside] > true[inside] - 0.05) > 0.8  # and not useless
+
+
+def test_witness_plane_bounds_never_exceed_a_box_distance(worlds, panda):
+    # The plane through a separated answer's body witness, normal to the witness pair, has
+    # the convex body on its far side: a box's gap below it is a lower bound on its distance.
+    import fcl
+
+    world, every_box = worlds
+    grp = world._cloud.groups[0]
+    plane = world._cloud._plane_bounds(grp, np.arange(len(grp.index)))
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    checked = useful = 0
+    for q in configurations(20, 8, spread=0.4):
+        poses = world.body_poses(panda.kinematics(q[None]).frames)[0]
+        for b in grp.bodies.tolist():
+            body = every_box._body_fcl[b]
+            body.setRotation(poses[b, :3, :3])
+            body.setTranslation(poses[b, :3, 3])
+            d = np.array([fcl.distance(body, every_box._obs_fcl[o], request, r := fcl.DistanceResult())
+                          for o in grp.index.tolist()])
+            k = int(np.argmin(d))
+            if d[k] <= 0.002 or d[k] > 0.1:
+                continue
+            result = fcl.DistanceResult()
+            fcl.distance(body, every_box._obs_fcl[grp.index[k]], request, result)
+            lower = plane(np.arange(len(d)), np.array(result.nearest_points[0]), np.array(result.nearest_points[1]))
+            assert np.all(lower <= d + 1e-6)
+            checked += 1
+            useful += int(np.mean(lower > d[k] - 0.002) > 0.5)  # most of the cloud lies behind the plane
+    assert checked >= 10 and useful >= checked // 2
