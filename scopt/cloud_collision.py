@@ -234,6 +234,12 @@ class CloudQueries:
         bodies = world.robot.collision_bodies
         self.sphere = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
         self.nearest_calls = 0  # exact calls made by the cloud queries (also counted in world.exact_calls)
+        # The points that attain a body's DOP extents, every body's in one table: a polytope's
+        # hull vertices (its frame), a sphere's -r a and +r a for the 13 axes a (the cloud's).
+        blocks = [np.concatenate([-b.shape.radius * _AXES, b.shape.radius * _AXES]) if sphere else model
+                  for b, model, sphere in zip(bodies, world._hull_models, self.sphere)]
+        self._extreme_first = np.cumsum([0] + [len(x) for x in blocks])[:-1]
+        self._extreme_points = np.concatenate(blocks) if blocks else np.zeros((0, 3))
         self._dop_cache = (None, None)
 
     # ----------------------------------------------------------------- helpers
@@ -264,16 +270,17 @@ class CloudQueries:
         return self._from_base(out)
 
     def _dop(self, grp, poses, m, b):
-        """The 26-DOP of body b[i] at waypoint m[i] in the group's frame: (low, high) (I, 13)
-        and the body points attaining them, (I, 13, 3) each, cloud frame. Computed only for
-        the (waypoint, body) pairs asked for (those with candidate boxes), and kept for the
-        next query of the same poses (the swept query follows the discrete one)."""
+        """The 26-DOP of body b[i] at waypoint m[i] in the group's frame: (low, high) (I, 13),
+        and `_Extremes`: which body points attain them. Computed only for the (waypoint,
+        body) pairs asked for (those with candidate boxes), and kept for the next query of the
+        same poses (the swept query follows the discrete one)."""
         key = (id(grp), poses.shape, poses.tobytes())
         if self._dop_cache[0] != key:
             M, B = poses.shape[:2]
             self._dop_cache = (key, (np.zeros((M, B), bool), np.zeros((M, B, 13)), np.zeros((M, B, 13)),
-                                     np.zeros((M, B, 13, 3)), np.zeros((M, B, 13, 3))))
-        done, low, high, at_low, at_high = self._dop_cache[1]
+                                     np.zeros((M, B, 13), np.int64), np.zeros((M, B, 13), np.int64),
+                                     np.zeros((M, B, 3, 3)), np.zeros((M, B, 3))))
+        done, low, high, i_low, i_high, rotation, translation = self._dop_cache[1]
         missing = ~done[m, b]
         if missing.any():
             B = poses.shape[1]
@@ -281,32 +288,34 @@ class CloudQueries:
             pm, pb = pair // B, pair % B
             for body in np.unique(pb).tolist():
                 rows = pm[pb == body]
-                low[rows, body], high[rows, body], at_low[rows, body], at_high[rows, body] = \
-                    self._body_dop(grp, poses[rows, body], body)
+                (low[rows, body], high[rows, body], i_low[rows, body], i_high[rows, body], rotation[rows, body],
+                 translation[rows, body]) = self._body_dop(grp, poses[rows, body], body)
             done[pm, pb] = True
-        return low[m, b], high[m, b], at_low[m, b], at_high[m, b]
+        rows = np.broadcast_to(np.arange(len(m))[:, None], (len(m), 13))
+        return low[m, b], high[m, b], _Extremes(i_low[m, b], i_high[m, b], rows, rows, rotation[m, b],
+                                                translation[m, b], self._extreme_points)
 
     def _body_dop(self, grp, T, body):
-        """(low, high) (I, 13) of one body at poses T (I, 4, 4) along the group's DOP axes, and
-        the body points attaining them (I, 13, 3) in the cloud's frame."""
+        """(low, high) (I, 13) of one body at poses T (I, 4, 4) along the group's DOP axes, the
+        rows of `_extreme_points` attaining them (I, 13) each, and the map of those points to
+        the cloud's frame (rotation (I, 3, 3), translation (I, 3)). The points are made only
+        for the candidates that need them (`_separation`): most pairs never do."""
         W = self.world
         A = _AXES @ grp.R.T  # (13, 3): the axes in the world frame, as rows
-        if self.sphere[body]:
+        first = self._extreme_first[body]
+        if self.sphere[body]:  # its extreme points along the axes: the centre -+ r a, cloud frame
             c = T[:, :3, :3] @ W.robot.collision_bodies[body].sphere_center + T[:, :3, 3]
             r = W.robot.collision_bodies[body].shape.radius
             along = c @ A.T
-            cl = (c @ grp.R)[:, None]
-            return along - r, along + r, cl - r * _AXES, cl + r * _AXES
+            rows = np.broadcast_to(first + np.arange(13), along.shape)
+            return (along - r, along + r, rows, rows + 13, np.broadcast_to(np.eye(3), (len(T), 3, 3)),
+                    c @ grp.R)
         offset = T[:, :3, 3] @ A.T  # (I, 13)
         V = W._hull_models[body]
         h = (A @ T[:, :3, :3]) @ V.T  # (I, 13, V): the axes in the body's frame, against its vertices
         i_low, i_high = h.argmin(axis=2), h.argmax(axis=2)
-        low = np.take_along_axis(h, i_low[..., None], 2)[..., 0] + offset
-        high = np.take_along_axis(h, i_high[..., None], 2)[..., 0] + offset
         to_local = np.einsum("ji,mjk->mik", grp.R, T[:, :3, :3])  # R_g^T R_body
-        t_local = (T[:, :3, 3] @ grp.R)[:, None]
-        return (low, high, np.einsum("mik,mjk->mji", to_local, V[i_low]) + t_local,
-                np.einsum("mik,mjk->mji", to_local, V[i_high]) + t_local)
+        return h.min(axis=2) + offset, h.max(axis=2) + offset, i_low + first, i_high + first, to_local, T[:, :3, 3] @ grp.R
 
     @staticmethod
     def _box_gap(low, high, grp, k, u) -> np.ndarray:
@@ -319,9 +328,9 @@ class CloudQueries:
         return above.max(axis=1)
 
     @staticmethod
-    def _separation(low, high, at_low, at_high, grp, k, u):
+    def _separation(low, high, at, grp, k, u):
         """Bounds (C,) on the signed distance between convex body u[i] of DOP (low, high)
-        (U, 13), attained at body points at_low, at_high (U, 13, 3), and box k[i]. Lower: the
+        (U, 13), attained at the body points `at` (`_Extremes`), and box k[i]. Lower: the
         largest gap along the axes (negative: the smallest overlap). Upper: the distance to
         the box of the body point attaining that axis's extent (the body holds it), or minus
         its depth inside."""
@@ -329,7 +338,7 @@ class CloudQueries:
         j_above, j_below = above.argmax(axis=1), below.argmax(axis=1)
         r = np.arange(len(k))
         a, b = above[r, j_above], below[r, j_below]
-        point = np.where((a >= b)[:, None], at_low[u, j_above], at_high[u, j_below])  # (C, 3)
+        point = at.point(u, np.where(a >= b, j_above, j_below), a >= b)  # (C, 3)
         lo, hi = grp.lo[k], grp.hi[k]
         out = np.maximum(lo - point, 0.0) + np.maximum(point - hi, 0.0)
         outside = np.sqrt(np.einsum("ci,ci->c", out, out))
@@ -467,11 +476,11 @@ class CloudQueries:
             # The DOP once per (waypoint, body) with candidates; its bounding box first.
             keys, u = np.unique(m * B + b, return_inverse=True)
             u = u.reshape(-1)
-            low, high, at_low, at_high = self._dop(grp, poses, keys // B, keys % B)
+            low, high, at = self._dop(grp, poses, keys // B, keys % B)
             bound = np.maximum(sphere_gap, self._box_gap(low, high, grp, k, u))
             near = bound < query_distance
             m, b, k, bound, u = m[near], b[near], k[near], bound[near], u[near]
-            separation, upper = self._separation(low, high, at_low, at_high, grp, k, u)
+            separation, upper = self._separation(low, high, at, grp, k, u)
             bound = np.maximum(bound, separation)
             keep = bound < query_distance
             m, b, k, bound, upper = m[keep], b[keep], k[keep], bound[keep], upper[keep]
@@ -579,15 +588,14 @@ class CloudQueries:
             keys, u = np.unique(s * B + b, return_inverse=True)
             u = u.reshape(-1)
             ks, kb = keys // B, keys % B
-            low0, high0, at_low0, at_high0 = self._dop(grp, poses, ks, kb)
-            low1, high1, at_low1, at_high1 = self._dop(grp, poses, ks + 1, kb)
+            low0, high0, at0 = self._dop(grp, poses, ks, kb)
+            low1, high1, at1 = self._dop(grp, poses, ks + 1, kb)
             h_low, h_high = np.minimum(low0, low1), np.maximum(high0, high1)
             bound = np.maximum(np.maximum(sphere_gap, lower), self._box_gap(h_low, h_high, grp, k, u))
             near = bound < query_distance
             s, b, k, bound, u = s[near], b[near], k[near], bound[near], u[near]
-            at_low = np.where((low0 <= low1)[..., None], at_low0, at_low1)
-            at_high = np.where((high0 >= high1)[..., None], at_high0, at_high1)
-            separation, upper = self._separation(h_low, h_high, at_low, at_high, grp, k, u)
+            separation, upper = self._separation(h_low, h_high, _Extremes.either(at0, at1, low0 <= low1, high0 >= high1),
+                                                 grp, k, u)
             bound = np.maximum(bound, separation)
             keep = bound < query_distance
             s, b, k, bound, upper = s[keep], b[keep], k[keep], bound[keep], upper[keep]
@@ -746,6 +754,42 @@ class CloudQueries:
         pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
+
+
+class _Extremes:
+    """Which body points attain the DOP extents of U (waypoint, body) pairs, made into points
+    only where asked: along axis j the low extent of pair u is attained at table point
+    low_row[u, j] (of `points`) mapped by rotation[pose_low[u, j]], translation[pose_low[u, j]]
+    into the cloud's frame; likewise the high extent. (A swept hull's pose rows pick either end.)"""
+
+    def __init__(self, low_row, high_row, pose_low, pose_high, rotation, translation, points):
+        self.low_row, self.high_row, self.pose_low, self.pose_high = low_row, high_row, pose_low, pose_high
+        self.rotation, self.translation, self.points = rotation, translation, points
+
+    def point(self, u, j, low) -> np.ndarray:
+        """The points (C, 3), cloud frame, attaining the low (where `low`) or high extent of
+        pair u[i] along axis j[i]."""
+        row = np.where(low, self.low_row[u, j], self.high_row[u, j])
+        pose = np.where(low, self.pose_low[u, j], self.pose_high[u, j])
+        return np.einsum("cik,ck->ci", self.rotation[pose], self.points[row]) + self.translation[pose]
+
+    def all(self, low: bool) -> np.ndarray:
+        """Every pair's points (U, 13, 3) attaining its low (or high) extents."""
+        U = len(self.low_row)
+        u, j = np.repeat(np.arange(U), 13), np.tile(np.arange(13), U)
+        return self.point(u, j, np.full(len(u), low)).reshape(U, 13, 3)
+
+    @staticmethod
+    def either(first: "_Extremes", second: "_Extremes", low_first, high_first) -> "_Extremes":
+        """The extremes of the union of two bodies' DOPs (the two ends of a swept segment): per
+        pair and axis, the first's where `low_first` / `high_first` (U, 13), else the second's."""
+        U = len(first.low_row)
+        return _Extremes(np.where(low_first, first.low_row, second.low_row),
+                         np.where(high_first, first.high_row, second.high_row),
+                         np.where(low_first, first.pose_low, second.pose_low + U),
+                         np.where(high_first, first.pose_high, second.pose_high + U),
+                         np.concatenate([first.rotation, second.rotation]),
+                         np.concatenate([first.translation, second.translation]), first.points)
 
 
 def _expand(rows: np.ndarray, begin: np.ndarray, end: np.ndarray) -> tuple:

@@ -232,11 +232,13 @@ def test_dop_of_the_asked_pairs_bounds_each_body_exactly(worlds, panda):
     world, _ = worlds
     queries, grp, poses, m, b = posed_polytopes(world, panda, configurations(5, 7))
     half = len(m) // 2  # asked in two parts, then all at once: the second call reuses the first's
-    first = queries._dop(grp, poses, m[:half], b[:half])
-    second = queries._dop(grp, poses, m[half:], b[half:])
+    def asked(m, b):
+        low, high, at = queries._dop(grp, poses, m, b)
+        return low, high, at.all(True), at.all(False)
+
+    first, second = asked(m[:half], b[:half]), asked(m[half:], b[half:])
     low, high, at_low, at_high = (np.concatenate([u, v]) for u, v in zip(first, second))
-    again = queries._dop(grp, poses, m, b)
-    for mine, whole in zip((low, high, at_low, at_high), again):
+    for mine, whole in zip((low, high, at_low, at_high), asked(m, b)):
         np.testing.assert_array_equal(mine, whole)
     axes = cloud_collision._AXES
     for i, (mi, bi) in enumerate(zip(m.tolist(), b.tolist())):
@@ -257,12 +259,12 @@ def test_box_gap_prefilter_never_exceeds_the_dop_bound_nor_the_true_distance(wor
 
     world, _ = worlds
     queries, grp, poses, m, b = posed_polytopes(world, panda, configurations(4, 11))
-    low, high, at_low, at_high = queries._dop(grp, poses, m, b)
+    low, high, at = queries._dop(grp, poses, m, b)
     rng = np.random.default_rng(4)
     u = np.repeat(np.arange(len(m)), 6)
     k = rng.integers(0, len(grp.index), len(u))
     gap = queries._box_gap(low, high, grp, k, u)
-    lower, upper = queries._separation(low, high, at_low, at_high, grp, k, u)
+    lower, upper = queries._separation(low, high, at, grp, k, u)
     assert np.all(gap <= lower) and np.all(lower <= upper)
     request, checked = fcl.DistanceRequest(enable_signed_distance=True), 0
     for i in range(0, len(u), 7):
@@ -340,3 +342,24 @@ def test_witness_plane_bounds_never_exceed_a_box_distance(worlds, panda):
             checked += 1
             useful += int(np.mean(lower > d[k] - 0.002) > 0.5)  # most of the cloud lies behind the plane
     assert checked >= 10 and useful >= checked // 2
+
+
+def test_dop_of_a_sphere_body_is_its_centre_plus_minus_its_radius(tmp_path):
+    from test_point_cloud import gantry
+
+    robot = gantry(tmp_path, '<sphere radius="0.05"/>')
+    cloud = PointCloud(box_surface_points((0.2, 0.2, 0.2), np.zeros(3), 0.01), 0.02, "sensed")
+    world = CollisionWorld(robot, [cloud])
+    queries, grp = world._cloud, world._cloud.groups[0]
+    q = np.random.default_rng(5).uniform(-0.3, 0.3, (4, robot.dof))
+    frames = robot.kinematics(q).frames
+    poses = world.body_poses(frames)
+    b = int(np.nonzero(queries.sphere)[0][0])
+    low, high, at = queries._dop(grp, poses, np.arange(4), np.full(4, b))
+    body = robot.collision_bodies[b]
+    centre = (np.einsum("mij,j->mi", poses[:, b, :3, :3], body.sphere_center) + poses[:, b, :3, 3]) @ grp.R
+    along = centre @ cloud_collision._AXES.T
+    np.testing.assert_allclose(low, along - 0.05, atol=1e-12)
+    np.testing.assert_allclose(high, along + 0.05, atol=1e-12)
+    np.testing.assert_allclose(at.all(True), centre[:, None] - 0.05 * cloud_collision._AXES, atol=1e-12)
+    np.testing.assert_allclose(at.all(False), centre[:, None] + 0.05 * cloud_collision._AXES, atol=1e-12)
