@@ -346,22 +346,9 @@ class CloudQueries:
         return np.maximum(a, b), np.where(outside > 0, outside, -np.maximum(depth, 0.0))
 
     @staticmethod
-    def _plane_bounds(grp, k):
-        """`_search`'s plane bounds for candidate boxes k (C,) of a group: for a separated
-        answer with body witness pa and box witness pb (world frame), the gap of each box
-        idx below the plane through pa normal to n = (pa - pb) / |pa - pb|: n . pa minus
-        the box's support along n. The convex body lies on the far side of that plane."""
-
-        def plane(idx, pa, pb):
-            n = pa - pb
-            length = float(np.sqrt(n @ n))
-            if length < 1e-9:
-                return np.full(len(idx), -np.inf)
-            n = (n / length) @ grp.R  # in the cloud's frame
-            kk = k[idx]
-            return float(n @ (pa @ grp.R)) - PLANE_SLACK - (grp.centre[kk] @ n + grp.half[kk] @ np.abs(n))
-
-        return plane
+    def _plane_bounds(grp, k) -> "_Planes":
+        """`_search`'s plane bounds for candidate boxes k (C,) of a group (`_Planes`)."""
+        return _Planes(grp.centre[k], grp.half[k], grp.R)
 
     @staticmethod
     def _search(key, bound, exact, first=None, limit=np.inf, plane=None):
@@ -375,9 +362,9 @@ class CloudQueries:
         one left out is within the tolerance of the limit); candidates marked
         `first` (C,) bool go before the others of their key. Returns {key: (distance, i, result)}, each key's nearest.
 
-        `plane(idx, pa, pb)`: lower bounds on the distances of candidates idx from the plane
-        through a separated answer's body witness pa normal to pb -> pa (the convex body
-        lies beyond it); each separated answer that improves a key raises its remaining
+        `plane` (`_Planes` of the candidates): lower bounds on the candidates' distances from
+        the plane through a separated answer's body witness pa normal to pb -> pa (the convex
+        body lies beyond it); each separated answer that improves a key raises its remaining
         candidates' bounds by it, and a candidate whose own bound no longer qualifies is
         passed over. Boxes on the far side of that plane (the rest of a sensed surface
         behind the nearest box) need no FCL call."""
@@ -398,6 +385,8 @@ class CloudQueries:
         # A key is beyond a positive limit once no bound is below the nearest distance whose
         # answer, within the tolerance, could reach the limit.
         reach = (limit - NEAREST_TOLERANCE) / (1.0 + NEAREST_RELATIVE) if limit > 0 else limit
+        if plane is not None:
+            plane = plane.sorted(order)
         ptr = starts.copy()
         best = np.full(len(starts), np.inf)
         found: dict = {}
@@ -423,8 +412,8 @@ class CloudQueries:
                     found[int(key[j])] = (result[0], i, result)
                     j1 = ends[a]
                     if plane is not None and result[0] > 0 and j + 1 < j1 and result[1] is not None:
-                        raised = np.maximum(bound[j + 1:j1], plane(order[j + 1:j1], result[1], result[2]))
-                        bound[j + 1:j1] = raised
+                        raised = bound[j + 1:j1]  # a view: raised in place
+                        np.maximum(raised, plane.between(j + 1, j1, result[1], result[2]), out=raised)
                         rest[j + 1:j1] = np.minimum.accumulate(raised[::-1])[::-1]
             ptr[active] += 1
         return found
@@ -754,6 +743,35 @@ class CloudQueries:
         pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
+
+
+class _Planes:
+    """Candidate boxes (centres, half sides (C, 3), cloud frame R) for witness-plane bounds:
+    for a separated answer with body witness pa and box witness pb (world frame), a box's gap
+    below the plane through pa normal to n = (pa - pb) / |pa - pb| is n . pa minus the box's
+    support along n, less PLANE_SLACK; the convex body lies on the far side of that plane,
+    so that gap bounds the box's distance from below."""
+
+    def __init__(self, centre, half, R):
+        self.centre, self.half, self.R = centre, half, R
+
+    def sorted(self, order) -> "_Planes":
+        """The same candidates in the order `order` (so that a key's run is a slice)."""
+        return _Planes(self.centre[order], self.half[order], self.R)
+
+    def between(self, j0: int, j1: int, pa, pb) -> np.ndarray:
+        """Bounds (j1 - j0,) for candidates j0:j1."""
+        n = pa - pb
+        length = float(np.sqrt(n @ n))
+        if length < 1e-9:
+            return np.full(j1 - j0, -np.inf)
+        n = (n / length) @ self.R  # in the cloud's frame
+        level = float(n @ (pa @ self.R)) - PLANE_SLACK
+        return level - (self.centre[j0:j1] @ n + self.half[j0:j1] @ np.abs(n))
+
+    def __call__(self, idx, pa, pb) -> np.ndarray:
+        """Bounds (I,) for candidates idx."""
+        return _Planes(self.centre[idx], self.half[idx], self.R).between(0, len(idx), pa, pb)
 
 
 class _Extremes:
