@@ -4,7 +4,7 @@
                                       [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
                                       [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
                                       [--camera-distance 1.6] [--elevation 1.3,0.3,1.3] [--spread 100]
-                                      [--fov 60] [--pixels 400x300] [--wrist 0.4]
+                                      [--fov 60] [--pixels 400x300] [--wrist 0.4] [--repeat 1]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
@@ -24,7 +24,8 @@ is made against the cloud and checked with the dense check against the true prim
 Prints valid % (against the truth), false successes (success against the cloud while
 penetrating the truth by more than the resolution), and the median planning time against
 the primitives in the same run, with their ratio, in wall time and in this process's CPU
-time (less disturbed by other jobs on a shared machine).
+time (less disturbed by other jobs on a shared machine); with `--repeat N`, each the least of
+N runs of the same (deterministic) plan.
 """
 
 from __future__ import annotations
@@ -163,6 +164,35 @@ def camera_options(args) -> dict:
                 fov=args.fov, pixels=args.pixels)
 
 
+def timed_plan(problem, repeat: int = 1):
+    """(result, CPU s) of planning `problem`, the least CPU and wall time of `repeat` runs, each
+    from an empty memo (a plan is deterministic: every run gives the same trajectory, so the
+    least time is the least disturbed by other jobs on a shared machine; the result's
+    planning_time_s is set to the least wall time)."""
+    best_cpu, best_wall, result = np.inf, np.inf, None
+    for _ in range(max(1, repeat)):
+        _forget(problem.world)
+        cpu = time.process_time()
+        run = scopt.plan(problem)
+        cpu = time.process_time() - cpu
+        if result is not None and not np.array_equal(run.positions, result.positions):
+            warnings.warn(f"{problem.name}: two plans of the same problem differ; the first one's time is kept")
+            break
+        best_cpu, best_wall = min(best_cpu, cpu), min(best_wall, run.metrics["planning_time_s"])
+        result = result or run
+    result.metrics["planning_time_s"] = best_wall
+    return result, best_cpu
+
+
+def _forget(world) -> None:
+    """Empty the world's memo of single-configuration queries (and its cloud queries' caches),
+    so that each timed run starts as the first did."""
+    world._state_memo.clear()
+    if world._cloud is not None:
+        world._cloud.base._state_memo.clear()
+        world._cloud._dop_cache = (None, None)
+
+
 def run_problem(scenario, scene, request, args) -> dict:
     truth = load_scene(scene, request=request)
     t = time.perf_counter()
@@ -171,12 +201,8 @@ def run_problem(scenario, scene, request, args) -> dict:
                          robot_in_view=args.robot_in_view, **camera_options(args))
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
-    cpu = time.process_time()
-    primitive = scopt.plan(truth)
-    primitive_cpu = time.process_time() - cpu
-    cpu = time.process_time()
-    result = scopt.plan(sensed)
-    cloud_cpu = time.process_time() - cpu
+    primitive, primitive_cpu = timed_plan(truth, args.repeat)
+    result, cloud_cpu = timed_plan(sensed, args.repeat)
     check = scopt.validate(truth, result.positions)
     return {
         "scenario": scenario, "problem": scene.stem, "points": len(cloud.points), "boxes": len(cloud.boxes()),
@@ -201,11 +227,8 @@ def speed_check(args) -> int:
                          unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
                          unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view, **camera_options(args))
     sensed = cloud_problem(truth, cloud)
-    cpu = time.process_time()
-    primitive = scopt.plan(truth)
-    primitive_cpu, cpu = time.process_time() - cpu, time.process_time()
-    result = scopt.plan(sensed)
-    cloud_cpu = time.process_time() - cpu
+    primitive, primitive_cpu = timed_plan(truth, args.repeat)
+    result, cloud_cpu = timed_plan(sensed, args.repeat)
     ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
     print(f"{scenario}/{scene.stem}: 100000 camera points ({len(cloud.points)} with the unknown fill), "
           f"{len(cloud.boxes())} boxes; primitives "
@@ -292,6 +315,8 @@ def main(argv=None) -> int:
                         help="the cameras' image size, WIDTHxHEIGHT")
     parser.add_argument("--spread", type=float, default=100.0, help="the cameras' arc, degrees")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="plan each problem this many times and keep the least time (plans are deterministic)")
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")
     args = parser.parse_args(argv)
