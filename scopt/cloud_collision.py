@@ -346,7 +346,7 @@ class CloudQueries:
         return np.maximum(a, b), np.where(outside > 0, outside, -np.maximum(depth, 0.0))
 
     @staticmethod
-    def _plane_bounds(grp, k) -> "_Planes":
+    def _plane_bounds(grp, k) -> _Planes:
         """`_search`'s plane bounds for candidate boxes k (C,) of a group (`_Planes`)."""
         return _Planes(grp.centre[k], grp.half[k], grp.R)
 
@@ -755,7 +755,7 @@ class _Planes:
     def __init__(self, centre, half, R):
         self.centre, self.half, self.R = centre, half, R
 
-    def sorted(self, order) -> "_Planes":
+    def sorted(self, order) -> _Planes:
         """The same candidates in the order `order` (so that a key's run is a slice)."""
         return _Planes(self.centre[order], self.half[order], self.R)
 
@@ -798,7 +798,7 @@ class _Extremes:
         return self.point(u, j, np.full(len(u), low)).reshape(U, 13, 3)
 
     @staticmethod
-    def either(first: "_Extremes", second: "_Extremes", low_first, high_first) -> "_Extremes":
+    def either(first: _Extremes, second: _Extremes, low_first, high_first) -> _Extremes:
         """The extremes of the union of two bodies' DOPs (the two ends of a swept segment): per
         pair and axis, the first's where `low_first` / `high_first` (U, 13), else the second's."""
         U = len(first.low_row)

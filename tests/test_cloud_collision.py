@@ -330,7 +330,7 @@ def test_witness_plane_bounds_never_exceed_a_box_distance(worlds, panda):
             body = every_box._body_fcl[b]
             body.setRotation(poses[b, :3, :3])
             body.setTranslation(poses[b, :3, 3])
-            d = np.array([fcl.distance(body, every_box._obs_fcl[o], request, r := fcl.DistanceResult())
+            d = np.array([fcl.distance(body, every_box._obs_fcl[o], request, fcl.DistanceResult())
                           for o in grp.index.tolist()])
             k = int(np.argmin(d))
             if d[k] <= 0.002 or d[k] > 0.1:
