@@ -14,7 +14,7 @@ every box and by finite differences).
 
 The nearest box is found by branch and bound, per (configuration, body, cloud):
 
-1. candidates: the clusters (`CLUSTER_CELL` cells of the box centres), their subclusters
+1. candidates: blocks of clusters, the clusters (`CLUSTER_CELL` cells of the box centres), their subclusters
    (`SUBCLUSTER_CELL` cells) and then the boxes within the query distance of the body's
    bounding sphere;
 2. bounds without FCL: below, the separation of the body's 26-DOP (the extent of its hull
@@ -62,6 +62,8 @@ NEAREST_RELATIVE = 0.1
 CLUSTER_CELL = 0.15
 #: m: side of the cells that split each cluster into the prefilter's second level
 SUBCLUSTER_CELL = 0.05
+#: clusters per side of the cells that group them above the first level (SUPER_CLUSTER x CLUSTER_CELL)
+SUPER_CLUSTER = 3
 #: m: a swept hull's FCL object holds its points within this of its nearest point to a box
 SUBSET_BAND = 0.03
 #: hulls of at most this many points go to FCL whole
@@ -109,7 +111,7 @@ class _Group:
         spread = self.half @ _ABS_AXES.T
         self.low, self.high = along - spread, along + spread
         key = np.floor(self.centre / CLUSTER_CELL).astype(np.int64)
-        _, cluster = np.unique(key, axis=0, return_inverse=True)
+        cluster_keys, cluster = np.unique(key, axis=0, return_inverse=True)
         cluster = cluster.reshape(-1)
         self.members = np.argsort(cluster, kind="stable")
         counts = np.bincount(cluster)
@@ -121,6 +123,16 @@ class _Group:
         # coordinate-major copies: numpy's loops are slow on a last axis of 3
         self.lo_t, self.hi_t = np.ascontiguousarray(self.lo.T), np.ascontiguousarray(self.hi.T)
         self.cluster_lo_t, self.cluster_hi_t = np.ascontiguousarray(self.cluster_lo.T), np.ascontiguousarray(self.cluster_hi.T)
+        # Above the clusters: their SUPER_CLUSTER^3 blocks, the clusters of block g being
+        # super_members[super_starts[g]:super_starts[g + 1]].
+        _, block = np.unique(np.floor_divide(cluster_keys, SUPER_CLUSTER), axis=0, return_inverse=True)
+        block = block.reshape(-1)
+        self.super_members = np.argsort(block, kind="stable")
+        self.super_starts = np.concatenate([[0], np.cumsum(np.bincount(block))])
+        self.super_lo_t = np.ascontiguousarray(
+            np.minimum.reduceat(self.cluster_lo[self.super_members], self.super_starts[:-1], axis=0).T)
+        self.super_hi_t = np.ascontiguousarray(
+            np.maximum.reduceat(self.cluster_hi[self.super_members], self.super_starts[:-1], axis=0).T)
         # The second level: each cluster's boxes by SUBCLUSTER_CELL cells, the subclusters of
         # cluster c being sub_first[c]:sub_first[c + 1], their boxes sub_members[sub_starts[f]:sub_starts[f + 1]].
         self.cluster_of = cluster
@@ -178,17 +190,22 @@ class _Group:
         near = near[self.clearance(centres[near]) < radius[near] + limit]  # then the clearance grid
         if not len(near):
             return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
-        gap2 = np.zeros((len(near), len(self.cluster_lo)))  # (Q', clusters), axis by axis (numpy is slow on a last axis of 3)
+        gap2 = np.zeros((len(near), len(self.super_starts) - 1))  # (Q', blocks), axis by axis (numpy is slow on a last axis of 3)
         for a in range(3):
             c = centres[near, a][:, None]
-            out = np.maximum(self.cluster_lo_t[a] - c, 0.0)
-            out += np.maximum(c - self.cluster_hi_t[a], 0.0)
+            out = np.maximum(self.super_lo_t[a] - c, 0.0)
+            out += np.maximum(c - self.super_hi_t[a], 0.0)
             out *= out
             gap2 += out
-        q, cl = np.nonzero(gap2 < reach2[near, None])
+        q, g = np.nonzero(gap2 < reach2[near, None])
         if not len(q):
             return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
-        q = near[q]
+        q, j = _expand(near[q], self.super_starts[g], self.super_starts[g + 1])  # the blocks' clusters
+        cl = self.super_members[j]
+        keep = self._gap2(centres, q, cl, self.cluster_lo_t, self.cluster_hi_t) < reach2[q]
+        q, cl = q[keep], cl[keep]
+        if not len(q):
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
         q, f = _expand(q, self.sub_first[cl], self.sub_first[cl + 1])  # the clusters' subclusters
         keep = self._gap2(centres, q, f, self.sub_lo_t, self.sub_hi_t) < reach2[q]
         q, f = q[keep], f[keep]
@@ -198,7 +215,7 @@ class _Group:
         keep = gap2 < reach2[q]
         q, k, gap2 = q[keep], k[keep], gap2[keep]
         # In the one-level order (query, cluster, box), so that ties are met as they always were.
-        # q and the cluster are non-decreasing already: timsort merges the runs of boxes.
+        # q is non-decreasing already: timsort merges the runs.
         order = np.argsort((q * len(self.cluster_lo) + self.cluster_of[k]) * len(self.lo) + k, kind="stable")
         q, k = q[order], k[order]
         return q, k, np.sqrt(gap2[order]) - radius[q]
