@@ -40,14 +40,33 @@ def voxel_cells(points: np.ndarray, resolution: float) -> tuple[np.ndarray, np.n
     """The occupied cells (K, 3) (integer indices: cell i spans [i r, (i + 1) r) along each
     axis) of points (P, 3), m, and each point's cell row (P,)."""
     index = np.floor(np.asarray(points, float) / resolution).astype(np.int64)
-    return np.unique(index, axis=0, return_inverse=True)
+    return unique_rows(index)
+
+
+def unique_rows(index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(index, axis=0, return_inverse=True) of integer rows (P, 3): the distinct rows,
+    sorted, and each row's place among them. Packed into one int64 key per row where the span
+    allows (numpy's row-wise unique sorts a void view, ~10x slower on a million points)."""
+    index = np.asarray(index, dtype=np.int64).reshape(-1, 3)
+    if not len(index):
+        return np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+    lo = index.min(axis=0)
+    span = index.max(axis=0) - lo + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) >= 2.0 ** 62:
+        return np.unique(index, axis=0, return_inverse=True)
+    shifted = index - lo
+    key = (shifted[:, 0] * span[1] + shifted[:, 1]) * span[2] + shifted[:, 2]  # x, then y, then z: row order
+    keys, inverse = np.unique(key, return_inverse=True)
+    rows = np.column_stack([keys // (span[1] * span[2]), (keys // span[2]) % span[1], keys % span[2]]) + lo
+    return rows, inverse.reshape(-1)
 
 
 def _join(lo: np.ndarray, hi: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Boxes of cells (lo, hi exclusive, (B, 3) ints) joined along `axis` where two boxes have
     the same extent in the other axes and touch along `axis`."""
     others = [a for a in range(3) if a != axis]
-    order = np.lexsort((lo[:, axis], hi[:, others[1]], lo[:, others[1]], hi[:, others[0]], lo[:, others[0]]))
+    fields = (lo[:, others[0]], hi[:, others[0]], lo[:, others[1]], hi[:, others[1]], lo[:, axis])
+    order = _lexicographic_order(fields) if len(lo) else np.zeros(0, np.int64)
     lo, hi = lo[order], hi[order]
     same = np.all(lo[1:, others] == lo[:-1, others], axis=1) & np.all(hi[1:, others] == hi[:-1, others], axis=1)
     starts = np.ones(len(lo), dtype=bool)
@@ -57,6 +76,20 @@ def _join(lo: np.ndarray, hi: np.ndarray, axis: int) -> tuple[np.ndarray, np.nda
     new_lo, new_hi = lo[first].copy(), hi[first].copy()
     new_hi[:, axis] = hi[last, axis]
     return new_lo, new_hi
+
+
+def _lexicographic_order(fields) -> np.ndarray:
+    """np.lexsort(fields[::-1]) (the first field most significant) of integer columns whose
+    rows are distinct: one int64 key per row where the span allows (a sort of one key is
+    several times cheaper than lexsort's five passes), else lexsort itself."""
+    low = min(int(f.min()) for f in fields)
+    span = max(int(f.max()) for f in fields) - low + 1
+    if float(span) ** len(fields) >= 2.0 ** 62:
+        return np.lexsort(fields[::-1])
+    key = np.zeros(len(fields[0]), np.int64)
+    for f in fields:
+        key = key * span + (f - low)
+    return np.argsort(key)
 
 
 def merge_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

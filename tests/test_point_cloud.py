@@ -269,3 +269,26 @@ def test_a_sparsely_sampled_tilted_plane_has_no_gaps_between_its_boxes():
     dense = dense[np.all(np.abs(local[:, :2]) < 0.095, axis=1)]
     gap = np.min([np.linalg.norm(dense - np.clip(dense, lo, hi), axis=1) for lo, hi in boxes], axis=0)
     assert np.mean(gap == 0) > 0.95 and gap.max() < 0.0025
+
+
+def test_unique_rows_is_numpys_row_unique():
+    from scopt.point_cloud import unique_rows
+
+    rng = np.random.default_rng(3)
+    for rows in (rng.integers(-40, 40, (5000, 3)), rng.integers(-3, 3, (200, 3)) * 10 ** 6,
+                 np.array([[2 ** 40, -2 ** 40, 5], [-2 ** 40, 2 ** 40, 5], [2 ** 40, -2 ** 40, 5]])):
+        want_rows, want_inverse = np.unique(rows, axis=0, return_inverse=True)
+        got_rows, got_inverse = unique_rows(rows)
+        np.testing.assert_array_equal(got_rows, want_rows)
+        np.testing.assert_array_equal(got_inverse, want_inverse.reshape(-1))
+
+
+def test_merge_cells_order_is_lexsorts():
+    from scopt.point_cloud import _lexicographic_order
+
+    rng = np.random.default_rng(4)
+    for scale in (1, 10 ** 5):
+        rows = np.unique(rng.integers(-50, 50, (3000, 5)) * scale, axis=0)
+        rows = rows[rng.permutation(len(rows))]
+        fields = tuple(rows.T)
+        np.testing.assert_array_equal(_lexicographic_order(fields), np.lexsort(fields[::-1]))
