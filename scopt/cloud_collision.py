@@ -14,9 +14,10 @@ every box and by finite differences).
 
 The nearest box is found by branch and bound, per (configuration, body, cloud):
 
-1. candidates: blocks of clusters, the clusters (`CLUSTER_CELL` cells of the box centres), their subclusters
-   (`SUBCLUSTER_CELL` cells) and then the boxes within the query distance of the body's
-   bounding sphere;
+1. candidates: the boxes within the query distance of the body's bounding sphere, past the
+   clearance grid (`_Group.clearance`, a lower bound on the distance to every box per point)
+   and then through blocks of clusters, the clusters (`CLUSTER_CELL` cells of the box
+   centres) and their subclusters (`SUBCLUSTER_CELL` cells);
 2. bounds without FCL: below, the separation of the body's 26-DOP (the extent of its hull
    vertices along 13 fixed axes, one matrix product per body and pose) from the box; above,
    the distance to the box of the body point attaining that extent;
@@ -26,7 +27,9 @@ The nearest box is found by branch and bound, per (configuration, body, cloud):
    acts; looser for the look-ahead rows and deep penetrations), and every one not above
    zero while d is positive, so that the sign is always exact: the dense validation's
    certificate rests on it. A key is beyond the query distance once no bound is below the
-   distance whose answer could reach it within that tolerance.
+   distance whose answer could reach it within that tolerance. Each separated answer that
+   improves a key raises its other candidates' lower bounds by the plane through its body
+   witness (`_Planes`): the body lies beyond it, so the boxes behind it are no nearer.
 
 A swept segment works the same way on the convex hull of the body at both ends, whose 26-DOP
 is the union of the two ends' DOPs, with two more bounds from the discrete rows at the ends
