@@ -1,7 +1,7 @@
 """Benchmark: the cost of the point-cloud queries alone, replayed from recorded plans.
 
     python benchmarks/cloud_queries.py record [--data ../shared/data/mbm-dev] [--ids 0002,0006,0009]
-                                              [--skip box_panda/0006,...] [--out cloud_queries.pkl]
+                                              [--skip box_panda/scene0006,...] [--out cloud_queries.pkl] [--force]
     python benchmarks/cloud_queries.py time cloud_queries.pkl [--rounds 3] [--against /path/to/other/checkout]
 
 A cloud plan's QP solves change with the nearest-box search's order (a different box within
@@ -153,12 +153,16 @@ def main(argv=None) -> int:
     rec.add_argument("--ids", default="0002,0006,0009", help="problem numbers of every scenario, comma-separated")
     rec.add_argument("--skip", default=DEFAULT_SKIP, help="scenario/scene names left out, comma-separated")
     rec.add_argument("--out", type=Path, default=Path("cloud_queries.pkl"))
+    rec.add_argument("--force", action="store_true", help="replace --out if it exists")
     tim = sub.add_parser("time", help="replay a recording and time its queries")
     tim.add_argument("recording", type=Path)
     tim.add_argument("--rounds", type=int, default=3)
     tim.add_argument("--against", type=Path, default=None, help="another checkout to time beside this one")
     args = parser.parse_args(argv)
     if args.command == "record":
+        if args.out.exists() and not args.force:
+            print(f"{args.out} exists: give another --out, or --force to replace it", file=sys.stderr)
+            return 2
         if not args.data.is_dir():
             print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
             return 2
