@@ -46,13 +46,20 @@ two kinds of obstacle share nothing but the result. All lengths are meters.
 
 from __future__ import annotations
 
-import fcl
 import numpy as np
 
-from .collision import (_REQUEST, _SWEPT_CERTIFICATE, CollisionWorld, ContactSet, _carried, _normals, _rows_to_set,
-                        _sphere_to_primitive, _SweptHull)
+from .collision import (
+    _SWEPT_CERTIFICATE,
+    CollisionWorld,
+    ContactSet,
+    _carried,
+    _normals,
+    _rows_to_set,
+    _sphere_to_primitive,
+    _SweptHull,
+)
 from .errors import ModelError
-from .geometry import Sphere, fcl_convex_points
+from .geometry import Sphere
 
 #: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE |d| of the true
 #: smallest signed distance over the boxes (never below it; the sign always exact): exact
@@ -249,7 +256,7 @@ class CloudQueries:
         self.to_base[self.prim] = np.arange(len(self.prim))
         links, self_collision, allowed = world._settings
         self.base = CollisionWorld(world.robot, [world.obstacles[i] for i in self.prim], links=links,
-                                   self_collision=self_collision, allowed_pairs=allowed)
+                                   self_collision=self_collision, allowed_pairs=allowed, backend=world.backend.name)
         self.groups = [_Group(world, g) for g in range(len(world._group_names))]
         bodies = world.robot.collision_bodies
         self.sphere = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
@@ -511,12 +518,10 @@ class CloudQueries:
                         return inside
                 obj = W._body_fcl[bi]
                 if posed.get(bi) != mi:
-                    obj.setRotation(rot[mi, bi])
-                    obj.setTranslation(trans[mi, bi])
+                    W.backend.set_pose(obj, rot[mi, bi], trans[mi, bi])
                     posed[bi] = mi
-                result = fcl.DistanceResult()
-                d = fcl.distance(obj, W._obs_fcl[oi], _REQUEST, result)
-                return d, np.array(result.nearest_points[0]), np.array(result.nearest_points[1]), None
+                d, pa, pb = W.backend.distance(obj, W._obs_fcl[oi])
+                return d, np.array(pa), np.array(pb), None
 
             plane = self._plane_bounds(grp, k)
             for d, i, (_, pa, pb, n) in self._search(key, bound, exact, _least(key, upper), query_distance,
@@ -737,7 +742,6 @@ class CloudQueries:
         fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - W._obs_pose[o, :3, 3]
         W.exact_calls += 1
         self.nearest_calls += 1
-        result = fcl.DistanceResult()
         if hull.capsule is None and len(hull.points) > SUBSET_MIN:
             if entry[1] is None:
                 local = hull.points @ grp.R
@@ -746,11 +750,10 @@ class CloudQueries:
                 signed = np.where(outside > 0, outside, -inside)
                 mask = signed <= signed.min() + SUBSET_BAND
                 entry[1] = mask
-                entry[2] = (fcl.CollisionObject(fcl_convex_points(hull.points[mask]), fcl.Transform())
-                            if mask.sum() < 0.75 * len(mask) else None)
+                entry[2] = W.backend.hull(hull.points[mask]) if mask.sum() < 0.75 * len(mask) else None
             if entry[2] is not None and entry[3] == k:  # the subset is near its own box only
-                d = fcl.distance(entry[2], W._obs_fcl[o], _REQUEST, result)
-                pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+                d, pa, pb = W.backend.distance(entry[2], W._obs_fcl[o])
+                pa, pb = np.array(pa), np.array(pb)
                 if np.linalg.norm(pa - pb) > 1e-9:
                     n = W._normal(d, pa, pb, fallback)
                     h = hull.points @ n
@@ -758,9 +761,8 @@ class CloudQueries:
                         return d, pa, pb, n, lambda: hull.split(pa, n)
                 W.exact_calls += 1
                 self.nearest_calls += 1
-                result = fcl.DistanceResult()
-        d = fcl.distance(hull.fcl_object(), W._obs_fcl[o], _REQUEST, result)
-        pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+        d, pa, pb = W.backend.distance(hull.fcl_object(W.backend), W._obs_fcl[o])
+        pa, pb = np.array(pa), np.array(pb)
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
 

@@ -18,8 +18,9 @@ import fcl
 import numpy as np
 from scipy.optimize import nnls
 
+from .distance_backend import get_backend
 from .errors import ModelError, UnknownNameError
-from .geometry import Box, Shape, Sphere, fcl_convex_points, hull_triangles, hull_vertex_subset, pose_matrix
+from .geometry import Box, Shape, Sphere, hull_triangles, hull_vertex_subset, pose_matrix
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 _FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
@@ -32,7 +33,7 @@ _SWEPT_CERTIFICATE = 1e-9  # m: slack of the support-value test that certifies a
 
 #: shape -> vertices of the hull of its hull points: one qhull run per shape and process,
 #: not per CollisionWorld (a robot's shapes outlive the worlds of many problems).
-_HULL_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_HULL_VERTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 #: How far (m) a swept hull handed to FCL may lie inside the body's swept hull. FCL gets the
 #: hull of a subset of the body's hull vertices at both poses that is within this of every
@@ -55,26 +56,33 @@ _STATE_MEMO_SIZE = 16
 #: states per block in the near-pair search of a long run of states (`_near_world_pairs`)
 _GAP_BLOCK = 8
 #: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
-_SWEPT_VERTICES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_SWEPT_VERTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-#: shape -> its FCL geometry, shared by the CollisionObjects of every world that uses the
-#: shape (python-fcl's objects keep a reference to their geometry and never delete it).
-_FCL_GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+#: backend name -> shape -> its geometry in that library, shared by the collision objects
+#: of every world that uses the shape (python-fcl's objects keep a reference to their
+#: geometry and never delete it).
+_GEOMETRY: dict = {}
 
 
-def _fcl_geometry(shape):
-    """The FCL geometry of a shape, built once per shape and process."""
+def _backend_geometry(backend, shape):
+    """The geometry of a shape in `backend`'s library, built once per shape and process."""
+    cache = _GEOMETRY.setdefault(backend.name, weakref.WeakKeyDictionary())
     try:
-        return _FCL_GEOMETRY[shape]
+        return cache[shape]
     except (KeyError, TypeError):
         pass
-    geometry = shape.to_fcl()
+    geometry = backend.geometry(shape)
     try:
-        _FCL_GEOMETRY[shape] = geometry
+        cache[shape] = geometry
     except TypeError:  # an unhashable shape: built again next time
         pass
     return geometry
+
+
+def _fcl_geometry(shape):
+    """The python-fcl geometry of a shape, built once per shape and process."""
+    return _backend_geometry(get_backend("fcl"), shape)
 
 
 def _hull_vertices(body) -> np.ndarray | tuple:
@@ -158,7 +166,7 @@ class Obstacle:
         object.__setattr__(self, "pose", T)
 
     @staticmethod
-    def at(name: str, shape: Shape, position=(0, 0, 0), quaternion_xyzw=(0, 0, 0, 1)) -> "Obstacle":
+    def at(name: str, shape: Shape, position=(0, 0, 0), quaternion_xyzw=(0, 0, 0, 1)) -> Obstacle:
         """Obstacle placed by position (m) and quaternion (x, y, z, w), ROS order."""
         return Obstacle(name, shape, pose_matrix(position, quaternion_xyzw))
 
@@ -198,21 +206,21 @@ class ContactSet:
         return len(self.distance)
 
     @staticmethod
-    def empty(swept: bool = False) -> "ContactSet":
+    def empty(swept: bool = False) -> ContactSet:
         z = np.zeros(0)
         zi = np.zeros(0, dtype=int)
         z3 = np.zeros((0, 3))
         return ContactSet(zi, zi, zi, zi, z, z3, z3, z3, z, z3, swept)
 
     @staticmethod
-    def concatenate(sets, swept: bool = False) -> "ContactSet":
+    def concatenate(sets, swept: bool = False) -> ContactSet:
         """One set holding the rows of `sets` (ContactSets), in that order."""
         sets = [c for c in sets if len(c)]
         if not sets:
             return ContactSet.empty(swept)
         return ContactSet(*(np.concatenate([getattr(c, f) for c in sets]) for f in _CONTACT_FIELDS), swept)
 
-    def select(self, mask) -> "ContactSet":
+    def select(self, mask) -> ContactSet:
         return ContactSet(self.config[mask], self.body[mask], self.other_body[mask], self.obstacle[mask],
                           self.distance[mask], self.point[mask], self.other_point[mask], self.normal[mask],
                           self.alpha[mask], self.point_next[mask], self.swept)
@@ -226,8 +234,12 @@ class CollisionWorld:
     `self_collision` turns robot-vs-robot checks on or off.
     """
 
-    def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=()):
+    def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=(),
+                 backend: str | None = None):
         self.robot = robot
+        self._given_obstacles = list(obstacles)
+        #: the library of the exact distances (`scopt.distance_backend`: "fcl", the default, or "coal")
+        self.backend = get_backend(backend)
         self._settings = (links, self_collision, tuple(tuple(p) for p in allowed_pairs))
         # A sensor obstacle (scopt.PointCloud, an octree) stands for its boxes (`as_obstacles()`);
         # an allowed pair that names it allows each of its boxes.
@@ -255,14 +267,14 @@ class CollisionWorld:
         self.links = list(links)
         self.body_indices = np.array([i for i, b in enumerate(robot.collision_bodies) if b.link in self.links], dtype=int)
         bodies = robot.collision_bodies
-        self._body_fcl = [fcl.CollisionObject(_fcl_geometry(b.shape), fcl.Transform()) for b in bodies]
+        self._body_fcl = [self.backend.body(_backend_geometry(self.backend, b.shape)) for b in bodies]
         self._body_link = np.array([b.link_index for b in bodies], dtype=int)
         self._body_origin = np.array([b.origin for b in bodies]).reshape(-1, 4, 4)
         self._offset_bodies = np.nonzero(~np.all(self._body_origin == np.eye(4), axis=(1, 2)))[0]
         self._body_centre = np.array([b.sphere_center for b in bodies]).reshape(-1, 3)
         self._body_radius = np.array([b.sphere_radius for b in bodies])
         # Obstacles: FCL objects (static) and oriented bounding boxes.
-        self._obs_fcl = _FclObjects(self.obstacles)
+        self._obs_fcl = _FclObjects(self.obstacles, self.backend)
         self._obs_pose = np.array([o.pose for o in self.obstacles]).reshape(-1, 4, 4)
         # R^T t of each obstacle: the world origin's offset in its frame, local = R^T x - this.
         self._obs_offset = np.einsum("oj,oji->oi", self._obs_pose[:, :3, 3], self._obs_pose[:, :3, :3])
@@ -336,10 +348,17 @@ class CollisionWorld:
 
             self._cloud = CloudQueries(self)
 
-    def with_obstacles(self, obstacles) -> "CollisionWorld":
+    def with_obstacles(self, obstacles) -> CollisionWorld:
         """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
         links, self_collision, allowed = self._settings
-        return CollisionWorld(self.robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed)
+        return CollisionWorld(self.robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed,
+                              backend=self.backend.name)
+
+    def with_backend(self, backend: str) -> CollisionWorld:
+        """The same world with its exact distances from another library ("fcl", "coal")."""
+        links, self_collision, allowed = self._settings
+        return CollisionWorld(self.robot, self._given_obstacles, links=links, self_collision=self_collision,
+                              allowed_pairs=allowed, backend=backend)
 
     # ----------------------------------------------------------------- poses
 
@@ -357,11 +376,9 @@ class CollisionWorld:
     # ----------------------------------------------------------------- exact queries
 
     def _exact(self, obj_a, obj_b):
-        result = fcl.DistanceResult()
-        d = fcl.distance(obj_a, obj_b, _REQUEST, result)
+        d, pa, pb = self.backend.distance(obj_a, obj_b)
         self.exact_calls += 1
-        pa, pb = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
-        return d, pa, pb
+        return d, np.array(pa), np.array(pb)
 
     @staticmethod
     def _normal(d, pa, pb, fallback):
@@ -376,8 +393,7 @@ class CollisionWorld:
 
     def _set_pose(self, b, T):
         obj = self._body_fcl[b]
-        obj.setRotation(np.ascontiguousarray(T[:3, :3]))
-        obj.setTranslation(np.ascontiguousarray(T[:3, 3]))
+        self.backend.set_pose(obj, np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
         return obj
 
     # ----------------------------------------------------------------- public queries
@@ -433,8 +449,8 @@ class CollisionWorld:
         cfg, bod, oth, obs, dist, pa_l, pb_l = [], [], [], [], [], [], []
         normals = {}  # row -> exact normal (closed-form pairs)
         posed = [-1] * len(self._body_fcl)  # waypoint each body's FCL object is posed at
-        body_fcl, obs_fcl, distance = self._body_fcl, self._obs_fcl, fcl.distance
-        result = fcl.DistanceResult()
+        body_fcl, obs_fcl = self._body_fcl, self._obs_fcl
+        distance, set_pose = self.backend.distance, self.backend.set_pose
         exact = 0
         if world and len(self.world_pairs):
             m_c, b_c, o_c = self._near_world_pairs(centres, query_distance)
@@ -458,12 +474,9 @@ class CollisionWorld:
                     normals[len(dist)] = n
                 else:
                     if posed[b] != m:
-                        body_fcl[b].setRotation(rotations[m, b])
-                        body_fcl[b].setTranslation(translations[m, b])
+                        set_pose(body_fcl[b], rotations[m, b], translations[m, b])
                         posed[b] = m
-                    result.min_distance = _FAR
-                    d = distance(body_fcl[b], obs_fcl[o], _REQUEST, result)
-                    pa, pb = result.nearest_points
+                    d, pa, pb = distance(body_fcl[b], obs_fcl[o])
                 if d < query_distance:
                     cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
                     pa_l.append(pa), pb_l.append(pb)
@@ -479,17 +492,13 @@ class CollisionWorld:
             exact += len(m_sel)
             for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
                 if posed[a] != m:
-                    body_fcl[a].setRotation(rotations[m, a])
-                    body_fcl[a].setTranslation(translations[m, a])
+                    set_pose(body_fcl[a], rotations[m, a], translations[m, a])
                     posed[a] = m
                 if posed[c] != m:
-                    body_fcl[c].setRotation(rotations[m, c])
-                    body_fcl[c].setTranslation(translations[m, c])
+                    set_pose(body_fcl[c], rotations[m, c], translations[m, c])
                     posed[c] = m
-                result.min_distance = _FAR
-                d = distance(body_fcl[a], body_fcl[c], _REQUEST, result)
+                d, pa, pc = distance(body_fcl[a], body_fcl[c])
                 if d < self_query:
-                    pa, pc = result.nearest_points
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)
         self.exact_calls += exact
@@ -779,7 +788,7 @@ class CollisionWorld:
                 if d < query_distance:
                     rows.append((j, (s, b, -1, o, d, pa, pb, self._normal(d, pa, pb, fallback), 1.0, pa)))
                 continue
-            d, pa, pb = self._exact(hull.fcl_object(), self._obs_fcl[o])
+            d, pa, pb = self._exact(hull.fcl_object(self.backend), self._obs_fcl[o])
             if d - hull.excess >= query_distance:
                 continue
             n = self._normal(d, pa, pb, fallback)
@@ -906,12 +915,12 @@ class CollisionWorld:
         (`_swept_fcl`, `SWEPT_MODEL_TOLERANCE`)."""
         return self._swept_models[b]
 
-    def _swept_hull_of(self, b, T0, T1) -> "_SweptHull | None":
+    def _swept_hull_of(self, b, T0, T1) -> _SweptHull | None:
         """Body b's swept hull between poses T0 and T1, as FCL sees it; None when it does not move."""
         hull = _SweptHull.build(self.robot.collision_bodies[b], self._swept_model(b), T0, T1)
         return hull if hull is None or hull.capsule is not None else self._swept_hull(b, hull.points, T0, T1)
 
-    def _swept_hull(self, b, points, T0, T1) -> "_SweptHull":
+    def _swept_hull(self, b, points, T0, T1) -> _SweptHull:
         """Body b's swept hull from its model's points at T0 and T1 (2V, 3), as FCL sees it."""
         subset, excess = self._swept_fcl[b]
         return _SweptHull.of_points(points if subset is None else points[subset], T0, T1, excess)
@@ -997,14 +1006,15 @@ class CollisionWorld:
 
 
 class _FclObjects:
-    """The obstacles' FCL collision objects, each made on first use (a point cloud's thousands
-    of boxes are mostly never near the robot)."""
+    """The obstacles' collision objects (in `backend`'s library), each made on first use (a
+    point cloud's thousands of boxes are mostly never near the robot)."""
 
-    __slots__ = ("_obstacles", "_made")
+    __slots__ = ("_backend", "_made", "_obstacles")
 
-    def __init__(self, obstacles):
+    def __init__(self, obstacles, backend):
         self._obstacles = obstacles
         self._made = [None] * len(obstacles)
+        self._backend = backend
 
     def __len__(self) -> int:
         return len(self._made)
@@ -1013,7 +1023,7 @@ class _FclObjects:
         obj = self._made[i]
         if obj is None:
             o = self._obstacles[i]
-            obj = self._made[i] = fcl.CollisionObject(o.shape.to_fcl(), fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
+            obj = self._made[i] = self._backend.obstacle(o.shape, o.pose)
         return obj
 
 
@@ -1099,7 +1109,7 @@ class _SweptHull:
     derivative of the swept distance while the closest feature stays the same.
     """
 
-    __slots__ = ("points", "first", "poses", "capsule", "excess", "_object")
+    __slots__ = ("_object", "capsule", "excess", "first", "points", "poses")
 
     @staticmethod
     def build(body, model, T0, T1):
@@ -1116,8 +1126,6 @@ class _SweptHull:
             length = np.linalg.norm(b - a)
             if length < 1e-12:
                 return None
-            R = _rotation_z_to((b - a) / length)
-            h._object = fcl.CollisionObject(fcl.Capsule(body.shape.radius, length), fcl.Transform(R, 0.5 * (a + b)))
             h.capsule = (a, b, body.shape.radius)
             return h
         return _SweptHull.of_points(np.concatenate([model @ T0[:3, :3].T + T0[:3, 3], model @ T1[:3, :3].T + T1[:3, 3]]),
@@ -1133,10 +1141,16 @@ class _SweptHull:
         h.first = np.arange(len(points)) < len(points) // 2
         return h
 
-    def fcl_object(self):
-        """The FCL collision object of the hull (built on first use)."""
+    def fcl_object(self, backend):
+        """The hull's collision object in `backend`'s library (`scopt.distance_backend`), built
+        on first use."""
         if self._object is None:
-            self._object = fcl.CollisionObject(fcl_convex_points(self.points), fcl.Transform())
+            if self.capsule is not None:
+                a, b, radius = self.capsule
+                length = float(np.linalg.norm(b - a))
+                self._object = backend.capsule(radius, length, _rotation_z_to((b - a) / length), 0.5 * (a + b))
+            else:
+                self._object = backend.hull(self.points)
         return self._object
 
     def split(self, witness: np.ndarray, normal: np.ndarray):
