@@ -46,10 +46,8 @@ def find_problems(data: Path, limit=None, ids=None) -> list:
     return out
 
 
-def run_problem(scenario, scene, request, solver, optimizer, options, backend=None) -> dict:
+def run_problem(scenario, scene, request, solver, optimizer, options) -> dict:
     problem = load_scene(scene, request=request)
-    if backend is not None and backend != problem.world.backend.name:
-        problem = problem.with_world(problem.world.with_backend(backend))
     result = scopt.plan(problem, solver=solver, optimizer=optimizer, **options)
     m = result.metrics
     recheck = scopt.validate(problem, result.positions, resolution=0.005).valid if result.success else None
@@ -118,8 +116,6 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=None, help="write per-problem rows and summaries here")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="planner options")
     parser.add_argument("--quiet", action="store_true", help="no line per problem")
-    parser.add_argument("--backend", default=None, choices=("fcl", "coal"),
-                        help="the exact distances' library (scopt.distance_backend; default: the scene's, fcl)")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
@@ -131,7 +127,7 @@ def main(argv=None) -> int:
     rows = []
     t_all = time.perf_counter()
     for scenario, scene, request in problems:
-        row = run_problem(scenario, scene, request, args.solver, args.optimizer, options, args.backend)
+        row = run_problem(scenario, scene, request, args.solver, args.optimizer, options)
         rows.append(row)
         if not args.quiet:
             print(f"{scenario:24s} {scene.stem:10s} {'ok  ' if row['success'] else 'FAIL'} {row['status']:15s} "

@@ -256,7 +256,7 @@ class CloudQueries:
         self.to_base[self.prim] = np.arange(len(self.prim))
         links, self_collision, allowed = world._settings
         self.base = CollisionWorld(world.robot, [world.obstacles[i] for i in self.prim], links=links,
-                                   self_collision=self_collision, allowed_pairs=allowed, backend=world.backend.name)
+                                   self_collision=self_collision, allowed_pairs=allowed)
         self.groups = [_Group(world, g) for g in range(len(world._group_names))]
         bodies = world.robot.collision_bodies
         self.sphere = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)

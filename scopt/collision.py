@@ -1,4 +1,5 @@
-"""CollisionWorld: signed distances between a robot and obstacles (and itself) through FCL.
+"""CollisionWorld: signed distances between a robot and obstacles (and itself) through FCL
+(python-fcl, called only through `scopt.distance_backend`).
 
 Distances are in m, positive when apart and negative when penetrating. Every reported pair
 carries witness points on both bodies and the unit normal pointing from the other body to
@@ -14,7 +15,6 @@ import math
 import weakref
 from dataclasses import dataclass, field
 
-import fcl
 import numpy as np
 from scipy.optimize import nnls
 
@@ -22,8 +22,7 @@ from .distance_backend import get_backend
 from .errors import ModelError, UnknownNameError
 from .geometry import Box, Shape, Sphere, hull_triangles, hull_vertex_subset, pose_matrix
 
-_REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
-_FAR = float(np.finfo(float).max)  # DistanceResult.min_distance before a query
+_REQUEST = get_backend().request  # python-fcl's: signed distances with witnesses
 #: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
 _STATIC_QUERY = 0.1
 #: obstacles beyond this many (a point cloud's boxes) are prefiltered through spatial clusters
@@ -234,12 +233,10 @@ class CollisionWorld:
     `self_collision` turns robot-vs-robot checks on or off.
     """
 
-    def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=(),
-                 backend: str | None = None):
+    def __init__(self, robot, obstacles=(), links=None, self_collision: bool = True, allowed_pairs=()):
         self.robot = robot
-        self._given_obstacles = list(obstacles)
-        #: the library of the exact distances (`scopt.distance_backend`: "fcl", the default, or "coal")
-        self.backend = get_backend(backend)
+        #: the library of the exact distances (`scopt.distance_backend`)
+        self.backend = get_backend()
         self._settings = (links, self_collision, tuple(tuple(p) for p in allowed_pairs))
         # A sensor obstacle (scopt.PointCloud, an octree) stands for its boxes (`as_obstacles()`);
         # an allowed pair that names it allows each of its boxes.
@@ -351,14 +348,7 @@ class CollisionWorld:
     def with_obstacles(self, obstacles) -> CollisionWorld:
         """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
         links, self_collision, allowed = self._settings
-        return CollisionWorld(self.robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed,
-                              backend=self.backend.name)
-
-    def with_backend(self, backend: str) -> CollisionWorld:
-        """The same world with its exact distances from another library ("fcl", "coal")."""
-        links, self_collision, allowed = self._settings
-        return CollisionWorld(self.robot, self._given_obstacles, links=links, self_collision=self_collision,
-                              allowed_pairs=allowed, backend=backend)
+        return CollisionWorld(self.robot, obstacles, links=links, self_collision=self_collision, allowed_pairs=allowed)
 
     # ----------------------------------------------------------------- poses
 

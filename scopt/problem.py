@@ -80,8 +80,8 @@ class Problem:
                        acceleration_limits=self.acceleration_limits, path_constraints=list(self.path_constraints))
 
     def with_world(self, world) -> "Problem":
-        """The same robot, start, goal and options among another `CollisionWorld` (e.g. the same
-        obstacles through another distance backend: `problem.world.with_backend("coal")`)."""
+        """The same robot, start, goal and options among another `CollisionWorld` (e.g.
+        `problem.world.with_obstacles(...)`)."""
         return Problem(self.robot, world, self.start, self.goal, dict(self.options), self.name, self.source,
                        acceleration_limits=self.acceleration_limits, path_constraints=list(self.path_constraints))
 
