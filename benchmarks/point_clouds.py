@@ -44,6 +44,7 @@ sys.path.insert(0, str(REPO))
 
 import scopt  # noqa: E402
 from scopt.point_cloud import PointCloud, robot_mask  # noqa: E402
+from scopt.options import parse_option_assignments  # noqa: E402
 from scopt.problem import Problem  # noqa: E402
 from scopt.scenes import load_scene  # noqa: E402
 from scopt.sensors import (  # noqa: E402
@@ -164,7 +165,7 @@ def camera_options(args) -> dict:
                 fov=args.fov, pixels=args.pixels)
 
 
-def timed_plan(problem, repeat: int = 1):
+def timed_plan(problem, repeat: int = 1, options=None):
     """(result, CPU s) of planning `problem`, the least CPU and wall time of `repeat` runs, each
     from an empty memo (a plan is deterministic: every run gives the same trajectory, so the
     least time is the least disturbed by other jobs on a shared machine; the result's
@@ -173,7 +174,7 @@ def timed_plan(problem, repeat: int = 1):
     for _ in range(max(1, repeat)):
         _forget(problem.world)
         cpu = time.process_time()
-        run = scopt.plan(problem)
+        run = scopt.plan(problem, **(options or {}))
         cpu = time.process_time() - cpu
         if result is not None and not np.array_equal(run.positions, result.positions):
             warnings.warn(f"{problem.name}: two plans of the same problem differ; the first one's time is kept")
@@ -201,8 +202,8 @@ def run_problem(scenario, scene, request, args) -> dict:
                          robot_in_view=args.robot_in_view, **camera_options(args))
     sensed = cloud_problem(truth, cloud)
     build_s = time.perf_counter() - t
-    primitive, primitive_cpu = timed_plan(truth, args.repeat)
-    result, cloud_cpu = timed_plan(sensed, args.repeat)
+    primitive, primitive_cpu = timed_plan(truth, args.repeat, args.options)
+    result, cloud_cpu = timed_plan(sensed, args.repeat, args.options)
     check = scopt.validate(truth, result.positions)
     return {
         "scenario": scenario, "problem": scene.stem, "points": len(cloud.points), "boxes": len(cloud.boxes()),
@@ -227,8 +228,8 @@ def speed_check(args) -> int:
                          unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
                          unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view, **camera_options(args))
     sensed = cloud_problem(truth, cloud)
-    primitive, primitive_cpu = timed_plan(truth, args.repeat)
-    result, cloud_cpu = timed_plan(sensed, args.repeat)
+    primitive, primitive_cpu = timed_plan(truth, args.repeat, args.options)
+    result, cloud_cpu = timed_plan(sensed, args.repeat, args.options)
     ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
     print(f"{scenario}/{scene.stem}: 100000 camera points ({len(cloud.points)} with the unknown fill), "
           f"{len(cloud.boxes())} boxes; primitives "
@@ -318,8 +319,11 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=1,
                         help="plan each problem this many times and keep the least time (plans are deterministic)")
     parser.add_argument("--speed-check", action="store_true", help="the 100,000-point check only")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="planner options for both plans (as scopt plan --set)")
     parser.add_argument("--octree-check", action="store_true", help="fcl.OcTree against the boxes, per query")
     args = parser.parse_args(argv)
+    args.options = parse_option_assignments(args.set)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
         return 2

@@ -345,6 +345,11 @@ class CollisionWorld:
 
             self._cloud = CloudQueries(self)
 
+    @property
+    def has_sensor_obstacles(self) -> bool:
+        """Whether a point cloud or octree is among the obstacles (`scopt.cloud_collision`)."""
+        return self._cloud is not None
+
     def with_obstacles(self, obstacles) -> CollisionWorld:
         """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
         links, self_collision, allowed = self._settings

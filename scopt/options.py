@@ -99,6 +99,9 @@ class PlannerOptions:
                                low_open=True)
     accept_ratio: float = _opt(0.1, float, "accept a step when true / model improvement exceeds this",
                                **_NONNEG, high=1.0)
+    early_rejection: str = _opt("sensors", str, "reject a step on its violations without the swept hulls when "
+                                "those already reject it: always, sensors (worlds with a point cloud or octree, "
+                                "whose swept queries are the dear part), never", choices=("always", "sensors", "never"))
     cost_tolerance: float = _opt(1e-4, float, "converged when the model improvement is below this (absolute)",
                                  **_NONNEG, high=1e6)
     relative_cost_tolerance: float = _opt(1e-4, float, "... or below this fraction of the merit", **_NONNEG, high=1.0)

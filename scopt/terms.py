@@ -544,11 +544,38 @@ class CollisionPenalty(HingePenalty):
         self.query_timings = {"discrete_s": 0.0, "swept_s": 0.0}
 
     # -- queries
-    def _query(self, trajectory: np.ndarray):
+    def _query(self, trajectory: np.ndarray, discrete_only: bool = False):
+        """(kinematics, [(kind, ContactSet)]) at the trajectory: "discrete" (internal
+        waypoints), "swept" (segments), "midpoint" (self pairs at segment midpoints), in that
+        order. `discrete_only`: without the swept part, the expensive one; a later full query
+        of the same trajectory reuses the rest."""
         key = trajectory.tobytes()
-        if key in self._cache:
+        entry = self._cache.get(key)
+        if entry is not None:
             self._cache[key] = self._cache.pop(key)  # now the most recently used
-            return self._cache[key]
+        else:
+            entry = self._discrete_query(trajectory)
+            if len(self._cache) >= _QUERY_CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))  # the least recently used
+            self._cache[key] = entry
+        kin, parts, d_all = entry
+        if discrete_only or not self.swept or any(kind == "swept" for kind, _ in parts):
+            return kin, [part for part in parts if not discrete_only or part[0] != "swept"]
+        # Swept rows only where a hull may come within the margin plus a small buffer:
+        # beyond it their hinge is exactly zero, so the merit stays exact, and hulls are the
+        # expensive part of a query. (World pairs at the midpoints would sharpen its
+        # prefilter, but cost more than the hulls they spare: 11 % more per query on the
+        # collision_eval cases, the same rows.)
+        t0 = time.perf_counter()
+        swept = self.world.swept_distances_from_frames(kin.frames[:len(trajectory)], self.margin + self.near_buffer,
+                                                       discrete=(d_all, self.margin + self.buffer))
+        self.query_timings["swept_s"] += time.perf_counter() - t0
+        parts.insert(1, ("swept", swept))
+        return kin, parts
+
+    def _discrete_query(self, trajectory: np.ndarray):
+        """(kinematics, [("discrete", ...), ("midpoint", ...)], the discrete ContactSet of
+        every waypoint) at the trajectory: all but the swept part of `_query`."""
         world = self.world
         N1 = len(trajectory)
         mids = 0.5 * (trajectory[:-1] + trajectory[1:])
@@ -562,26 +589,11 @@ class CollisionPenalty(HingePenalty):
         d_all = self._discrete(frames, query, near)
         internal = (d_all.config >= 1) & (d_all.config <= self._last_free(N1))
         parts.append(("discrete", d_all.select(internal)))
-        t1 = time.perf_counter()
-        self.query_timings["discrete_s"] += t1 - t0
-        if self.swept:
-            # Swept rows only where a hull may come within the margin plus a small buffer:
-            # beyond it their hinge is exactly zero, so the merit stays exact, and hulls are
-            # the expensive part of a query. (World pairs at the midpoints would sharpen its
-            # prefilter, but cost more than the hulls they spare: 11 % more per query on the
-            # collision_eval cases, the same rows.)
-            s = world.swept_distances_from_frames(frames, near, discrete=(d_all, query))
-            parts.append(("swept", s))
-            t2 = time.perf_counter()
-            self.query_timings["swept_s"] += t2 - t1
-            if self.self_collision and len(world.self_pairs):
-                m = world.distances_from_frames(kin.frames[N1:], near, world=False, self_collision=True)
-                parts.append(("midpoint", m))
-                self.query_timings["discrete_s"] += time.perf_counter() - t2
-        if len(self._cache) >= _QUERY_CACHE_SIZE:
-            self._cache.pop(next(iter(self._cache)))  # the least recently used
-        self._cache[key] = (kin, parts)
-        return kin, parts
+        if self.swept and self.self_collision and len(world.self_pairs):
+            m = world.distances_from_frames(kin.frames[N1:], near, world=False, self_collision=True)
+            parts.append(("midpoint", m))
+        self.query_timings["discrete_s"] += time.perf_counter() - t0
+        return kin, parts, d_all
 
     def _discrete(self, frames, query: float, near: float) -> ContactSet:
         """`CollisionWorld.distances_from_frames` of the trajectory's frames (N+1, L, 4, 4),
@@ -609,9 +621,10 @@ class CollisionPenalty(HingePenalty):
         order = np.lexsort((merged.config, merged.obstacle < 0))
         return merged.select(order)
 
-    def _rows(self, trajectory):
-        """Residuals h = d_required - sd and, lazily, their gradients."""
-        kin, parts = self._query(trajectory)
+    def _rows(self, trajectory, discrete_only: bool = False):
+        """Residuals h = d_required - sd and, lazily, their gradients; `discrete_only`: the
+        rows that need no swept query (`lower_residuals`)."""
+        kin, parts = self._query(trajectory, discrete_only)
         out = []
         for kind, c in parts:
             if not len(c):
@@ -699,6 +712,15 @@ class CollisionPenalty(HingePenalty):
             return np.zeros(0)
         return np.concatenate([h for _, _, h in rows])
 
+    def lower_residuals(self, trajectory: np.ndarray) -> np.ndarray:
+        """The residuals of the rows that need no swept query (waypoints, midpoint self pairs):
+        a subset of `residuals`, so their hinge sum is a lower bound on its hinge sum. The SQP
+        rejects a step on it when it can, before paying for the swept hulls."""
+        _, rows = self._rows(trajectory, discrete_only=True)
+        if not rows:
+            return np.zeros(0)
+        return np.concatenate([h for _, _, h in rows])
+
     def contacts(self, trajectory: np.ndarray):
         """The (kind, ContactSet, residual) triples found at the trajectory."""
         return self._rows(trajectory)[1]
@@ -706,8 +728,9 @@ class CollisionPenalty(HingePenalty):
     def _last_free(self, N1: int) -> int:
         return N1 - 1 if self.free_goal else N1 - 2
 
-    def linearize(self, trajectory: np.ndarray) -> Linearization:
-        kin, rows = self._rows(trajectory)
+    def linearize(self, trajectory: np.ndarray, discrete_only: bool = False) -> Linearization:
+        """A, b of every row (`discrete_only`: of the `lower_residuals` rows) at the trajectory."""
+        kin, rows = self._rows(trajectory, discrete_only)
         n, N1 = self.dof, len(trajectory)
         nx = n * self._last_free(N1)
         values, columns, kept, b_all = [], [], [], []

@@ -284,7 +284,7 @@ def test_scp_steers_around_what_a_rejected_step_hit():
     start[1:-1, 1] += 0.5 * np.sin(np.linspace(0, np.pi, M))[1:-1]  # over the disc
     added = []
     with_cuts = scp._with_cuts
-    scp._with_cuts = lambda sub, candidate: added.append(with_cuts(sub, candidate)) or added[-1]
+    scp._with_cuts = lambda sub, candidate, lower=False: added.append(with_cuts(sub, candidate, lower)) or added[-1]
     outcome = scp.run(start, deadline=np.inf)
     assert outcome.status == "converged", outcome.message
     assert any(a is not None for a in added)  # a step was rejected for the disc, and cut
@@ -318,3 +318,20 @@ def test_a_violation_that_does_not_fall_by_a_tenth_over_the_window_has_stalled()
     assert not _stalled(crawl[:3], 15, 0.02)  # fewer QPs than the window
     falling = crawl[:-1] + [(33, 0.030)]  # down by a quarter since QP 18: still going
     assert not _stalled(falling, 15, 0.02)
+
+
+def test_early_rejection_judges_a_step_on_the_rows_without_swept_hulls_first():
+    """With early_rejection=always a step the waypoint rows already reject is rejected without
+    the swept query, and the plan still converges clear of the obstacle; with the default
+    rule a world of primitives plans exactly as with never."""
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "scenes" / "panda_narrow_passage.yaml"
+    problem = scopt.load_scene(scene)
+    early = scopt.plan(problem, early_rejection="always")
+    steps = [row["step"] for row in early.log]
+    assert "reject early" in steps  # judged without the swept hulls
+    assert early.success and early.validation.valid and early.metrics["min_distance_m"] > 0
+    default, never = scopt.plan(problem), scopt.plan(problem, early_rejection="never")
+    np.testing.assert_array_equal(default.positions, never.positions)
+    assert "reject early" not in [row["step"] for row in default.log]

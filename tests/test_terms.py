@@ -382,3 +382,32 @@ def test_endpoint_relaxation_counts_a_point_clouds_boxes_as_one_obstacle():
     row.obstacle = np.array(beside_boxes[:1])  # the same body, now nearest to a box beside the clump
     relaxed = float(need.required(row, np.array([waypoints - 2.0]))[0])  # one waypoint before the goal
     assert relaxed == pytest.approx(0.0015 + margin / 3)
+
+
+def test_lower_residuals_are_the_rows_without_the_swept_query(panda_world):
+    # The SQP rejects a step on `lower_residuals` when it can: they must be a subset of the
+    # residuals (so their hinge sum is a lower bound), and a full query after a lower one must
+    # give what a full query alone gives, rows and order.
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = np.array([0.9, 0.3, 0.2, -1.6, 0.1, 2.0, 0.5])
+    M = 8
+
+    def make():
+        return CollisionPenalty(panda_world, start, goal, M, margin=0.05, buffer=0.1, swept=True, self_collision=True)
+
+    rng = np.random.default_rng(11)
+    traj = np.linspace(start, goal, M) + np.vstack([np.zeros(7), rng.normal(size=(M - 2, 7)) * 0.1, np.zeros(7)])
+    fresh, staged = make(), make()
+    lower = staged.lower_residuals(traj)
+    kinds = [kind for kind, _, _ in fresh.contacts(traj)]
+    assert "swept" in kinds and "discrete" in kinds  # both kinds of row at this trajectory
+    full = fresh.residuals(traj)
+    want = np.concatenate([h for kind, _, h in fresh.contacts(traj) if kind in ("discrete", "midpoint")])
+    np.testing.assert_array_equal(lower, want)
+    assert np.maximum(0, lower).sum() <= np.maximum(0, full).sum()
+    np.testing.assert_array_equal(staged.residuals(traj), full)  # completed from the lower query
+    a, b = staged.linearize(traj), fresh.linearize(traj)
+    assert (a.A != b.A).nnz == 0 and np.array_equal(a.b, b.b)
+    part = staged.linearize(traj, discrete_only=True)
+    assert part.A.shape[0] == len(lower)
+    np.testing.assert_allclose(part.A @ traj[1:-1].ravel() + part.b, lower, atol=1e-12)

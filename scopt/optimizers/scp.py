@@ -10,7 +10,9 @@ hard linear rows; across trust-region retries only the box bounds change. A step
 accepted when the true merit improvement is a fair share of the model's (`accept_ratio`).
 A rejected step's violated rows, linearized at the step, join the QP as cuts before the
 box shrinks (`SCP._with_cuts`): most rejections are a path swung into a contact the
-linearization at the iterate did not have.
+linearization at the iterate did not have. Where swept queries are the dear part (a point
+cloud's world; option `early_rejection`), a step is first judged on the rows that need no
+swept hulls, a lower bound on its merit: "reject early" in the iteration table.
 """
 
 from __future__ import annotations
@@ -168,6 +170,9 @@ class SCP(Optimizer):
             self.G_hard = sp.vstack([r[0] for r in rows], format="csr")
             self.h_hard = np.concatenate([r[1] for r in rows])
         self.timings: dict = {}
+        rule = getattr(options, "early_rejection", "never")
+        world = getattr(problem, "world", None)
+        self._early_rejection = rule == "always" or (rule == "sensors" and getattr(world, "has_sensor_obstacles", False))
 
     # ------------------------------------------------------------------ the steps
 
@@ -175,10 +180,13 @@ class SCP(Optimizer):
         """Sum of the quadratic costs at x."""
         return 0.5 * float(x @ (self.H @ x)) + float(self.g @ x) + self.c
 
-    def evaluate(self, trajectory: np.ndarray) -> _Iterate:
-        """Cost and true violations (FCL queries for the collision term) at a trajectory."""
+    def evaluate(self, trajectory: np.ndarray, lower: bool = False) -> _Iterate:
+        """Cost and true violations (FCL queries for the collision term) at a trajectory;
+        `lower`: a lower bound on the violations, from the rows a penalty has without its
+        expensive part (`CollisionPenalty.lower_residuals`: no swept hulls)."""
         t0 = time.perf_counter()
-        res = [p.residuals(trajectory) for p in self.terms.penalties]
+        res = [p.lower_residuals(trajectory) if lower and hasattr(p, "lower_residuals") else p.residuals(trajectory)
+               for p in self.terms.penalties]
         eq = [e.residuals(trajectory) for e in self.terms.equalities]
         self.timings["collision_s"] += time.perf_counter() - t0
         hinge = _hinge(np.concatenate(res)) if res else np.zeros(0)
@@ -217,16 +225,19 @@ class SCP(Optimizer):
             Hx = self._Hx[rho] = sp.csc_matrix(self.H + rho * sp.identity(self.H.shape[0], format="csc"))
         return Hx
 
-    def _with_cuts(self, sub: ConvexSubproblem, candidate: _Iterate) -> ConvexSubproblem | None:
+    def _with_cuts(self, sub: ConvexSubproblem, candidate: _Iterate, lower: bool = False) -> ConvexSubproblem | None:
         """The subproblem plus the hinge rows violated at a rejected candidate, linearized there
         and shifted to hold at the iterate (cuts); None when the candidate violates none.
 
         A step is mostly rejected for a contact the linearization at the iterate did not have
         (the path swung into an obstacle beyond the query distance): shrinking the box finds
         a step short enough to miss it, one QP and one collision query per try; with the
-        contact in the model, the QP steers around it in the same box."""
+        contact in the model, the QP steers around it in the same box. `lower`: the candidate
+        was rejected on its `evaluate(lower=True)` rows, and only those are cuts."""
         t0 = time.perf_counter()
-        cut = _stack([p.linearize(candidate.trajectory) for p in self.terms.penalties], self.nx)
+        cut = _stack([p.linearize(candidate.trajectory, discrete_only=True)
+                      if lower and hasattr(p, "lower_residuals") else p.linearize(candidate.trajectory)
+                      for p in self.terms.penalties], self.nx)
         t1 = time.perf_counter()
         self.timings["collision_s"] += t1 - t0
         if not len(cut.b):
@@ -373,16 +384,26 @@ class SCP(Optimizer):
             traj_new = it.trajectory.copy()
             free = self.layout.free
             traj_new[free] = x_new.reshape(traj_new[free].shape)
-            candidate = self.evaluate(traj_new)
+            # First, where the swept queries are the dear part (`early_rejection`), the
+            # violations without the swept hulls: a lower bound on the merit, so a step that it
+            # already rejects is rejected without them, and cut by those rows only. Measured:
+            # cloud plans 1.11x cheaper (QP solves 771 -> 750 on 21 problems); the primitives'
+            # plans no cheaper (QP solves 878 -> 978 on the 70: the swept cuts are worth their cost).
+            lower = False
+            if self._early_rejection:
+                candidate = self.evaluate(traj_new, lower=True)
+                lower = (merit0 - candidate.merit(mu)) / model_impr <= opts.accept_ratio
+            if not lower:
+                candidate = self.evaluate(traj_new)
             true_impr = merit0 - candidate.merit(mu)
             counts["iterations"] += 1
             accepted = true_impr / model_impr > opts.accept_ratio
             record(_row(counts, mu, delta, merit0, model_impr, true_impr, candidate if accepted else it,
-                        sol.solve_time, "accept" if accepted else "reject"))
+                        sol.solve_time, "accept" if accepted else "reject early" if lower else "reject"))
             if accepted:
                 return None, "", candidate, min(delta * opts.trust_expand, opts.trust_region_max), False, last
             if cuts < _MAX_CUTS:
-                augmented = self._with_cuts(sub, candidate)
+                augmented = self._with_cuts(sub, candidate, lower)
                 if augmented is not None:  # the same box again, now steering clear of what the step hit
                     sub, cuts = augmented, cuts + 1
                     continue
