@@ -284,17 +284,25 @@ class CollisionWorld:
         # joint moves is "static": its distance cannot change, so it is neither optimized nor
         # checked, only reported (`static_distances`).
         moving = {link for link in self.links if robot.moves_with_group(link)}
-        obstacle_names, group_names = np.array(names, dtype=object), np.array(group, dtype=object)
-        pairs = []
-        for b in self.body_indices.tolist():  # an allowed pair names the obstacle or its sensor obstacle
+        # Obstacles by the names an allowed pair may use: their own, or their sensor obstacle's.
+        named: dict = {}
+        for i, (own, source) in enumerate(zip(names, group)):
+            named.setdefault(own, []).append(i)
+            if source != own:
+                named.setdefault(source, []).append(i)
+        world_pairs, static_pairs = [], []
+        for b in self.body_indices.tolist():  # body order, then obstacle order
             link = bodies[b].link
-            blocked = [next(iter(p - {link}), link) for p in allowed if link in p]
-            free = ~(np.isin(obstacle_names, blocked) | np.isin(group_names, blocked)) if blocked else np.ones(len(names), bool)
-            pairs += [(b, oi) for oi in np.nonzero(free)[0].tolist()]
-        self.world_pairs = np.array([p for p in pairs if bodies[p[0]].link in moving], dtype=int).reshape(-1, 2)
+            free = np.ones(len(names), bool)
+            for p in allowed:
+                if link in p:
+                    free[named.get(next(iter(p - {link}), link), [])] = False
+            column = np.nonzero(free)[0]
+            (world_pairs if link in moving else static_pairs).append(
+                np.column_stack([np.full(len(column), b), column]))
+        self.world_pairs = (np.concatenate(world_pairs) if world_pairs else np.zeros((0, 2))).astype(int)
         #: (body, obstacle) pairs of static links, and (body, body) pairs of two static links
-        self.static_world_pairs = np.array([p for p in pairs if bodies[p[0]].link not in moving],
-                                           dtype=int).reshape(-1, 2)
+        self.static_world_pairs = (np.concatenate(static_pairs) if static_pairs else np.zeros((0, 2))).astype(int)
         static_links = [link for link in self.links if link not in moving]
         disabled = set(robot.disabled_collisions) | allowed
         static_link_pairs = {frozenset((a, c)) for i, a in enumerate(static_links) for c in static_links[i + 1:]

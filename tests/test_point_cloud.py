@@ -156,6 +156,26 @@ def test_allowed_pair_naming_a_cloud_allows_its_boxes(tmp_path):
     assert len(CollisionWorld(robot, [cloud], allowed_pairs=[("body", "sensed")]).world_pairs) == 0
 
 
+def test_allowed_pairs_leave_out_exactly_the_named_obstacles_and_boxes():
+    panda = scopt.load_robot("panda")
+    cloud = PointCloud(box_surface_points((0.2, 0.2, 0.2), np.array([0.5, 0.0, 0.3]), 0.01), 0.02, "sensed")
+    table = Obstacle.at("table", Box((1.0, 1.0, 0.05)), position=(0.5, 0.0, -0.1))
+    whole = CollisionWorld(panda, [table, cloud])
+    finger = "panda_rightfinger"
+    allowed = [(finger, "sensed/3"), ("panda_link3", "table"), ("panda_link5", "sensed")]
+    world = CollisionWorld(panda, [table, cloud], allowed_pairs=allowed)
+    names = [o.name for o in whole.obstacles]
+    link = {b: panda.collision_bodies[b].link for b in range(len(panda.collision_bodies))}
+
+    def left_out(b, o):
+        return ((link[b] == finger and names[o] == "sensed/3") or (link[b] == "panda_link3" and names[o] == "table")
+                or (link[b] == "panda_link5" and o > 0))
+
+    want = [[b, o] for b, o in whole.world_pairs.tolist() if not left_out(b, o)]
+    assert len(want) < len(whole.world_pairs)
+    assert world.world_pairs.tolist() == want  # the rest, in body then obstacle order
+
+
 def test_self_filter_removes_the_robot_and_keeps_the_rest():
     panda = scopt.load_robot("panda")
     q = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
