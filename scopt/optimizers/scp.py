@@ -386,9 +386,10 @@ class SCP(Optimizer):
             traj_new[free] = x_new.reshape(traj_new[free].shape)
             # First, where the swept queries are the dear part (`early_rejection`), the
             # violations without the swept hulls: a lower bound on the merit, so a step that it
-            # already rejects is rejected without them, and cut by those rows only. Measured:
-            # cloud plans 1.11x cheaper (QP solves 771 -> 750 on 21 problems); the primitives'
-            # plans no cheaper (QP solves 878 -> 978 on the 70: the swept cuts are worth their cost).
+            # already rejects is rejected without them, and cut by those rows only. Measured on
+            # the 70 mbm-dev problems: their cloud plans 1.03-1.06x less CPU (QP solves 3104 ->
+            # 3174); their primitive plans no cheaper (QP solves 878 -> 978: there the swept cuts
+            # are worth their cost), hence the default rule `sensors`.
             lower = False
             if self._early_rejection:
                 candidate = self.evaluate(traj_new, lower=True)
