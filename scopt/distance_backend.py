@@ -2,8 +2,9 @@
 
 A backend makes the collision objects of robot bodies, obstacles and swept hulls and
 measures one pair: `distance(a, b)` -> (signed distance m, witness on a, witness on b),
-world frame. The collision code calls nothing else of the library, so another one can be
-measured behind the same interface by writing one class.
+world frame. `collision.py` and `cloud_collision.py` call nothing else of the library (the
+shapes' `to_fcl` makes the geometry), so another one can be measured behind the same
+interface by writing one class.
 
 That was done for coal 3.0.3 (the maintained successor of hpp-fcl; commit 988afa5 has its
 `CoalBackend`), and it is not kept: the 70 mbm-dev plans were 70/70 valid but 1.41x slower
