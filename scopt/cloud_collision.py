@@ -740,7 +740,6 @@ class CloudQueries:
         if hull is None:  # a sphere turning about its centre: its discrete rows say it all
             return np.inf, None, None, None, None
         fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - W._obs_pose[o, :3, 3]
-        W.exact_calls += 1
         self.nearest_calls += 1
         if hull.capsule is None and len(hull.points) > SUBSET_MIN:
             if entry[1] is None:
@@ -752,17 +751,14 @@ class CloudQueries:
                 entry[1] = mask
                 entry[2] = W.backend.hull(hull.points[mask]) if mask.sum() < 0.75 * len(mask) else None
             if entry[2] is not None and entry[3] == k:  # the subset is near its own box only
-                d, pa, pb = W.backend.distance(entry[2], W._obs_fcl[o])
-                pa, pb = np.array(pa), np.array(pb)
+                d, pa, pb = W._exact(entry[2], W._obs_fcl[o])
                 if np.linalg.norm(pa - pb) > 1e-9:
                     n = W._normal(d, pa, pb, fallback)
                     h = hull.points @ n
                     if h.min() >= h[entry[1]].min() - _SWEPT_CERTIFICATE:
                         return d, pa, pb, n, lambda: hull.split(pa, n)
-                W.exact_calls += 1
                 self.nearest_calls += 1
-        d, pa, pb = W.backend.distance(hull.fcl_object(W.backend), W._obs_fcl[o])
-        pa, pb = np.array(pa), np.array(pb)
+        d, pa, pb = W._exact(hull.fcl_object(W.backend), W._obs_fcl[o])
         n = W._normal(d, pa, pb, fallback)
         return d, pa, pb, n, lambda: hull.split(pa, n)
 

@@ -58,30 +58,23 @@ _GAP_BLOCK = 8
 _SWEPT_VERTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-#: backend name -> shape -> its geometry in that library, shared by the collision objects
-#: of every world that uses the shape (python-fcl's objects keep a reference to their
-#: geometry and never delete it).
-_GEOMETRY: dict = {}
-
-
-def _backend_geometry(backend, shape):
-    """The geometry of a shape in `backend`'s library, built once per shape and process."""
-    cache = _GEOMETRY.setdefault(backend.name, weakref.WeakKeyDictionary())
-    try:
-        return cache[shape]
-    except (KeyError, TypeError):
-        pass
-    geometry = backend.geometry(shape)
-    try:
-        cache[shape] = geometry
-    except TypeError:  # an unhashable shape: built again next time
-        pass
-    return geometry
+#: shape -> its FCL geometry, shared by the CollisionObjects of every world that uses the
+#: shape (python-fcl's objects keep a reference to their geometry and never delete it).
+_FCL_GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _fcl_geometry(shape):
-    """The python-fcl geometry of a shape, built once per shape and process."""
-    return _backend_geometry(get_backend("fcl"), shape)
+    """The FCL geometry of a shape, built once per shape and process."""
+    try:
+        return _FCL_GEOMETRY[shape]
+    except (KeyError, TypeError):
+        pass
+    geometry = get_backend().geometry(shape)
+    try:
+        _FCL_GEOMETRY[shape] = geometry
+    except TypeError:  # an unhashable shape: built again next time
+        pass
+    return geometry
 
 
 def _hull_vertices(body) -> np.ndarray | tuple:
@@ -264,7 +257,7 @@ class CollisionWorld:
         self.links = list(links)
         self.body_indices = np.array([i for i, b in enumerate(robot.collision_bodies) if b.link in self.links], dtype=int)
         bodies = robot.collision_bodies
-        self._body_fcl = [self.backend.body(_backend_geometry(self.backend, b.shape)) for b in bodies]
+        self._body_fcl = [self.backend.body(_fcl_geometry(b.shape)) for b in bodies]
         self._body_link = np.array([b.link_index for b in bodies], dtype=int)
         self._body_origin = np.array([b.origin for b in bodies]).reshape(-1, 4, 4)
         self._offset_bodies = np.nonzero(~np.all(self._body_origin == np.eye(4), axis=(1, 2)))[0]

@@ -79,12 +79,6 @@ class Problem:
         return Problem(self.robot, self.world, self.start, goal, dict(self.options), self.name, self.source,
                        acceleration_limits=self.acceleration_limits, path_constraints=list(self.path_constraints))
 
-    def with_world(self, world) -> "Problem":
-        """The same robot, start, goal and options among another `CollisionWorld` (e.g.
-        `problem.world.with_obstacles(...)`)."""
-        return Problem(self.robot, world, self.start, self.goal, dict(self.options), self.name, self.source,
-                       acceleration_limits=self.acceleration_limits, path_constraints=list(self.path_constraints))
-
     @property
     def joint_names(self) -> list:
         """The planning group's joints, in the order of start, goal and trajectories."""

@@ -170,9 +170,9 @@ class SCP(Optimizer):
             self.G_hard = sp.vstack([r[0] for r in rows], format="csr")
             self.h_hard = np.concatenate([r[1] for r in rows])
         self.timings: dict = {}
-        rule = getattr(options, "early_rejection", "never")
-        world = getattr(problem, "world", None)
-        self._early_rejection = rule == "always" or (rule == "sensors" and getattr(world, "has_sensor_obstacles", False))
+        rule = options.early_rejection
+        self._early_rejection = rule == "always" or (
+            rule == "sensors" and getattr(getattr(problem, "world", None), "has_sensor_obstacles", False))
 
     # ------------------------------------------------------------------ the steps
 
