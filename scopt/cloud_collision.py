@@ -447,11 +447,12 @@ class CloudQueries:
 
     # ----------------------------------------------------------------- discrete
 
-    def distances(self, frames, query_distance, world, self_collision, self_query_distance=None):
+    def distances(self, frames, query_distance, world, self_collision, self_query_distance=None,
+                  path_positions=None):
         """`CollisionWorld.distances_from_frames` of the outer world."""
 
         base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision,
-                               self_query_distance)
+                               self_query_distance, path_positions)
         if not world or not self.groups:
             return base
         cloud = self._nearest(self.world.body_poses(frames), query_distance)

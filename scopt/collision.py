@@ -54,6 +54,13 @@ _STATE_MEMO_QUERY = 0.02
 _STATE_MEMO_SIZE = 16
 #: states per block in the near-pair search of a long run of states (`_near_world_pairs`)
 _GAP_BLOCK = 8
+#: Along a run of states (the dense check's), a pair's exact answer d at one state bounds it at
+#: every later state by d less how far the body (for a self pair: one body relative to the
+#: other) can have travelled since (`_hull_motion`, `_joint_travel`): states where that is
+#: still beyond the query distance are skipped, the rows the query reports unchanged.
+_MOTION_BOUNDS = True
+#: m taken off each such bound: FCL's distance tolerance (1e-6) twice over, with room to spare
+_MOTION_SLACK = 1e-5
 #: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
 _SWEPT_VERTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -338,6 +345,7 @@ class CollisionWorld:
             idx, excess = _swept_subset(b)
             self._swept_fcl.append((None if excess == 0.0 else np.concatenate([idx, idx + len(model)]), excess))
         self.exact_calls = 0  # running count of exact FCL distance calls
+        self._self_lever_arms: dict = {}  # self pair -> its lever arms (`_self_arms`)
         self._state_memo: dict = {}  # single configurations' queries (`_single_state`)
         # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
         self._cloud = None
@@ -404,13 +412,17 @@ class CollisionWorld:
         group = np.where(obstacle >= 0, self._obs_group[np.maximum(obstacle, 0)], -1)
         return np.where(group >= 0, -2 - group, obstacle)
 
-    def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True) -> ContactSet:
-        """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n)."""
+    def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True,
+                  along_path: bool = False) -> ContactSet:
+        """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n).
+        `along_path`: the configurations are successive states of a path, close together
+        (the dense check's); the same rows, fewer exact calls (see `distances_from_frames`)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
         if len(q) == 1 and self._cloud is None:
             return self._single_state(q, float(query_distance), world, self_collision)
         frames = self.robot.kinematics(q).frames
-        return self.distances_from_frames(frames, query_distance, world, self_collision)
+        return self.distances_from_frames(frames, query_distance, world, self_collision,
+                                          path_positions=q if along_path else None)
 
     def _single_state(self, q, query_distance: float, world: bool, self_collision: bool) -> ContactSet:
         """`distances` of one configuration q (1, n), remembered: a plan asks about its start
@@ -428,17 +440,25 @@ class CollisionWorld:
         return hit[1].select(hit[1].distance < query_distance)  # a copy: callers may rebind its fields
 
     def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True,
-                              self_query_distance=None) -> ContactSet:
+                              self_query_distance=None, path_positions=None) -> ContactSet:
         """As `distances`, from precomputed link frames (M, L, 4, 4); self pairs within
         `self_query_distance` (m; default `query_distance`).
+
+        `path_positions` (M, n), the frames' joint positions, when the frames are successive
+        states of a path (the dense check's): a pair's exact answer at one state then bounds
+        it at the later ones by how far its bodies can have moved since (`_MOTION_BOUNDS`),
+        and states where that bound stays beyond the query are not computed. The rows are
+        the same.
 
         A sensor obstacle (point cloud, octree) gives one row per waypoint and body: its
         nearest box (`scopt.cloud_collision`)."""
         if self._cloud is not None:
-            return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance)
+            return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance,
+                                         path_positions)
         self_query = query_distance if self_query_distance is None else self_query_distance
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
+        M = len(poses)
         # python-fcl converts contiguous arrays three times faster than strided views.
         rotations, translations = np.ascontiguousarray(poses[..., :3, :3]), np.ascontiguousarray(poses[..., :3, 3])
         # Per pair: waypoint, body, other body, obstacle, distance, witnesses, fallback normal.
@@ -459,7 +479,17 @@ class CollisionWorld:
             fits = self._fits_inside(centres[m_c, b_c], self._body_radius[b_c], o_c).tolist()  # may be engulfed
             analytic = self._analytic[b_c, o_c].tolist()
             exact += len(m_c)
+            along = path_positions is not None and _MOTION_BOUNDS and M > 1 and np.isfinite(query_distance)
+            if along:  # bodies' travel from state 0 (`_hull_motion` summed); pair -> best d + travel at its answer
+                travel = _cumulative(self._hull_motion(poses[:-1], poses[1:])).tolist()
+                proven, O = {}, len(self.obstacles)
             for k, (m, b, o) in enumerate(zip(m_c.tolist(), b_c.tolist(), o_c.tolist())):
+                if along:
+                    key = b * O + o
+                    bound = proven.get(key)
+                    if bound is not None and bound - travel[m][b] >= query_distance:
+                        exact -= 1  # beyond the query here too: an earlier answer less the travel since
+                        continue
                 if analytic[k]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
                                                         self.obstacles[o].shape, self._obs_pose[o])
@@ -473,6 +503,8 @@ class CollisionWorld:
                         set_pose(body_fcl[b], rotations[m, b], translations[m, b])
                         posed[b] = m
                     d, pa, pb = distance(body_fcl[b], obs_fcl[o])
+                if along and (bound is None or d + travel[m][b] - _MOTION_SLACK > bound):
+                    proven[key] = d + travel[m][b] - _MOTION_SLACK
                 if d < query_distance:
                     cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
                     pa_l.append(pa), pb_l.append(pb)
@@ -486,7 +518,20 @@ class CollisionWorld:
                                                c_idx[p_sel]) < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
             exact += len(m_sel)
-            for m, a, c in zip(m_sel.tolist(), a_idx[p_sel].tolist(), c_idx[p_sel].tolist()):
+            along = (path_positions is not None and _MOTION_BOUNDS and M > 1 and len(m_sel)
+                     and np.isfinite(self_query))
+            if along:  # as for the world pairs, with the travel of one body relative to the other
+                used, column = np.unique(p_sel, return_inverse=True)
+                travel, proven = _joint_travel(path_positions, self._self_arms(used)).tolist(), {}
+                column = column.tolist()
+            for k, (m, p, a, c) in enumerate(zip(m_sel.tolist(), p_sel.tolist(), a_idx[p_sel].tolist(),
+                                                 c_idx[p_sel].tolist())):
+                if along:
+                    u = column[k]
+                    bound = proven.get(p)
+                    if bound is not None and bound - travel[m][u] >= self_query:
+                        exact -= 1
+                        continue
                 if posed[a] != m:
                     set_pose(body_fcl[a], rotations[m, a], translations[m, a])
                     posed[a] = m
@@ -494,6 +539,8 @@ class CollisionWorld:
                     set_pose(body_fcl[c], rotations[m, c], translations[m, c])
                     posed[c] = m
                 d, pa, pc = distance(body_fcl[a], body_fcl[c])
+                if along and (bound is None or d + travel[m][u] - _MOTION_SLACK > bound):
+                    proven[p] = d + travel[m][u] - _MOTION_SLACK
                 if d < self_query:
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)
@@ -512,6 +559,23 @@ class CollisionWorld:
         for i, ni in normals.items():
             n[i] = ni
         return ContactSet(cfg, bod, oth, obs, d, pa, pb, n, np.ones(len(d)), pa.copy(), False)
+
+    def _self_arms(self, pairs: np.ndarray) -> tuple:
+        """(n, P) lever arms of the self pairs `pairs` (indices into self_pairs, (P,);
+        `Robot.lever_arms`): the second body seen from the first, and the first from the
+        second. Each pair's are computed on first use and kept (the dense check meets a few)."""
+        missing = [p for p in pairs.tolist() if p not in self._self_lever_arms]
+        if missing:
+            bodies = self.robot.collision_bodies
+            i, j = self.self_pairs[missing, 0], self.self_pairs[missing, 1]
+            centre = [b.origin[:3, :3] @ b.sphere_center + b.origin[:3, 3] for b in bodies]
+            link = np.array([b.link_index for b in bodies], dtype=int)
+            views = [self.robot.lever_arms(link[mv], link[sf], np.array([centre[k] for k in mv.tolist()]),
+                                           self._body_radius[mv]) for mv, sf in ((j, i), (i, j))]
+            for k, p in enumerate(missing):
+                self._self_lever_arms[p] = (views[0][:, k], views[1][:, k])
+        stored = [self._self_lever_arms[p] for p in pairs.tolist()]
+        return np.array([s[0] for s in stored]).T, np.array([s[1] for s in stored]).T
 
     def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
         """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)
@@ -937,8 +1001,7 @@ class CollisionWorld:
         |c_b - c_a| + 2 sin(theta / 2) r, theta the rotation angle between the poses.
         """
         ca, cb = self._sphere_centres(poses_a), self._sphere_centres(poses_b)
-        cos_theta = 0.5 * ((poses_a[..., :3, :3] * poses_b[..., :3, :3]).sum(axis=(2, 3)) - 1.0)
-        chord = np.sqrt(np.clip(2.0 - 2.0 * cos_theta, 0.0, 4.0))  # = 2 sin(theta / 2)
+        chord = _rotation_change(poses_a[..., :3, :3], poses_b[..., :3, :3])  # = 2 sin(theta / 2)
         return np.linalg.norm(cb - ca, axis=-1) + chord * self._body_radius
 
     # ----------------------------------------------------------------- summaries
@@ -1034,6 +1097,32 @@ def _local_bounds(shapes) -> np.ndarray:
         if type(s) is not Box:
             out[i] = s.local_bounds()
     return out
+
+
+def _rotation_change(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """||Rb - Ra||_2 of rotations (..., 3, 3): the farthest a unit vector moves between them,
+    2 sin(theta / 2) for the angle theta of Ra^T Rb. Computed as sqrt(||Rb - Ra||_F^2 / 2),
+    equal for rotations (singular values 2 sin(theta / 2) twice and 0), without the
+    cancellation of sqrt(3 - trace) at small angles."""
+    D = (Rb - Ra).reshape(Ra.shape[:-2] + (9,))
+    return np.sqrt(0.5 * np.einsum("...i,...i->...", D, D))
+
+
+def _cumulative(steps: np.ndarray) -> np.ndarray:
+    """Running sums (M, ...) of steps (M - 1, ...) from 0 at the first state."""
+    out = np.zeros((len(steps) + 1,) + steps.shape[1:])
+    np.cumsum(steps, axis=0, out=out[1:])
+    return out
+
+
+def _joint_travel(positions: np.ndarray, arms: tuple) -> np.ndarray:
+    """(M, P) how far one body of each pair can have moved relative to the other from state 0
+    to state m of positions (M, n): per step sum_j |dq_j| arm_j (`Robot.lever_arms`), the
+    smaller of the two views (arms: (n, P) for each)."""
+    step = np.abs(np.diff(positions, axis=0))
+    with np.errstate(invalid="ignore"):  # 0 * inf: a joint that did not move
+        travel = np.minimum(step @ arms[0], step @ arms[1])
+    return _cumulative(np.where(np.isnan(travel), np.inf, travel))
 
 
 def _normals(d, pa, pb, fallback) -> np.ndarray:

@@ -317,6 +317,63 @@ class Robot:
         differing = np.abs(a - b) > 0
         return not np.any(np.abs(self._tree_to_group[differing]).sum(axis=1) > 0)
 
+    def lever_arms(self, moving, seen_from, centres, radii) -> np.ndarray:
+        """(n, P) per planning joint and pair p, the farthest any point within radii[p] (m) of
+        centres[p] (3,) in link moving[p]'s frame can move, seen from link seen_from[p]'s frame
+        (link indices; the root: the world), per unit motion of that joint: m per rad (m per
+        m for a prismatic joint); 0 for joints that do not move one relative to the other.
+
+        Motion bounds along a path: between two configurations such a point moves at most
+        sum_j |dq_j| arm_j. A revolute joint turns the far side about its child frame's
+        origin, and the point's distance from there is at most the lengths of the joint
+        offsets along the tree between them (a held prismatic joint's offset grown by its
+        value) plus |centre| + radius. Mimic joints count with their multipliers; inf for a
+        revolute joint whose lever crosses a moving prismatic joint."""
+        moving, seen_from = np.atleast_1d(moving), np.atleast_1d(seen_from)
+        centres, radii = np.asarray(centres, float).reshape(-1, 3), np.atleast_1d(np.asarray(radii, float))
+        hop = [0.0] * len(self.link_names)  # link frame origin -> parent's, bound (m)
+        for li, j in enumerate(self._link_joint):
+            if j is not None:
+                hop[li] = float(np.linalg.norm(j.origin[:3, 3]))
+                if j.type == "prismatic":  # a held one's offset; a moving one: no bound
+                    k = self._tree_index[j.name]
+                    moving_joint = np.abs(self._tree_to_group[k]).sum() > 0
+                    hop[li] += np.inf if moving_joint else abs(float(self._tree_fixed[k]))
+        parent = self._parent.tolist()
+        kind = [None if j is None or not j.movable else (self._tree_index[j.name], j.type == "prismatic")
+                for j in self._link_joint]
+
+        def chain(li):
+            out = []
+            while li >= 0:
+                out.append(li)
+                li = parent[li]
+            return out
+
+        arm_tree = np.zeros((len(self._tree_joints), len(moving)))
+        extents = np.linalg.norm(centres, axis=1) + radii
+        for p, (mv, sf) in enumerate(zip(moving.tolist(), seen_from.tolist())):
+            up_moving, up_seen = chain(mv), chain(sf)
+            seen_set = set(up_seen)
+            common = next(li for li in up_moving if li in seen_set)
+            reach = {}  # path link -> bound on its frame origin's distance to the moving link's frame
+            total = 0.0
+            for li in up_moving[:up_moving.index(common)]:  # from the moving link up
+                reach[li] = total
+                total += hop[li]
+            for li in reversed(up_seen[:up_seen.index(common)]):  # from below the common ancestor down
+                total += hop[li]
+                reach[li] = total
+            for li, r in reach.items():
+                if kind[li] is not None:
+                    k, prismatic = kind[li]
+                    arm_tree[k, p] = 1.0 if prismatic else r + extents[p]
+        weight = np.abs(self._tree_to_group)  # (K, n)
+        finite = np.where(np.isinf(arm_tree), 0.0, arm_tree)
+        arms = weight.T @ finite
+        arms[(weight.T @ np.isinf(arm_tree)) > 0] = np.inf
+        return arms
+
     def adjacent(self, link_a: str, link_b: str) -> bool:
         """True when a joint connects the two links directly, or through links without geometry."""
         with_geometry = set(self.collision_links)

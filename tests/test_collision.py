@@ -434,3 +434,71 @@ def test_a_remembered_configuration_answers_every_query_distance_as_a_direct_que
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
     got.distance[:] = -1.0  # a caller's changes stay its own
     assert world.distances(q, query_distance=np.inf).distance.min() > -1.0
+
+
+def _dense_path(rng, count, step=0.01):
+    """A random walk of `count` Panda states, no joint moving more than `step` rad a state."""
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    return start + np.cumsum(rng.uniform(-step, step, size=(count, 7)), axis=0)
+
+
+def test_travel_bounds_how_far_every_hull_point_moves(panda_shelf):
+    """`_hull_motion` summed over the steps bounds each body's hull points' motion between any
+    two states of a run (world frame), over one step no looser than twice the true largest
+    motion; `_joint_travel`
+    with the world's self-pair lever arms bounds how each self pair's distance changes."""
+    from scopt.collision import _cumulative, _joint_travel
+
+    world = panda_shelf
+    q = _dense_path(np.random.default_rng(5), 60, step=0.05)
+    poses = world.body_poses(world.robot.kinematics(q).frames)
+    R, t = poses[..., :3, :3], poses[..., :3, 3]
+    travel = _cumulative(world._hull_motion(poses[:-1], poses[1:]))
+    ratios = []
+    for b, body in enumerate(world.robot.collision_bodies):
+        x = np.einsum("mij,pj->mpi", R[:, b], np.asarray(body.hull_points)) + t[:, b, None]  # (M, P, 3)
+        for m0 in (0, 17, 40):
+            moved = np.linalg.norm(x[m0 + 1:] - x[m0], axis=2).max(axis=1)
+            allowed = travel[m0 + 1:, b] - travel[m0, b]
+            assert np.all(moved <= allowed + 1e-12)
+            ratios.append(allowed[0] / max(moved[0], 1e-12))  # one step
+    assert np.median(ratios) < 2.0
+    relative = _joint_travel(q, world._self_arms(np.arange(len(world.self_pairs))))
+    with_fcl = world.distances_from_frames(world.robot.kinematics(q).frames, np.inf, world=False)
+    for p, (a, c) in enumerate(world.self_pairs):
+        rows = (with_fcl.body == a) & (with_fcl.other_body == c)
+        assert rows.sum() == len(q)
+        d = with_fcl.distance[rows][np.argsort(with_fcl.config[rows])]
+        for m0 in (0, 17, 40):
+            assert np.all(np.abs(d[m0 + 1:] - d[m0]) <= relative[m0 + 1:, p] - relative[m0, p] + 2e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_motion_bounds_leave_a_dense_query_unchanged(panda_shelf, monkeypatch, seed):
+    """Along a run of states, pairs proven beyond the query by an earlier state's answer less the
+    travel since are skipped: the same rows, values and order as without, with fewer FCL
+    calls. The paths reach the shelf, so rows near and below zero are among them."""
+    from scopt import collision
+    from scopt.validate import interpolate
+
+    world = panda_shelf
+    rng = np.random.default_rng(seed)
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    waypoints = start + np.cumsum(rng.normal(size=(8, 7)) * 0.15, axis=0)
+    waypoints[4:] += np.array([0.6, 0.9, 0.0, 0.6, 0.0, 0.4, 0.0])  # down onto the shelf
+    q = interpolate(waypoints, 0.01)[0]  # as the dense check makes its states
+    frames = world.robot.kinematics(q).frames
+    seen_contact = False
+    calls = {}
+    for query, self_query in ((0.02, 0.02), (0.1, 0.05), (0.0, 0.0)):
+        got = {}
+        for on in (False, True):
+            monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
+            before = world.exact_calls
+            got[on] = world.distances_from_frames(frames, query, self_query_distance=self_query, path_positions=q)
+            calls[query, on] = world.exact_calls - before
+        for name in ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal"):
+            np.testing.assert_array_equal(getattr(got[True], name), getattr(got[False], name))
+        seen_contact |= bool(len(got[True]) and got[True].distance.min() < 0.005)
+    assert seen_contact
+    assert calls[0.02, True] < calls[0.02, False] and calls[0.1, True] < calls[0.1, False]

@@ -215,3 +215,75 @@ def test_axis_angle_transforms_are_the_full_formula_bit_for_bit(axis):
     want[:, 3, 3] = 1.0
     got = _axis_angle_transforms(np.array([x, y, z]), angles)
     assert got.tobytes() == want.tobytes()
+
+
+def _ball_points(rng, centre, radius, count=200):
+    """Points within `radius` of `centre` (3,), on the sphere and inside it."""
+    v = rng.normal(size=(count, 3))
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    return centre + v * radius * np.sqrt(rng.uniform(0.3, 1.0, size=(count, 1)))
+
+
+def _lever_arm_holds(robot, rng, moving, seen_from, centre, radius, steps=30, scale=0.05):
+    """Largest ratio (<= 1 when the bound holds) of the motion of points near `centre` in
+    link `moving`'s frame, seen from link `seen_from`, to sum |dq| arm over random steps."""
+    arms = robot.lever_arms(moving, seen_from, centre, radius)[:, 0]
+    pts = _ball_points(rng, centre, radius)
+    worst = 0.0
+    for _ in range(steps):
+        q0 = rng.uniform(np.maximum(robot.lower, -3), np.minimum(robot.upper, 3))
+        q1 = q0 + rng.uniform(-scale, scale, size=robot.dof)
+        seen = []
+        for q in (q0, q1):
+            F = robot.forward_kinematics(q)
+            Tm, Ts = F[moving], F[seen_from]
+            x = pts @ Tm[:3, :3].T + Tm[:3, 3]
+            seen.append((x - Ts[:3, 3]) @ Ts[:3, :3])
+        moved = np.linalg.norm(seen[1] - seen[0], axis=1).max()
+        bound = float(np.abs(q1 - q0) @ arms)
+        worst = max(worst, moved / bound if bound > 0 else (np.inf if moved > 1e-12 else 0.0))
+    return arms, worst
+
+
+def test_lever_arms_bound_how_far_a_body_moves_seen_from_another_link():
+    """Between two configurations a point near a body moves, seen from another link (or the
+    world), at most sum_j |dq_j| arm_j: on the Panda every collision body from the world and
+    from every other link's frame, and joints that do not lie between them have arm 0."""
+    robot = scopt.load_robot("panda")
+    rng = np.random.default_rng(11)
+    bodies = robot.collision_bodies
+    ratios = []
+    for b in bodies[::2]:
+        centre = b.origin[:3, :3] @ b.sphere_center + b.origin[:3, 3]
+        for other in (0, bodies[0].link_index, bodies[-1].link_index, bodies[len(bodies) // 2].link_index):
+            arms, worst = _lever_arm_holds(robot, rng, b.link_index, other, centre, b.sphere_radius, steps=8)
+            assert worst <= 1.0 + 1e-9
+            ratios.append(worst)
+            if other == b.link_index:
+                assert np.all(arms == 0.0)
+    # link7 seen from link5: only joints 6 and 7 lie between them
+    arms = robot.lever_arms(robot.link_index("panda_link7"), robot.link_index("panda_link5"), np.zeros(3), 0.1)[:, 0]
+    assert np.all(arms[:5] == 0.0) and np.all(arms[5:] > 0.0)
+    assert np.median([r for r in ratios if r > 0]) > 0.1  # a bound, not a wild one
+
+
+def test_lever_arms_on_a_tree_with_a_mimic_and_a_prismatic_joint(tmp_path):
+    """Across the tree's branches (torso -> left, torso -> right -> slide -> mimic_link): the
+    mimic's multiplier counts, a moving prismatic joint has arm 1 on the far side and no
+    finite bound for a lever across it; held, its travel is part of the lever."""
+    urdf = write_tree(tmp_path)
+    robot = scopt.load_robot(urdf)  # waist, shoulder_l, shoulder_r, slider
+    rng = np.random.default_rng(4)
+    mimic, left = robot.link_index("mimic_link"), robot.link_index("left_tip")
+    slide = robot.link_index("slide")
+    arms, worst = _lever_arm_holds(robot, rng, slide, left, np.array([0.05, 0.0, 0.02]), 0.05)
+    assert worst <= 1.0 + 1e-9 and arms[3] == 1.0 and arms[0] == 0.0  # the waist moves both alike
+    arms = robot.lever_arms(mimic, left, np.zeros(3), 0.05)[:, 0]
+    assert np.isinf(arms[2])  # shoulder_r's lever crosses the moving slider
+    held = scopt.load_robot(urdf, joints=["waist", "shoulder_l", "shoulder_r"], fixed_positions={"slider": 0.2})
+    arms, worst = _lever_arm_holds(held, rng, held.link_index("mimic_link"), held.link_index("left_tip"),
+                                   np.array([0.0, 0.03, 0.0]), 0.05)
+    assert worst <= 1.0 + 1e-9 and np.all(np.isfinite(arms))
+    # the mimic turns at twice shoulder_l's rate: shoulder_l's arm includes that
+    alone = held.lever_arms(held.link_index("mimic_link"), held.link_index("slide"), np.zeros(3), 0.05)[:, 0]
+    assert alone[1] == pytest.approx(2.0 * 0.05) and alone[0] == alone[2] == 0.0

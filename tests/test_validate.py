@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
+import scopt
 from scopt.errors import ModelError
 from scopt.scenes import load_scene
 from scopt.validate import endpoint_errors, endpoint_problem, endpoint_report, state_report, validate
@@ -53,3 +54,28 @@ def test_endpoint_errors_and_the_dense_check_agree(point):
         {"endpoint": "start", "waypoint": "first", "joint": "y", "error": pytest.approx(0.02)},
         {"endpoint": "goal", "waypoint": "last", "joint": "x", "error": pytest.approx(0.5)}]
     assert not validate(point, off).endpoints_match and validate(point, line).endpoints_match
+
+
+@pytest.mark.parametrize("scene", ["panda_shelf.yaml", "cloud_tabletop.yaml"])
+def test_the_dense_check_reports_the_same_with_and_without_motion_bounds(scene, monkeypatch):
+    """The dense check skips pairs an earlier state proved beyond its query (less how far the
+    bodies can have moved since, `scopt.collision._MOTION_BOUNDS`); the report is the same,
+    clearance state by state, at the planner's resolution and a finer one, for a primitive
+    scene and a sensed one, on the straight line (through the obstacles) and a plan."""
+    from scopt import collision
+
+    problem = load_scene(SCENES / scene)
+    line = np.linspace(problem.start, problem.goal, 24)
+    planned = scopt.plan(problem).positions
+    for positions in (line, planned):
+        for resolution in (0.01, 0.003):
+            reports = {}
+            for on in (False, True):
+                monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
+                calls = problem.world.exact_calls
+                reports[on] = (validate(problem, positions, resolution, 0.02), problem.world.exact_calls - calls)
+            (a, calls_off), (b, calls_on) = reports[False], reports[True]
+            np.testing.assert_array_equal(a.clearance, b.clearance)
+            assert (a.valid, a.min_distance, a.min_distance_pair, a.first_collision) == \
+                   (b.valid, b.min_distance, b.min_distance_pair, b.first_collision)
+            assert calls_on < calls_off
