@@ -481,7 +481,7 @@ class CollisionWorld:
             exact += len(m_c)
             along = path_positions is not None and _MOTION_BOUNDS and M > 1 and np.isfinite(query_distance)
             if along:  # bodies' travel from state 0 (`_hull_motion` summed); pair -> best d + travel at its answer
-                travel = _cumulative(self._hull_motion(poses[:-1], poses[1:])).tolist()
+                travel = _cumulative(self._hull_motion(poses[:-1], poses[1:], centres[:-1], centres[1:])).tolist()
                 proven, O = {}, len(self.obstacles)
             for k, (m, b, o) in enumerate(zip(m_c.tolist(), b_c.tolist(), o_c.tolist())):
                 if along:
@@ -994,13 +994,15 @@ class CollisionWorld:
         np.minimum.at(bound, (contacts.config[world_rows][ok], pid[ok]), contacts.distance[world_rows][ok])
         return bound
 
-    def _hull_motion(self, poses_a, poses_b) -> np.ndarray:
-        """Upper bound (S, B) on the displacement of any point of each body between two poses, m.
+    def _hull_motion(self, poses_a, poses_b, centres_a=None, centres_b=None) -> np.ndarray:
+        """Upper bound (S, B) on the displacement of any point of each body between two poses, m
+        (the poses' bounding-sphere centres when the caller has them).
 
         A point at distance <= r from the bounding-sphere centre c moves by at most
         |c_b - c_a| + 2 sin(theta / 2) r, theta the rotation angle between the poses.
         """
-        ca, cb = self._sphere_centres(poses_a), self._sphere_centres(poses_b)
+        ca = self._sphere_centres(poses_a) if centres_a is None else centres_a
+        cb = self._sphere_centres(poses_b) if centres_b is None else centres_b
         chord = _rotation_change(poses_a[..., :3, :3], poses_b[..., :3, :3])  # = 2 sin(theta / 2)
         return np.linalg.norm(cb - ca, axis=-1) + chord * self._body_radius
 
