@@ -267,6 +267,20 @@ def test_lever_arms_bound_how_far_a_body_moves_seen_from_another_link():
     assert np.median([r for r in ratios if r > 0]) > 0.1  # a bound, not a wild one
 
 
+@pytest.mark.parametrize("name", ["planar2r", "point2d"])
+def test_lever_arms_bound_the_shipped_small_robots(name):
+    """The same bound on the shipped planar arm (revolute) and point robot (prismatic joints:
+    arm 1 per joint), every body from the world and from every other body's link."""
+    robot = scopt.load_robot(name)
+    rng = np.random.default_rng(2)
+    bodies = robot.collision_bodies
+    for b in bodies:
+        centre = b.origin[:3, :3] @ b.sphere_center + b.origin[:3, 3]
+        for other in {0, *(c.link_index for c in bodies)}:
+            arms, worst = _lever_arm_holds(robot, rng, b.link_index, other, centre, b.sphere_radius, steps=10)
+            assert np.all(np.isfinite(arms)) and worst <= 1.0 + 1e-9
+
+
 def test_lever_arms_on_a_tree_with_a_mimic_and_a_prismatic_joint(tmp_path):
     """Across the tree's branches (torso -> left, torso -> right -> slide -> mimic_link): the
     mimic's multiplier counts, a moving prismatic joint has arm 1 on the far side and no
