@@ -2,11 +2,12 @@
 motion bounds that skip states a pair's earlier answer already proves beyond the query.
 
     python benchmarks/dense_check.py [--data ../shared/data/mbm-dev] [--ids 0002,0003,0007,0009]
-                                     [--resolutions 0.01,0.002] [--rounds 3]
+                                     [--resolutions 0.01,0.005,0.003,0.002] [--rounds 3]
 
 Plans problems `--ids` of every scenario (defaults), then checks each plan at each resolution
 (rad) with the planner's query distance (2 cm), `scopt.collision._MOTION_BOUNDS` off and on in
-alternating rounds in this one process; each check's time is the least over the rounds. Prints
+alternating rounds in this one process (on at every resolution here; `scopt.validate` uses
+them from `MOTION_BOUNDS_RESOLUTION` down); each check's time is the least over the rounds. Prints
 per resolution: total and median time, exact FCL calls, and the median per-problem ratio
 off / on; and whether every report (validity, smallest distance and pair, clearance state by
 state) is the same both ways (it must be).
@@ -27,6 +28,7 @@ sys.path.insert(0, str(REPO))
 
 import scopt  # noqa: E402
 from scopt import collision  # noqa: E402
+from scopt import validate as validate_module  # noqa: E402
 from scopt.validate import validate  # noqa: E402
 
 QUERY = 0.02  # m: the planner's dense-check query at the default margin (`planner._validation_query`)
@@ -36,13 +38,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "mbm-dev")
     parser.add_argument("--ids", default="0002,0003,0007,0009", help="problem numbers of each scenario")
-    parser.add_argument("--resolutions", default="0.01,0.002", help="dense-check resolutions, rad, comma-separated")
+    parser.add_argument("--resolutions", default="0.01,0.005,0.003,0.002", help="dense-check resolutions, rad, comma-separated")
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
         return 2
     warnings.simplefilter("ignore")
+    validate_module.MOTION_BOUNDS_RESOLUTION = np.inf  # the bounds at every resolution, to measure them
     cases = []
     for scenario in sorted(p for p in args.data.iterdir() if p.is_dir()):
         for i in args.ids.split(","):

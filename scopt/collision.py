@@ -61,6 +61,10 @@ _GAP_BLOCK = 8
 _MOTION_BOUNDS = True
 #: m taken off each such bound: FCL's distance tolerance (1e-6) twice over, with room to spare
 _MOTION_SLACK = 1e-5
+#: A state is skipped only on the smaller of the bounds of the pair's last two answers: FCL's
+#: GJK now and then overestimates one distance by millimetres (the UR5's base_link -
+#: upper_arm_link: 22.0 mm between states at 15.7 mm), and one such answer must not vouch for
+#: the states after it.
 #: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
 _SWEPT_VERTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -486,9 +490,9 @@ class CollisionWorld:
             for k, (m, b, o) in enumerate(zip(m_c.tolist(), b_c.tolist(), o_c.tolist())):
                 if along:
                     key = b * O + o
-                    bound = proven.get(key)
-                    if bound is not None and bound - travel[m][b] >= query_distance:
-                        exact -= 1  # beyond the query here too: an earlier answer less the travel since
+                    last = proven.get(key)
+                    if last is not None and last[1] - travel[m][b] >= query_distance:
+                        exact -= 1  # beyond the query here too: the earlier answers less the travel since
                         continue
                 if analytic[k]:  # a sphere against a primitive: exact, no GJK tolerance
                     d, pa, pb, n = _sphere_to_primitive(centres[m, b], self._body_radius[b],
@@ -503,8 +507,8 @@ class CollisionWorld:
                         set_pose(body_fcl[b], rotations[m, b], translations[m, b])
                         posed[b] = m
                     d, pa, pb = distance(body_fcl[b], obs_fcl[o])
-                if along and (bound is None or d + travel[m][b] - _MOTION_SLACK > bound):
-                    proven[key] = d + travel[m][b] - _MOTION_SLACK
+                if along:
+                    proven[key] = _answered(last, d + travel[m][b] - _MOTION_SLACK)
                 if d < query_distance:
                     cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
                     pa_l.append(pa), pb_l.append(pb)
@@ -528,8 +532,8 @@ class CollisionWorld:
                                                  c_idx[p_sel].tolist())):
                 if along:
                     u = column[k]
-                    bound = proven.get(p)
-                    if bound is not None and bound - travel[m][u] >= self_query:
+                    last = proven.get(p)
+                    if last is not None and last[1] - travel[m][u] >= self_query:
                         exact -= 1
                         continue
                 if posed[a] != m:
@@ -539,8 +543,8 @@ class CollisionWorld:
                     set_pose(body_fcl[c], rotations[m, c], translations[m, c])
                     posed[c] = m
                 d, pa, pc = distance(body_fcl[a], body_fcl[c])
-                if along and (bound is None or d + travel[m][u] - _MOTION_SLACK > bound):
-                    proven[p] = d + travel[m][u] - _MOTION_SLACK
+                if along:
+                    proven[p] = _answered(last, d + travel[m][u] - _MOTION_SLACK)
                 if d < self_query:
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)
@@ -1108,6 +1112,13 @@ def _rotation_change(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     cancellation of sqrt(3 - trace) at small angles."""
     D = (Rb - Ra).reshape(Ra.shape[:-2] + (9,))
     return np.sqrt(0.5 * np.einsum("...i,...i->...", D, D))
+
+
+def _answered(last: tuple | None, bound: float) -> tuple:
+    """A pair's motion-bound state after an exact answer whose bound (distance + travel so far,
+    less the slack) is `bound`: (that bound, the smaller of it and the previous answer's, or
+    -inf while there is no previous answer). States are skipped on the second entry only."""
+    return (bound, -np.inf if last is None else min(last[0], bound))
 
 
 def _cumulative(steps: np.ndarray) -> np.ndarray:

@@ -15,6 +15,11 @@ from .options import option_spec
 _LIMIT_TOLERANCE = 1e-9  # rad or m: values this close outside a limit count as inside
 #: most states one dense check looks at (about 10 minutes for a 7-joint arm)
 MAX_DENSE_STATES = 1_000_000
+#: rad: at this resolution and finer, the dense check skips states that a pair's last two
+#: answers less the motion since prove beyond its query (`CollisionWorld.distances(...,
+#: along_path=True)`; the same report). It pays only where states are dense: on 28 plans
+#: (`benchmarks/dense_check.py`) 1.00x at 0.01 and 0.005 rad, 1.09x at 0.003, 1.13x at 0.002.
+MOTION_BOUNDS_RESOLUTION = 0.004
 
 
 def check_resolution(resolution) -> float:
@@ -141,9 +146,10 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
     best_pair, first = "", None
     min_d = np.inf
     lower_bound = query_distance
+    along_path = resolution <= MOTION_BOUNDS_RESOLUTION
     for start in range(0, len(states), chunk):
         block = states[start:start + chunk]
-        contacts: ContactSet = world.distances(block, query_distance=query_distance, along_path=True)
+        contacts: ContactSet = world.distances(block, query_distance=query_distance, along_path=along_path)
         if len(contacts):
             np.minimum.at(clearance, start + contacts.config, contacts.distance)
             i = int(np.argmin(contacts.distance))

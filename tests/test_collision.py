@@ -486,7 +486,7 @@ def test_motion_bounds_leave_a_dense_query_unchanged(panda_shelf, monkeypatch, s
     start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
     waypoints = start + np.cumsum(rng.normal(size=(8, 7)) * 0.15, axis=0)
     waypoints[4:] += np.array([0.6, 0.9, 0.0, 0.6, 0.0, 0.4, 0.0])  # down onto the shelf
-    q = interpolate(waypoints, 0.01)[0]  # as the dense check makes its states
+    q = interpolate(waypoints, 0.003)[0]  # as the dense check makes its states at a fine resolution
     frames = world.robot.kinematics(q).frames
     seen_contact = False
     calls = {}
@@ -502,3 +502,41 @@ def test_motion_bounds_leave_a_dense_query_unchanged(panda_shelf, monkeypatch, s
         seen_contact |= bool(len(got[True]) and got[True].distance.min() < 0.005)
     assert seen_contact
     assert calls[0.02, True] < calls[0.02, False] and calls[0.1, True] < calls[0.1, False]
+
+
+def test_one_overestimated_answer_does_not_vouch_for_the_states_after_it(panda_shelf, monkeypatch):
+    """FCL's GJK now and then overestimates a distance by millimetres at one state (measured:
+    up to 10.7 mm, about 1 in 1,000 successive answers). Skipping rests on the smaller bound of a
+    pair's last two answers, so such an answer skips nothing by itself: with one answer made
+    15 mm too large, the dense query reports the same rows with and without motion bounds:
+    all but the inflated one, which is past the query now."""
+    from scopt import collision
+    from scopt.validate import interpolate
+
+    world = panda_shelf
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    goal = start + np.array([0.5, 0.6, 0.0, 0.5, 0.0, 0.3, 0.0])
+    q = interpolate(np.stack([start, goal]), 0.002)[0]
+    frames = world.robot.kinematics(q).frames
+    clean = world.distances_from_frames(frames, 0.02)
+    near = np.nonzero((clean.obstacle >= 0) & (clean.distance > 0.008) & (clean.distance < 0.015))[0]
+    assert len(near)
+    i = near[len(near) // 2]
+    state, body = int(clean.config[i]), int(clean.body[i])
+    target = world.body_poses(frames)[state, body, :3, 3]
+    backend_distance = world.backend.distance
+
+    def inflated(a, b):  # this body at this state, against any obstacle: 15 mm too far
+        d, pa, pb = backend_distance(a, b)
+        if a is world._body_fcl[body] and np.allclose(a.getTranslation(), target, atol=1e-12, rtol=0):
+            d += 0.015
+        return d, pa, pb
+
+    monkeypatch.setattr(world.backend, "distance", inflated)
+    got = {}
+    for on in (False, True):
+        monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
+        got[on] = world.distances_from_frames(frames, 0.02, path_positions=q)
+    for name in ("config", "body", "obstacle", "distance"):
+        np.testing.assert_array_equal(getattr(got[True], name), getattr(got[False], name))
+    assert len(got[False]) == len(clean) - 1  # only the inflated answer's row is gone (26.8 mm now)

@@ -58,17 +58,19 @@ def test_endpoint_errors_and_the_dense_check_agree(point):
 
 @pytest.mark.parametrize("scene", ["panda_shelf.yaml", "cloud_tabletop.yaml"])
 def test_the_dense_check_reports_the_same_with_and_without_motion_bounds(scene, monkeypatch):
-    """The dense check skips pairs an earlier state proved beyond its query (less how far the
-    bodies can have moved since, `scopt.collision._MOTION_BOUNDS`); the report is the same,
-    clearance state by state, at the planner's resolution and a finer one, for a primitive
-    scene and a sensed one, on the straight line (through the obstacles) and a plan."""
+    """At fine resolutions the dense check skips pairs their last two answers prove beyond its
+    query (less how far the bodies can have moved since, `scopt.collision._MOTION_BOUNDS`);
+    the report is the same, clearance state by state, for a primitive scene and a sensed one,
+    on the straight line (through the obstacles) and a plan. At the default 0.01 rad the
+    check does not use them (they do not pay there)."""
     from scopt import collision
+    from scopt.validate import MOTION_BOUNDS_RESOLUTION
 
     problem = load_scene(SCENES / scene)
     line = np.linspace(problem.start, problem.goal, 24)
     planned = scopt.plan(problem).positions
     for positions in (line, planned):
-        for resolution in (0.01, 0.003):
+        for resolution in (0.01, MOTION_BOUNDS_RESOLUTION, 0.002):
             reports = {}
             for on in (False, True):
                 monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
@@ -78,4 +80,7 @@ def test_the_dense_check_reports_the_same_with_and_without_motion_bounds(scene, 
             np.testing.assert_array_equal(a.clearance, b.clearance)
             assert (a.valid, a.min_distance, a.min_distance_pair, a.first_collision) == \
                    (b.valid, b.min_distance, b.min_distance_pair, b.first_collision)
-            assert calls_on < calls_off
+            if resolution > MOTION_BOUNDS_RESOLUTION:
+                assert calls_on == calls_off
+            else:
+                assert calls_on < calls_off
