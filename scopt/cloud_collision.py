@@ -448,14 +448,14 @@ class CloudQueries:
     # ----------------------------------------------------------------- discrete
 
     def distances(self, frames, query_distance, world, self_collision, self_query_distance=None,
-                  path_positions=None):
+                  path_positions=None, confirm_below=0.0):
         """`CollisionWorld.distances_from_frames` of the outer world."""
 
         base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision,
-                               self_query_distance, path_positions)
+                               self_query_distance, path_positions, confirm_below)
         if not world or not self.groups:
             return base
-        cloud = self._nearest(self.world.body_poses(frames), query_distance)
+        cloud = self._nearest(self.world.body_poses(frames), query_distance, confirm_below=confirm_below)
         return ContactSet.concatenate([base, cloud])
 
     def static_distances(self, poses, query_distance) -> dict:
@@ -468,9 +468,11 @@ class CloudQueries:
             found[name] = min(found.get(name, np.inf), d)
         return found
 
-    def _nearest(self, poses, query_distance, static=False):
+    def _nearest(self, poses, query_distance, static=False, confirm_below=0.0):
         """The nearest box of each cloud to each checked body (with `static`, each static
-        body) at each waypoint, within `query_distance`: a ContactSet."""
+        body) at each waypoint, within `query_distance`: a ContactSet. GJK answers between 0
+        and `confirm_below` (m) are measured again in the other order, the smaller kept
+        (`CollisionWorld.distances_from_frames`)."""
 
         W = self.world
         centres = W._sphere_centres(poses)  # (M, B, 3)
@@ -522,6 +524,11 @@ class CloudQueries:
                     W.backend.set_pose(obj, rot[mi, bi], trans[mi, bi])
                     posed[bi] = mi
                 d, pa, pb = W.backend.distance(obj, W._obs_fcl[oi])
+                if 0.0 < d < confirm_below:
+                    W.exact_calls += 1
+                    d2, qb, qa = W.backend.distance(W._obs_fcl[oi], obj)
+                    if d2 < d:
+                        d, pa, pb = d2, qa, qb
                 return d, np.array(pa), np.array(pb), None
 
             plane = self._plane_bounds(grp, k)

@@ -417,16 +417,18 @@ class CollisionWorld:
         return np.where(group >= 0, -2 - group, obstacle)
 
     def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True,
-                  along_path: bool = False) -> ContactSet:
+                  along_path: bool = False, confirm_below: float = 0.0) -> ContactSet:
         """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n).
         `along_path`: the configurations are successive states of a path, close together
-        (the dense check's); the same rows, fewer exact calls (see `distances_from_frames`)."""
+        (the dense check's); the same rows, fewer exact calls. `confirm_below` (m): FCL answers
+        between 0 and this are measured again with the two objects swapped, the smaller kept
+        (see `distances_from_frames`)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
-        if len(q) == 1 and self._cloud is None:
+        if len(q) == 1 and self._cloud is None and not confirm_below:
             return self._single_state(q, float(query_distance), world, self_collision)
         frames = self.robot.kinematics(q).frames
         return self.distances_from_frames(frames, query_distance, world, self_collision,
-                                          path_positions=q if along_path else None)
+                                          path_positions=q if along_path else None, confirm_below=confirm_below)
 
     def _single_state(self, q, query_distance: float, world: bool, self_collision: bool) -> ContactSet:
         """`distances` of one configuration q (1, n), remembered: a plan asks about its start
@@ -444,7 +446,7 @@ class CollisionWorld:
         return hit[1].select(hit[1].distance < query_distance)  # a copy: callers may rebind its fields
 
     def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True,
-                              self_query_distance=None, path_positions=None) -> ContactSet:
+                              self_query_distance=None, path_positions=None, confirm_below=0.0) -> ContactSet:
         """As `distances`, from precomputed link frames (M, L, 4, 4); self pairs within
         `self_query_distance` (m; default `query_distance`).
 
@@ -454,11 +456,17 @@ class CollisionWorld:
         and states where that bound stays beyond the query are not computed. The rows are
         the same.
 
+        `confirm_below` (m): a GJK answer between 0 and this is measured again with the two
+        objects swapped and the smaller distance kept. FCL's GJK now and then stops on a
+        distance too large, by up to a centimetre (about 1 in 1,000 successive answers along
+        the Panda's and the UR5's dense checks), and the other order converges: where the sign
+        is at stake, one answer is not enough (the dense check passes its query distance).
+
         A sensor obstacle (point cloud, octree) gives one row per waypoint and body: its
         nearest box (`scopt.cloud_collision`)."""
         if self._cloud is not None:
             return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance,
-                                         path_positions)
+                                         path_positions, confirm_below)
         self_query = query_distance if self_query_distance is None else self_query_distance
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
@@ -507,6 +515,11 @@ class CollisionWorld:
                         set_pose(body_fcl[b], rotations[m, b], translations[m, b])
                         posed[b] = m
                     d, pa, pb = distance(body_fcl[b], obs_fcl[o])
+                    if 0.0 < d < confirm_below:  # the other order too (see the docstring)
+                        exact += 1
+                        d2, qb, qa = distance(obs_fcl[o], body_fcl[b])
+                        if d2 < d:
+                            d, pa, pb = d2, qa, qb
                 if along:
                     proven[key] = _answered(last, d + travel[m][b] - _MOTION_SLACK)
                 if d < query_distance:
@@ -543,6 +556,11 @@ class CollisionWorld:
                     set_pose(body_fcl[c], rotations[m, c], translations[m, c])
                     posed[c] = m
                 d, pa, pc = distance(body_fcl[a], body_fcl[c])
+                if 0.0 < d < confirm_below:
+                    exact += 1
+                    d2, qc, qa = distance(body_fcl[c], body_fcl[a])
+                    if d2 < d:
+                        d, pa, pc = d2, qa, qc
                 if along:
                     proven[p] = _answered(last, d + travel[m][u] - _MOTION_SLACK)
                 if d < self_query:

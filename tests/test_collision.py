@@ -540,3 +540,40 @@ def test_one_overestimated_answer_does_not_vouch_for_the_states_after_it(panda_s
     for name in ("config", "body", "obstacle", "distance"):
         np.testing.assert_array_equal(getattr(got[True], name), getattr(got[False], name))
     assert len(got[False]) == len(clean) - 1  # only the inflated answer's row is gone (26.8 mm now)
+
+
+def test_a_confirmed_answer_is_measured_again_in_the_other_order(panda_shelf, monkeypatch):
+    """`confirm_below`: GJK answers under it are measured again with the objects swapped and
+    the smaller kept. With one near answer (under 4 mm) inflated by 15 mm in the body-first order,
+    as FCL's GJK now and then stops (the UR5's base_link - upper_arm_link: 22.0 mm between
+    states at 15.7 mm; the swapped call gave 15.7), the confirmed query still reports every row
+    within 1e-4 m of the uninflated one; unconfirmed, that row stays 15 mm off."""
+    from scopt.validate import interpolate
+
+    world = panda_shelf
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    q = interpolate(np.stack([start, start + np.array([0.5, 0.6, 0.0, 0.5, 0.0, 0.3, 0.0])]), 0.01)[0]
+    frames = world.robot.kinematics(q).frames
+    clean = world.distances_from_frames(frames, 0.02, confirm_below=0.02)
+    # a row whose inflated answer is still under confirm_below (the sign is what it protects)
+    near = np.nonzero((clean.obstacle >= 0) & (clean.distance > 0.0) & (clean.distance < 0.004))[0]
+    assert len(near)
+    i = near[len(near) // 2]
+    state, body = int(clean.config[i]), int(clean.body[i])
+    target = world.body_poses(frames)[state, body, :3, 3]
+    backend_distance = world.backend.distance
+
+    def inflated(a, b):  # the body first, at that state: 15 mm too far; swapped: the true answer
+        d, pa, pb = backend_distance(a, b)
+        if a is world._body_fcl[body] and np.allclose(a.getTranslation(), target, atol=1e-12, rtol=0):
+            d += 0.015
+        return d, pa, pb
+
+    monkeypatch.setattr(world.backend, "distance", inflated)
+    confirmed = world.distances_from_frames(frames, 0.02, confirm_below=0.02)
+    plain = world.distances_from_frames(frames, 0.02)
+    for name in ("config", "body", "obstacle"):
+        np.testing.assert_array_equal(getattr(confirmed, name), getattr(clean, name))
+    np.testing.assert_allclose(confirmed.distance, clean.distance, atol=1e-4, rtol=0)
+    row = (plain.config == state) & (plain.body == body) & (plain.obstacle == clean.obstacle[i])
+    assert plain.distance[row][0] > clean.distance[i] + 0.014  # unconfirmed, the answer stays 15 mm off
