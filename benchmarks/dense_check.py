@@ -28,8 +28,9 @@ sys.path.insert(0, str(REPO))
 
 import scopt  # noqa: E402
 from scopt import collision  # noqa: E402
-from scopt import validate as validate_module  # noqa: E402
 from scopt.validate import validate  # noqa: E402
+
+validate_module = sys.modules["scopt.validate"]  # the module: `scopt.validate` is also the function
 
 QUERY = 0.02  # m: the planner's dense-check query at the default margin (`planner._validation_query`)
 

@@ -18,7 +18,7 @@ MAX_DENSE_STATES = 1_000_000
 #: rad: at this resolution and finer, the dense check skips states that a pair's last two
 #: answers less the motion since prove beyond its query (`CollisionWorld.distances(...,
 #: along_path=True)`; the same report). It pays only where states are dense: on 28 plans
-#: (`benchmarks/dense_check.py`) 1.00x at 0.01 and 0.005 rad, 1.09x at 0.003, 1.13x at 0.002.
+#: (`benchmarks/dense_check.py`) 0.95x at 0.01 rad, 1.02x at 0.005, 1.07x at 0.003, 1.15x at 0.002.
 MOTION_BOUNDS_RESOLUTION = 0.004
 
 
