@@ -53,6 +53,7 @@ from .collision import (
     CollisionWorld,
     ContactSet,
     _carried,
+    _confirmed_distance,
     _normals,
     _rows_to_set,
     _sphere_to_primitive,
@@ -523,12 +524,8 @@ class CloudQueries:
                 if posed.get(bi) != mi:
                     W.backend.set_pose(obj, rot[mi, bi], trans[mi, bi])
                     posed[bi] = mi
-                d, pa, pb = W.backend.distance(obj, W._obs_fcl[oi])
-                if 0.0 < d < confirm_below:
-                    W.exact_calls += 1
-                    d2, qb, qa = W.backend.distance(W._obs_fcl[oi], obj)
-                    if d2 < d:
-                        d, pa, pb = d2, qa, qb
+                d, pa, pb, calls = _confirmed_distance(W.backend.distance, obj, W._obs_fcl[oi], confirm_below)
+                W.exact_calls += calls - 1
                 return d, np.array(pa), np.array(pb), None
 
             plane = self._plane_bounds(grp, k)

@@ -514,12 +514,8 @@ class CollisionWorld:
                     if posed[b] != m:
                         set_pose(body_fcl[b], rotations[m, b], translations[m, b])
                         posed[b] = m
-                    d, pa, pb = distance(body_fcl[b], obs_fcl[o])
-                    if 0.0 < d < confirm_below:  # the other order too (see the docstring)
-                        exact += 1
-                        d2, qb, qa = distance(obs_fcl[o], body_fcl[b])
-                        if d2 < d:
-                            d, pa, pb = d2, qa, qb
+                    d, pa, pb, calls = _confirmed_distance(distance, body_fcl[b], obs_fcl[o], confirm_below)
+                    exact += calls - 1
                 if along:
                     proven[key] = _answered(last, d + travel[m][b] - _MOTION_SLACK)
                 if d < query_distance:
@@ -555,12 +551,8 @@ class CollisionWorld:
                 if posed[c] != m:
                     set_pose(body_fcl[c], rotations[m, c], translations[m, c])
                     posed[c] = m
-                d, pa, pc = distance(body_fcl[a], body_fcl[c])
-                if 0.0 < d < confirm_below:
-                    exact += 1
-                    d2, qc, qa = distance(body_fcl[c], body_fcl[a])
-                    if d2 < d:
-                        d, pa, pc = d2, qa, qc
+                d, pa, pc, calls = _confirmed_distance(distance, body_fcl[a], body_fcl[c], confirm_below)
+                exact += calls - 1
                 if along:
                     proven[p] = _answered(last, d + travel[m][u] - _MOTION_SLACK)
                 if d < self_query:
@@ -1130,6 +1122,17 @@ def _rotation_change(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     cancellation of sqrt(3 - trace) at small angles."""
     D = (Rb - Ra).reshape(Ra.shape[:-2] + (9,))
     return np.sqrt(0.5 * np.einsum("...i,...i->...", D, D))
+
+
+def _confirmed_distance(distance, a, b, confirm_below: float) -> tuple:
+    """(d, witness on a, witness on b, FCL calls) of `distance(a, b)` (a backend's); an answer
+    between 0 and `confirm_below` (m) is measured again with a and b swapped and the smaller
+    kept (GJK's early stops err only upward; see `CollisionWorld.distances_from_frames`)."""
+    d, pa, pb = distance(a, b)
+    if not 0.0 < d < confirm_below:
+        return d, pa, pb, 1
+    d2, qb, qa = distance(b, a)
+    return (d2, qa, qb, 2) if d2 < d else (d, pa, pb, 2)
 
 
 def _answered(last: tuple | None, bound: float) -> tuple:

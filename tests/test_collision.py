@@ -504,6 +504,21 @@ def test_motion_bounds_leave_a_dense_query_unchanged(panda_shelf, monkeypatch, s
     assert calls[0.02, True] < calls[0.02, False] and calls[0.1, True] < calls[0.1, False]
 
 
+def _inflating(world, frames, state, body, by):
+    """The world's backend distance with every answer for `body` posed at `state` of `frames`,
+    body first (the other order is untouched), made `by` m too large: an early GJK stop."""
+    target = world.body_poses(frames)[state, body, :3, 3]
+    backend_distance = world.backend.distance
+
+    def inflated(a, b):
+        d, pa, pb = backend_distance(a, b)
+        if a is world._body_fcl[body] and np.allclose(a.getTranslation(), target, atol=1e-12, rtol=0):
+            d += by
+        return d, pa, pb
+
+    return inflated
+
+
 def test_one_overestimated_answer_does_not_vouch_for_the_states_after_it(panda_shelf, monkeypatch):
     """FCL's GJK now and then overestimates a distance by millimetres at one state (measured:
     up to 10.7 mm, about 1 in 1,000 successive answers). Skipping rests on the smaller bound of a
@@ -523,16 +538,7 @@ def test_one_overestimated_answer_does_not_vouch_for_the_states_after_it(panda_s
     assert len(near)
     i = near[len(near) // 2]
     state, body = int(clean.config[i]), int(clean.body[i])
-    target = world.body_poses(frames)[state, body, :3, 3]
-    backend_distance = world.backend.distance
-
-    def inflated(a, b):  # this body at this state, against any obstacle: 15 mm too far
-        d, pa, pb = backend_distance(a, b)
-        if a is world._body_fcl[body] and np.allclose(a.getTranslation(), target, atol=1e-12, rtol=0):
-            d += 0.015
-        return d, pa, pb
-
-    monkeypatch.setattr(world.backend, "distance", inflated)
+    monkeypatch.setattr(world.backend, "distance", _inflating(world, frames, state, body, 0.015))
     got = {}
     for on in (False, True):
         monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
@@ -560,16 +566,7 @@ def test_a_confirmed_answer_is_measured_again_in_the_other_order(panda_shelf, mo
     assert len(near)
     i = near[len(near) // 2]
     state, body = int(clean.config[i]), int(clean.body[i])
-    target = world.body_poses(frames)[state, body, :3, 3]
-    backend_distance = world.backend.distance
-
-    def inflated(a, b):  # the body first, at that state: 15 mm too far; swapped: the true answer
-        d, pa, pb = backend_distance(a, b)
-        if a is world._body_fcl[body] and np.allclose(a.getTranslation(), target, atol=1e-12, rtol=0):
-            d += 0.015
-        return d, pa, pb
-
-    monkeypatch.setattr(world.backend, "distance", inflated)
+    monkeypatch.setattr(world.backend, "distance", _inflating(world, frames, state, body, 0.015))
     confirmed = world.distances_from_frames(frames, 0.02, confirm_below=0.02)
     plain = world.distances_from_frames(frames, 0.02)
     for name in ("config", "body", "obstacle"):
