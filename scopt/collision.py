@@ -22,7 +22,6 @@ from .distance_backend import get_backend
 from .errors import ModelError, UnknownNameError
 from .geometry import Box, Shape, Sphere, hull_triangles, hull_vertex_subset, pose_matrix
 
-_REQUEST = get_backend().request  # python-fcl's: signed distances with witnesses
 #: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
 _STATIC_QUERY = 0.1
 #: obstacles beyond this many (a point cloud's boxes) are prefiltered through spatial clusters
@@ -56,15 +55,14 @@ _STATE_MEMO_SIZE = 16
 _GAP_BLOCK = 8
 #: Along a run of states (the dense check's), a pair's exact answer d at one state bounds it at
 #: every later state by d less how far the body (for a self pair: one body relative to the
-#: other) can have travelled since (`_hull_motion`, `_joint_travel`): states where that is
-#: still beyond the query distance are skipped, the rows the query reports unchanged.
+#: other) can have travelled since (`_hull_motion`, `_joint_travel`): states where the smaller
+#: bound of the pair's last two answers is still beyond the query distance are skipped, the
+#: rows the query reports unchanged. Two answers, because FCL's GJK now and then overestimates
+#: one distance by millimetres (the UR5's base_link - upper_arm_link: 22.0 mm between states at
+#: 15.7 mm), and one such answer must not vouch for the states after it (`_answered`).
 _MOTION_BOUNDS = True
 #: m taken off each such bound: FCL's distance tolerance (1e-6) twice over, with room to spare
 _MOTION_SLACK = 1e-5
-#: A state is skipped only on the smaller of the bounds of the pair's last two answers: FCL's
-#: GJK now and then overestimates one distance by millimetres (the UR5's base_link -
-#: upper_arm_link: 22.0 mm between states at 15.7 mm), and one such answer must not vouch for
-#: the states after it.
 #: shape -> (tolerance, indices of its swept-hull subset in its hull vertices) (`_swept_subset`)
 _SWEPT_VERTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -580,12 +578,12 @@ class CollisionWorld:
         second. Each pair's are computed on first use and kept (the dense check meets a few)."""
         missing = [p for p in pairs.tolist() if p not in self._self_lever_arms]
         if missing:
-            bodies = self.robot.collision_bodies
             i, j = self.self_pairs[missing, 0], self.self_pairs[missing, 1]
-            centre = [b.origin[:3, :3] @ b.sphere_center + b.origin[:3, 3] for b in bodies]
-            link = np.array([b.link_index for b in bodies], dtype=int)
-            views = [self.robot.lever_arms(link[mv], link[sf], np.array([centre[k] for k in mv.tolist()]),
-                                           self._body_radius[mv]) for mv, sf in ((j, i), (i, j))]
+            # each body's bounding-sphere centre in its link's frame
+            centre = (self._body_origin[:, :3, :3] @ self._body_centre[:, :, None])[..., 0] + self._body_origin[:, :3, 3]
+            link = self._body_link
+            views = [self.robot.lever_arms(link[mv], link[sf], centre[mv], self._body_radius[mv])
+                     for mv, sf in ((j, i), (i, j))]
             for k, p in enumerate(missing):
                 self._self_lever_arms[p] = (views[0][:, k], views[1][:, k])
         stored = [self._self_lever_arms[p] for p in pairs.tolist()]

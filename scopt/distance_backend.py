@@ -60,7 +60,7 @@ class FclBackend:
 
     def obstacle(self, shape: Shape, pose: np.ndarray) -> fcl.CollisionObject:
         """A static object of `shape` at `pose` (4, 4)."""
-        return fcl.CollisionObject(shape.to_fcl(), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+        return fcl.CollisionObject(self.geometry(shape), fcl.Transform(pose[:3, :3], pose[:3, 3]))
 
     def hull(self, points: np.ndarray) -> fcl.CollisionObject:
         """The convex hull of points (P, 3), world frame (a swept body)."""

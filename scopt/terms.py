@@ -706,8 +706,9 @@ class CollisionPenalty(HingePenalty):
         u = rows.normal
         return 0.5 * np.einsum("pc,pcn->pn", u, Jm - J0), 0.5 * np.einsum("pc,pcn->pn", u, Jm - J1)
 
-    def residuals(self, trajectory: np.ndarray) -> np.ndarray:
-        _, rows = self._rows(trajectory)
+    def residuals(self, trajectory: np.ndarray, discrete_only: bool = False) -> np.ndarray:
+        """Every row's residual (`discrete_only`: the `lower_residuals` rows)."""
+        _, rows = self._rows(trajectory, discrete_only)
         if not rows:
             return np.zeros(0)
         return np.concatenate([h for _, _, h in rows])
@@ -716,10 +717,7 @@ class CollisionPenalty(HingePenalty):
         """The residuals of the rows that need no swept query (waypoints, midpoint self pairs):
         a subset of `residuals`, so their hinge sum is a lower bound on its hinge sum. The SQP
         rejects a step on it when it can, before paying for the swept hulls."""
-        _, rows = self._rows(trajectory, discrete_only=True)
-        if not rows:
-            return np.zeros(0)
-        return np.concatenate([h for _, _, h in rows])
+        return self.residuals(trajectory, discrete_only=True)
 
     def contacts(self, trajectory: np.ndarray):
         """The (kind, ContactSet, residual) triples found at the trajectory."""

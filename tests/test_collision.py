@@ -258,7 +258,6 @@ def test_swept_answers_lie_within_the_model_tolerance_below_the_whole_hull(panda
     import fcl
 
     import scopt.collision as collision
-    from scopt.collision import _REQUEST
     from scopt.geometry import fcl_convex_points
 
     monkeypatch.setattr(collision, "SWEPT_MODEL_TOLERANCE", tolerance)
@@ -275,7 +274,7 @@ def test_swept_answers_lie_within_the_model_tolerance_below_the_whole_hull(panda
             V = world._hull_models[b]
             points = np.concatenate([V @ T[:3, :3].T + T[:3, 3] for T in (poses[0, b], poses[1, b])])
             whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(points), fcl.Transform()),
-                                 world._obs_fcl[o], _REQUEST, fcl.DistanceResult())
+                                 world._obs_fcl[o], world.backend.request, fcl.DistanceResult())
             slack = 3e-4 if whole > 0 else 1e-6
             assert whole - tolerance - slack <= s.distance[i] <= whole + slack
             checked += 1
