@@ -323,7 +323,7 @@ class CollisionWorld:
         # closed form (`Shape.sphere_distance`) is done exactly.
         closed_form = np.array([g >= 0 or o.shape.sphere_distance(np.zeros(3), 1.0) is not None  # a cloud's boxes have one
                                 for o, g in zip(self.obstacles, self._obs_group)], bool)
-        sphere_body = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
+        sphere_body = self._sphere_body = np.array([isinstance(b.shape, Sphere) for b in bodies], bool)
         self._analytic = np.zeros((len(bodies), max(1, len(self.obstacles))), dtype=bool)
         self._analytic[:, :len(self.obstacles)] = sphere_body[:, None] & closed_form[None, :]
         # Self pairs (body_a, body_b).
@@ -813,40 +813,47 @@ class CollisionWorld:
             gap = np.maximum(gap, bound[s_idx, p_idx] - motion[s_idx, b_idx] - excess)
         cand = np.nonzero(gap < query_distance)[0]
         cs, cb, co = s_idx[cand], b_idx[cand], o_idx[cand]  # segment-major: cs is non-decreasing
-        bodies = self.robot.collision_bodies
         moved = np.abs(poses[1:] - poses[:-1]).max(axis=(2, 3)) >= 1e-12  # (S, B)
-        # Hull points of every candidate segment of a polytope body (body by body, in one go),
-        # and their separation from the candidate obstacle's box along the box's own axes: a
-        # lower bound on the hull's distance that needs no FCL object (tight for boards, walls).
+        # The separation of each candidate's swept hull (a polytope body's hull vertices at both
+        # ends of its segment) from the obstacle's box along the box's own axes: a lower bound
+        # on the hull's distance that needs neither the hull's points nor FCL (tight for boards,
+        # walls). Along a world direction a, the vertices at pose (R, t) span a.t plus the
+        # range of (R^T a).v over the body's vertices v (`_vertex_ranges`).
         keep = np.ones(len(cand), dtype=bool)
-        stacked = {}  # body -> (segments (sorted), their hull points (K, 2V, 3))
-        for b in np.unique(cb).tolist():
-            sel = np.nonzero((cb == b) & moved[cs, b])[0]
-            if isinstance(bodies[b].shape, Sphere) or not len(sel):
-                continue
-            vertices = self._swept_model(b)
-            segs, inverse = _runs(cs[sel])
-            T0, T1 = poses[segs, b], poses[segs + 1, b]
-            pts = np.concatenate([vertices @ T0[:, :3, :3].transpose(0, 2, 1) + T0[:, None, :3, 3],
-                                  vertices @ T1[:, :3, :3].transpose(0, 2, 1) + T1[:, None, :3, 3]], axis=1)
-            To = self._obs_pose[co[sel]]
-            # The points in each obstacle's frame, coordinates first: (K, 3, 2V).
-            local = np.matmul(To[:, :3, :3].transpose(0, 2, 1), pts[inverse].transpose(0, 2, 1))
-            local -= self._obs_offset[co[sel]][:, :, None]
-            lo, hi = self._obs_bounds[co[sel], 0], self._obs_bounds[co[sel], 1]
-            separation = np.maximum((lo - local.max(axis=2)).max(axis=1), (local.min(axis=2) - hi).max(axis=1))
+        sel = np.nonzero(~self._sphere_body[cb] & moved[cs, cb])[0]
+        if len(sel):
+            s, b, o = cs[sel], cb[sel], co[sel]
+            Rt = self._obs_pose[o, :3, :3].transpose(0, 2, 1)  # rows: the box's axes, world frame
+            ends = (poses[s, b], poses[s + 1, b])
+            rows = np.stack([Rt @ T[:, :3, :3] for T in ends], axis=1)  # (K, 2, 3, 3): the axes in the body frame
+            low, high = self._vertex_ranges(b, rows.reshape(-1, 3))
+            shift = np.stack([np.einsum("kij,kj->ki", Rt, T[:, :3, 3]) for T in ends], axis=1) - self._obs_offset[o][:, None]
+            low, high = low.reshape(-1, 2, 3) + shift, high.reshape(-1, 2, 3) + shift  # box-frame coordinates
+            lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
+            separation = np.maximum(lo - high.max(axis=1), low.min(axis=1) - hi).max(axis=1)
             keep[sel] = separation - self._hull_excess[b] < query_distance
-            stacked[b] = (segs, pts)
         kept = np.nonzero(keep)[0]
         cs, cb, co = cs[kept], cb[kept], co[kept]
         # Candidates answered from the pair's contacts at the segment's ends and midpoint,
         # without FCL: a separating axis along a contact normal, or a contact at one end that
         # is also the swept hull's (see `_contact_certificates`).
-        answered, certified = self._contact_certificates(cs, cb, co, poses, moved, stacked, discrete, midpoints,
-                                                         query_distance)
+        answered, certified = self._contact_certificates(cs, cb, co, poses, moved, discrete, midpoints, query_distance)
+        # The hull points (both poses) of the polytope bodies' segments that FCL measures, body by body.
+        stacked = {}  # body -> (segments (sorted), their hull points (K, 2V, 3))
+        ask = np.nonzero(~answered)[0]
+        for b in np.unique(cb[ask]).tolist():
+            segs = np.unique(cs[ask][cb[ask] == b])
+            segs = segs[moved[segs, b]]
+            if self._sphere_body[b] or not len(segs):
+                continue
+            vertices = self._swept_model(b)
+            T0, T1 = poses[segs, b], poses[segs + 1, b]
+            stacked[b] = (segs, np.concatenate([vertices @ T0[:, :3, :3].transpose(0, 2, 1) + T0[:, None, :3, 3],
+                                                vertices @ T1[:, :3, :3].transpose(0, 2, 1) + T1[:, None, :3, 3]],
+                                               axis=1))
         rows = list(certified)
         hulls = {}
-        for j in np.nonzero(~answered)[0].tolist():
+        for j in ask.tolist():
             s, b, o = int(cs[j]), int(cb[j]), int(co[j])
             fallback = 0.5 * (centres[s, b] + centres[s + 1, b]) - self._obs_pose[o, :3, 3]
             key = (s, b)
@@ -871,14 +878,14 @@ class CollisionWorld:
         rows.sort(key=lambda r: r[0])
         return _rows_to_set([r for _, r in rows], swept=True)
 
-    def _contact_certificates(self, cs, cb, co, poses, moved, stacked, discrete, midpoints, query_distance):
+    def _contact_certificates(self, cs, cb, co, poses, moved, discrete, midpoints, query_distance):
         """Swept candidates (segment cs, body cb, obstacle co; arrays (K,)) answered from the
         discrete contacts of the same pair at the segment's ends (`discrete`) and midpoint
         (`midpoints`), in one pass over all candidates without FCL. `moved` (S, B): which
-        bodies move over which segment; `stacked`: body -> (segments, hull points (K, 2V, 3)).
+        bodies move over which segment.
 
-        For every contact normal n of the pair, the hull's points (both poses, `stacked`)
-        give min_p n.p; with the obstacle's support max_x n.x that is a separating axis, a
+        For every contact normal n of the pair, the hull's points (a polytope body's hull
+        vertices at both poses) give min_p n.p; with the obstacle's support max_x n.x that is a separating axis, a
         lower bound on the hull's distance: at least the query distance, the pair is
         answered (no row). Else, for a polytope body, a contact (d, n) at one end is the
         hull's own answer when no point of the other end reaches further along -n than the
@@ -912,11 +919,9 @@ class CollisionWorld:
         e_key = (entries[:, 0] * B + entries[:, 1]) * O + entries[:, 2]
         pos = np.clip(np.searchsorted(cand_key[by_key], e_key), 0, max(K - 1, 0))
         hit = (entries[:, 0] >= 0) & (cand_key[by_key][pos] == e_key)
-        # Only candidates whose hull points are at hand (polytope bodies that moved).
+        # Only candidates of polytope bodies that moved.
         e_cand = by_key[pos]
-        has_points = np.zeros(B, dtype=bool)
-        has_points[list(stacked)] = True
-        hit[hit] = moved[entries[hit, 0], entries[hit, 1]] & has_points[entries[hit, 1]]
+        hit[hit] = moved[entries[hit, 0], entries[hit, 1]] & ~self._sphere_body[entries[hit, 1]]
         entries, e_cand = entries[hit], e_cand[hit]
         if not len(entries):
             return answered, certified
@@ -926,19 +931,17 @@ class CollisionWorld:
             if sel.any():
                 normal[sel] = contacts.normal[entries[sel, 3]]
         E = len(entries)
-        lowest = np.empty(E)
-        own = np.full(E, np.inf)
-        other = np.full(E, np.inf)
-        for b in np.unique(entries[:, 1]).tolist():
-            sel = np.nonzero(entries[:, 1] == b)[0]
-            segs, pts = stacked[b]
-            V = pts.shape[1] // 2
-            heights = np.einsum("kpj,kj->kp", pts[np.searchsorted(segs, entries[sel, 0])], normal[sel])  # (E_b, 2V)
-            first, second = heights[:, :V].min(axis=1), heights[:, V:].min(axis=1)
-            lowest[sel] = np.minimum(first, second)
-            side = entries[sel, 4]
-            own[sel] = np.where(side == 1, second, first)
-            other[sel] = np.where(side == 1, first, second)
+        # min_p n.p over the body's vertices at each end of the segment: n.t + min_v (R^T n).v
+        s, b = entries[:, 0], entries[:, 1]
+        ends = (poses[s, b], poses[s + 1, b])
+        rows = np.stack([np.einsum("kji,kj->ki", T[:, :3, :3], normal) for T in ends], axis=1)  # (E, 2, 3)
+        heights = self._vertex_ranges(b, rows.reshape(-1, 3))[0].reshape(E, 2)
+        heights += np.stack([np.einsum("ki,ki->k", normal, T[:, :3, 3]) for T in ends], axis=1)
+        first, second = heights[:, 0], heights[:, 1]
+        lowest = np.minimum(first, second)
+        side = entries[:, 4]
+        own = np.where(side == 1, second, first)
+        other = np.where(side == 1, first, second)
         support = np.empty(E)
         for o in np.unique(entries[:, 2]).tolist():
             sel = np.nonzero(entries[:, 2] == o)[0]

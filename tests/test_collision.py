@@ -289,6 +289,37 @@ def test_swept_answers_lie_within_the_model_tolerance_below_the_whole_hull(panda
         assert lower == 0 and sent == sum(len(m) for m in world._hull_models)
 
 
+def test_swept_query_misses_no_pair_within_its_query(panda_shelf):
+    # The prefilters (bounding spheres, the discrete answers less the motion, the separation
+    # along the obstacle's axes, the contact normals' separating axes) may only drop a pair
+    # whose swept hull is beyond the query: every world pair whose whole hull, measured by FCL
+    # directly, is within it must have its row.
+    import fcl
+
+    from scopt.geometry import fcl_convex_points
+
+    world, query = panda_shelf, 0.05
+    rng = np.random.default_rng(4)
+    near = 0
+    for Q in _swept_segments(rng, 40):
+        frames = world.robot.kinematics(Q).frames
+        d = world.distances_from_frames(frames, query)
+        s = world.swept_distances_from_frames(frames, query, discrete=(d, query))
+        rows = {(int(b), int(o)) for b, o in zip(s.body, s.obstacle)}
+        poses = world.body_poses(frames)
+        for b, o in world.world_pairs.tolist():
+            if isinstance(world.robot.collision_bodies[b].shape, Sphere) or np.abs(poses[1, b] - poses[0, b]).max() < 1e-12:
+                continue
+            V = world._hull_models[b]
+            points = np.concatenate([V @ T[:3, :3].T + T[:3, 3] for T in (poses[0, b], poses[1, b])])
+            whole = fcl.distance(fcl.CollisionObject(fcl_convex_points(points), fcl.Transform()),
+                                 world._obs_fcl[o], world.backend.request, fcl.DistanceResult())
+            if whole < query - 1e-4:
+                near += 1
+                assert (b, o) in rows, (b, o, whole)
+    assert near > 40
+
+
 def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
     # The swept row's gradient, alpha n^T J(q_k, p0) on q_k and (1 - alpha) n^T J(q_{k+1}, p1)
     # on q_{k+1}, against central differences of the swept distance itself, along random
