@@ -958,18 +958,21 @@ class CollisionWorld:
             idx = idx[np.lexsort((idx, dist, e_cand[idx]))]  # by candidate, distance, entry order
             first_of = np.ones(len(idx), dtype=bool)
             first_of[1:] = e_cand[idx[1:]] != e_cand[idx[:-1]]
-            for e in idx[first_of].tolist():
-                j, i, side = int(e_cand[e]), int(entries[e, 3]), int(entries[e, 4])
-                answered[j] = True
-                d = contacts.distance[i]
-                if d >= query_distance:
-                    continue
-                s, b = int(cs[j]), int(cb[j])
+            chosen = idx[first_of]
+            answered[e_cand[chosen]] = True
+            chosen = chosen[contacts.distance[entries[chosen, 3]] < query_distance]
+            if len(chosen):
+                j, i, side = e_cand[chosen], entries[chosen, 3], entries[chosen, 4]
+                s, b = cs[j], cb[j]
+                here, there = poses[s + side, b], poses[s + 1 - side, b]  # the contact's end, the other end
                 pa = contacts.point[i]
-                there = _carried(pa, *((poses[s, b], poses[s + 1, b]) if side == 0 else (poses[s + 1, b], poses[s, b])))
-                w0, w1 = (pa, there) if side == 0 else (there, pa)
-                certified.append((j, (s, b, -1, int(co[j]), d, w0, contacts.other_point[i], contacts.normal[i],
-                                      1.0 - side, w1)))
+                # the same body point at the other end: R' R^T (p - t) + t'
+                local = np.einsum("kji,kj->ki", here[:, :3, :3], pa - here[:, :3, 3])
+                moved_to = np.einsum("kij,kj->ki", there[:, :3, :3], local) + there[:, :3, 3]
+                for k, (jk, ik, sk) in enumerate(zip(j.tolist(), i.tolist(), side.tolist())):
+                    w0, w1 = (pa[k], moved_to[k]) if sk == 0 else (moved_to[k], pa[k])
+                    certified.append((jk, (int(s[k]), int(b[k]), -1, int(co[jk]), contacts.distance[ik], w0,
+                                           contacts.other_point[ik], contacts.normal[ik], 1.0 - sk, w1)))
         return answered, certified
 
     def _support(self, o, n) -> float:
