@@ -172,7 +172,7 @@ def timed_plan(problem, repeat: int = 1, options=None):
     planning_time_s is set to the least wall time)."""
     best_cpu, best_wall, result = np.inf, np.inf, None
     for _ in range(max(1, repeat)):
-        _forget(problem.world)
+        problem.world.forget()
         cpu = time.process_time()
         run = scopt.plan(problem, **(options or {}))
         cpu = time.process_time() - cpu
@@ -183,15 +183,6 @@ def timed_plan(problem, repeat: int = 1, options=None):
         result = result or run
     result.metrics["planning_time_s"] = best_wall
     return result, best_cpu
-
-
-def _forget(world) -> None:
-    """Empty the world's memo of single-configuration queries (and its cloud queries' caches),
-    so that each timed run starts as the first did."""
-    world._state_memo.clear()
-    if world._cloud is not None:
-        world._cloud.base._state_memo.clear()
-        world._cloud._dop_cache = (None, None)
 
 
 def run_problem(scenario, scene, request, args) -> dict:

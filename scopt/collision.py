@@ -348,6 +348,11 @@ class CollisionWorld:
             self._swept_fcl.append((None if excess == 0.0 else np.concatenate([idx, idx + len(model)]), excess))
         self.exact_calls = 0  # running count of exact FCL distance calls
         self._self_lever_arms: dict = {}  # self pair -> its lever arms (`_self_arms`)
+        # Per self pair, the direction from its second body to its first at its last separated
+        # exact answer, in the first body's frame (nan: none yet), and the first body's lowest
+        # vertex along it: a separating axis to try first (`_remembered_separation`).
+        self._self_axis = np.full((len(self.self_pairs), 3), np.nan)
+        self._self_axis_low = np.zeros(len(self.self_pairs))
         self._state_memo: dict = {}  # single configurations' queries (`_single_state`)
         # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
         self._cloud = None
@@ -360,6 +365,17 @@ class CollisionWorld:
     def has_sensor_obstacles(self) -> bool:
         """Whether a point cloud or octree is among the obstacles (`scopt.cloud_collision`)."""
         return self._cloud is not None
+
+    def forget(self) -> None:
+        """Empty what the world remembers between queries: the single-configuration memo, the
+        self pairs' separating directions and a sensor obstacle's caches. Answers never
+        depend on it, only how many FCL calls they take (`exact_calls`): a benchmark calls
+        this to time each run as the first."""
+        self._state_memo.clear()
+        self._self_axis[:] = np.nan
+        if self._cloud is not None:
+            self._cloud.base.forget()
+            self._cloud._dop_cache = (None, None)
 
     def with_obstacles(self, obstacles) -> CollisionWorld:
         """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
@@ -528,6 +544,10 @@ class CollisionWorld:
                 keep = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
                                                c_idx[p_sel]) < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
+            if len(m_sel) and np.isfinite(self_query):  # and along the pair's last separating direction
+                keep = self._remembered_separation(rotations, translations, m_sel, p_sel) < self_query
+                m_sel, p_sel = m_sel[keep], p_sel[keep]
+            separated = []  # (pair, state, witness on a, witness on c) of the separated answers
             exact += len(m_sel)
             along = (path_positions is not None and _MOTION_BOUNDS and M > 1 and len(m_sel)
                      and np.isfinite(self_query))
@@ -551,11 +571,15 @@ class CollisionWorld:
                     posed[c] = m
                 d, pa, pc, calls = _confirmed_distance(distance, body_fcl[a], body_fcl[c], confirm_below)
                 exact += calls - 1
+                if d > 0.0:
+                    separated.append((p, m, pa, pc))
                 if along:
                     proven[p] = _answered(last, d + travel[m][u] - _MOTION_SLACK)
                 if d < self_query:
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)
+            if separated:
+                self._remember_axes(rotations, separated)
         self.exact_calls += exact
         if not dist:
             return ContactSet.empty(False)
@@ -588,6 +612,44 @@ class CollisionWorld:
                 self._self_lever_arms[p] = (views[0][:, k], views[1][:, k])
         stored = [self._self_lever_arms[p] for p in pairs.tolist()]
         return np.array([s[0] for s in stored]).T, np.array([s[1] for s in stored]).T
+
+    def _remembered_separation(self, rotations, translations, m, p) -> np.ndarray:
+        """Lower bounds (K,) on the distance of self pair p[k] at state m[k]: the gap between the
+        two bodies' hull vertices along the pair's remembered direction (`_self_axis`, carried
+        with the first body); -inf where there is none. Any direction is a separating axis,
+        so this only decides which pairs FCL need not measure: the rows stay the same. A
+        pair that the robot's structure keeps just beyond the query (the Panda's link5 and
+        link7, about 2.2 cm apart at most joint 6 angles) is rarely told apart by the
+        bounding spheres, but stays separated along the same direction."""
+        out = np.full(len(m), -np.inf)
+        k = np.nonzero(~np.isnan(self._self_axis[p, 0]))[0]
+        if not len(k):
+            return out
+        m, p = m[k], p[k]
+        a, c = self.self_pairs[p, 0], self.self_pairs[p, 1]
+        u = np.einsum("kij,kj->ki", rotations[m, a], self._self_axis[p])  # world
+        low_a = self._self_axis_low[p] + np.einsum("ki,ki->k", u, translations[m, a])
+        _, high_c = self._vertex_ranges(c, np.einsum("kji,kj->ki", rotations[m, c], u))
+        out[k] = low_a - high_c - np.einsum("ki,ki->k", u, translations[m, c])
+        return out
+
+    def _remember_axes(self, rotations, separated) -> None:
+        """Keep each self pair's direction from its second body's witness to its first's at its
+        last separated answer (`separated`: (pair, state, witness on a, witness on c)), in the
+        first body's frame, with that body's lowest vertex along it."""
+        last = {p: (m, pa, pc) for p, m, pa, pc in separated}  # the last answer of each pair
+        p = np.fromiter(last, dtype=np.int64, count=len(last))
+        m = np.array([v[0] for v in last.values()])
+        gap = np.array([v[1] for v in last.values()]) - np.array([v[2] for v in last.values()])
+        length = np.sqrt(np.einsum("ki,ki->k", gap, gap))
+        ok = length > 1e-9
+        p, m, gap, length = p[ok], m[ok], gap[ok], length[ok]
+        if not len(p):
+            return
+        a = self.self_pairs[p, 0]
+        axis = np.einsum("kji,kj->ki", rotations[m, a], gap / length[:, None])  # in the first body's frame
+        self._self_axis[p] = axis
+        self._self_axis_low[p] = self._vertex_ranges(a, axis)[0]
 
     def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
         """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)

@@ -320,6 +320,42 @@ def test_swept_query_misses_no_pair_within_its_query(panda_shelf):
     assert near > 40
 
 
+def test_remembered_self_axes_change_the_calls_not_the_rows(panda_shelf):
+    # Each self pair's last separating direction is tried as a separating axis before FCL.
+    # Whatever the world remembers, the rows are those of a world that remembers nothing, and
+    # along a path the Panda's link5 - link7 pair (about 2.2 cm apart, just beyond the 2 cm
+    # query) needs FCL at few states.
+    world = panda_shelf
+    rng = np.random.default_rng(5)
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    path = start + np.cumsum(rng.normal(size=(60, 7)) * 0.05, axis=0)
+    frames = world.robot.kinematics(path).frames
+    names = ("config", "body", "other_body", "distance", "point", "other_point", "normal")
+    for query in (0.02, 0.05):
+        world.forget()
+        fresh = {}
+        for m in range(len(path)):  # one state at a time, from nothing remembered each time
+            world.forget()
+            fresh[m] = world.distances_from_frames(frames[m:m + 1], 0.0, world=False, self_query_distance=query)
+        world.forget()
+        before = world.exact_calls
+        for m in range(len(path)):  # the same states in turn: each after the last one's answers
+            got = world.distances_from_frames(frames[m:m + 1], 0.0, world=False, self_query_distance=query)
+            for name in names:
+                np.testing.assert_array_equal(getattr(got, name), getattr(fresh[m], name))
+        remembered = world.exact_calls - before
+        world.forget()
+        before = world.exact_calls
+        for m in range(len(path)):
+            world.forget()
+            world.distances_from_frames(frames[m:m + 1], 0.0, world=False, self_query_distance=query)
+        assert remembered < world.exact_calls - before
+    bodies = world.robot.collision_bodies
+    pair = next(p for p, (a, c) in enumerate(world.self_pairs.tolist())
+                if {bodies[a].link, bodies[c].link} == {"panda_link5", "panda_link7"})
+    assert not np.isnan(world._self_axis[pair]).any()
+
+
 def test_swept_distance_gradient_matches_finite_differences(panda_shelf):
     # The swept row's gradient, alpha n^T J(q_k, p0) on q_k and (1 - alpha) n^T J(q_{k+1}, p1)
     # on q_{k+1}, against central differences of the swept distance itself, along random
@@ -524,6 +560,7 @@ def test_motion_bounds_leave_a_dense_query_unchanged(panda_shelf, monkeypatch, s
         got = {}
         for on in (False, True):
             monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
+            world.forget()  # the calls of each run from the same start
             before = world.exact_calls
             got[on] = world.distances_from_frames(frames, query, self_query_distance=self_query, path_positions=q)
             calls[query, on] = world.exact_calls - before

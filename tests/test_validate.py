@@ -74,6 +74,7 @@ def test_the_dense_check_reports_the_same_with_and_without_motion_bounds(scene, 
             reports = {}
             for on in (False, True):
                 monkeypatch.setattr(collision, "_MOTION_BOUNDS", on)
+                problem.world.forget()  # the calls of each check from the same start
                 calls = problem.world.exact_calls
                 reports[on] = (validate(problem, positions, resolution, 0.02), problem.world.exact_calls - calls)
             (a, calls_off), (b, calls_on) = reports[False], reports[True]
