@@ -629,7 +629,7 @@ class CollisionWorld:
         a, c = self.self_pairs[p, 0], self.self_pairs[p, 1]
         u = np.einsum("kij,kj->ki", rotations[m, a], self._self_axis[p])  # world
         low_a = self._self_axis_low[p] + np.einsum("ki,ki->k", u, translations[m, a])
-        _, high_c = self._vertex_ranges(c, np.einsum("kji,kj->ki", rotations[m, c], u))
+        _, high_c = self._vertex_ranges(c, np.einsum("kji,kj->ki", rotations[m, c], u), want=(False, True))
         out[k] = low_a - high_c - np.einsum("ki,ki->k", u, translations[m, c])
         return out
 
@@ -649,7 +649,7 @@ class CollisionWorld:
         a = self.self_pairs[p, 0]
         axis = np.einsum("kji,kj->ki", rotations[m, a], gap / length[:, None])  # in the first body's frame
         self._self_axis[p] = axis
-        self._self_axis_low[p] = self._vertex_ranges(a, axis)[0]
+        self._self_axis_low[p] = self._vertex_ranges(a, axis, want=(True, False))[0]
 
     def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
         """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)
@@ -678,19 +678,27 @@ class CollisionWorld:
         low_c = low[K:] + np.einsum("ki,ki->k", u, translations[m, c])
         return low_c - top_a
 
-    def _vertex_ranges(self, bodies, directions) -> tuple:
+    def _vertex_ranges(self, bodies, directions, want=(True, True)) -> tuple:
         """(min, max) over body bodies[k // r]'s hull vertices of v . directions[k] (r = rows
-        per body: len(directions) // len(bodies)), in the body's frame; one product per body."""
+        per body: len(directions) // len(bodies)), in the body's frame; one product per body.
+        `want`: which of the two to compute (None in place of the other)."""
+        bodies = np.asarray(bodies)
         r = len(directions) // max(1, len(bodies))
-        low, high = np.empty(len(directions)), np.empty(len(directions))
+        low = np.empty(len(directions)) if want[0] else None
+        high = np.empty(len(directions)) if want[1] else None
+        if r == 0:
+            return low, high
         by_body = np.argsort(bodies, kind="stable")
         order = (by_body[:, None] * r + np.arange(r)).ravel()  # rows grouped by body
-        owners, starts = np.unique(bodies[by_body], return_index=True)
-        bounds = np.append(starts * r, len(order))
-        for b, i, j in zip(owners.tolist(), bounds[:-1].tolist(), bounds[1:].tolist()):
-            rows = order[i:j]
+        counts = np.bincount(bodies, minlength=len(self._hull_models))
+        ends = np.cumsum(counts) * r
+        for b in np.nonzero(counts)[0].tolist():
+            rows = order[ends[b] - counts[b] * r:ends[b]]
             heights = directions[rows] @ self._hull_models[b].T  # (rows, V)
-            low[rows], high[rows] = heights.min(axis=1), heights.max(axis=1)
+            if want[0]:
+                low[rows] = heights.min(axis=1)
+            if want[1]:
+                high[rows] = heights.max(axis=1)
         return low, high
 
     def _engulfed(self, centre, radius, o):
@@ -997,7 +1005,7 @@ class CollisionWorld:
         s, b = entries[:, 0], entries[:, 1]
         ends = (poses[s, b], poses[s + 1, b])
         rows = np.stack([np.einsum("kji,kj->ki", T[:, :3, :3], normal) for T in ends], axis=1)  # (E, 2, 3)
-        heights = self._vertex_ranges(b, rows.reshape(-1, 3))[0].reshape(E, 2)
+        heights = self._vertex_ranges(b, rows.reshape(-1, 3), want=(True, False))[0].reshape(E, 2)
         heights += np.stack([np.einsum("ki,ki->k", normal, T[:, :3, 3]) for T in ends], axis=1)
         first, second = heights[:, 0], heights[:, 1]
         lowest = np.minimum(first, second)
