@@ -540,12 +540,12 @@ class CollisionWorld:
             gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
                    - self._body_radius[a_idx] - self._body_radius[c_idx])  # (M, pairs)
             m_sel, p_sel = np.nonzero(gap < self_query)
-            if len(m_sel):  # a separating axis along the line between the bounding spheres' centres
+            if len(m_sel) and np.isfinite(self_query):  # separating axes: the pair's last separating direction,
+                keep = self._remembered_separation(rotations, translations, m_sel, p_sel) < self_query
+                m_sel, p_sel = m_sel[keep], p_sel[keep]
+            if len(m_sel):  # then the line between the bounding spheres' centres
                 keep = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
                                                c_idx[p_sel]) < self_query
-                m_sel, p_sel = m_sel[keep], p_sel[keep]
-            if len(m_sel) and np.isfinite(self_query):  # and along the pair's last separating direction
-                keep = self._remembered_separation(rotations, translations, m_sel, p_sel) < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
             separated = []  # (pair, state, witness on a, witness on c) of the separated answers
             exact += len(m_sel)
