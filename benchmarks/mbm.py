@@ -2,6 +2,7 @@
 
     python benchmarks/mbm.py [--data ../shared/data/mbm-dev] [--solver clarabel] [--optimizer scp]
                              [--limit N] [--ids 0003,0007] [--json out.json] [--set key=value ...]
+                             [--repeat N]
 
 Prints one line per problem, then one row per scenario and one overall: success (valid
 under the dense check), median / p95 / max planning time, the median time in collision
@@ -46,9 +47,21 @@ def find_problems(data: Path, limit=None, ids=None) -> list:
     return out
 
 
-def run_problem(scenario, scene, request, solver, optimizer, options) -> dict:
+def run_problem(scenario, scene, request, solver, optimizer, options, repeat: int = 1) -> dict:
+    """One problem's row. With `repeat` > 1 the problem is planned that many times, each from
+    a world that remembers nothing (`CollisionWorld.forget`), and the least planning time is
+    kept: a plan is deterministic, so the least is the run least disturbed by other jobs (the
+    trajectories must agree, or the script stops)."""
     problem = load_scene(scene, request=request)
-    result = scopt.plan(problem, solver=solver, optimizer=optimizer, **options)
+    result = None
+    for _ in range(max(1, repeat)):
+        problem.world.forget()
+        run = scopt.plan(problem, solver=solver, optimizer=optimizer, **options)
+        if result is not None:
+            if not np.array_equal(run.positions, result.positions):
+                raise SystemExit(f"{scene}: two plans of the same problem differ")
+            run.metrics["planning_time_s"] = min(run.metrics["planning_time_s"], result.metrics["planning_time_s"])
+        result = run
     m = result.metrics
     recheck = scopt.validate(problem, result.positions, resolution=0.005).valid if result.success else None
     row = {
@@ -116,6 +129,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=None, help="write per-problem rows and summaries here")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="planner options")
     parser.add_argument("--quiet", action="store_true", help="no line per problem")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="plan each problem N times and keep the least time (less noise; same plans)")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"no MotionBenchMaker data at {args.data} (give --data)", file=sys.stderr)
@@ -127,7 +142,7 @@ def main(argv=None) -> int:
     rows = []
     t_all = time.perf_counter()
     for scenario, scene, request in problems:
-        row = run_problem(scenario, scene, request, args.solver, args.optimizer, options)
+        row = run_problem(scenario, scene, request, args.solver, args.optimizer, options, args.repeat)
         rows.append(row)
         if not args.quiet:
             print(f"{scenario:24s} {scene.stem:10s} {'ok  ' if row['success'] else 'FAIL'} {row['status']:15s} "
