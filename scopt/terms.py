@@ -584,32 +584,47 @@ class CollisionPenalty(HingePenalty):
         query = self.margin + self.buffer
         parts = []
         t0 = time.perf_counter()
-        # Discrete pairs at internal waypoints (world and self).
+        # Discrete pairs at internal waypoints (world and self), and self pairs at the midpoints.
         near = self.margin + self.near_buffer
-        d_all = self._discrete(frames, query, near)
+        midpoints = self.swept and self.self_collision and len(world.self_pairs)
+        d_all, m = self._discrete(frames, query, near, kin.frames[N1:] if midpoints else None)
         internal = (d_all.config >= 1) & (d_all.config <= self._last_free(N1))
         parts.append(("discrete", d_all.select(internal)))
-        if self.swept and self.self_collision and len(world.self_pairs):
-            m = world.distances_from_frames(kin.frames[N1:], near, world=False, self_collision=True)
+        if midpoints:
             parts.append(("midpoint", m))
         self.query_timings["discrete_s"] += time.perf_counter() - t0
         return kin, parts, d_all
 
-    def _discrete(self, frames, query: float, near: float) -> ContactSet:
-        """`CollisionWorld.distances_from_frames` of the trajectory's frames (N+1, L, 4, 4),
-        world pairs within `query`, self pairs within `near` (m), in its row order; the
-        fixed endpoints' rows (the start, and the goal unless it is free) come from the
-        first query's answer, which every later query would repeat."""
+    def _discrete(self, frames, query: float, near: float, midpoint_frames=None) -> tuple:
+        """(`CollisionWorld.distances_from_frames` of the trajectory's frames (N+1, L, 4, 4),
+        world pairs within `query`, self pairs within `near` (m), in its row order; the self
+        pairs at `midpoint_frames` (or None)). The fixed endpoints' rows (the start, and the
+        goal unless it is free) come from the first query's answer, which every later query
+        would repeat; the self pairs of the moving waypoints and the midpoints are one query
+        (a query's fixed cost is a third of the midpoints' own)."""
         world, N1 = self.world, len(frames)
         if N1 < 4:
-            return world.distances_from_frames(frames, query, True, self.self_collision, near)
+            whole = world.distances_from_frames(frames, query, True, self.self_collision, near)
+            mids = (world.distances_from_frames(midpoint_frames, near, world=False, self_collision=True)
+                    if midpoint_frames is not None else None)
+            return whole, mids
         ends = [0] if self.free_goal else [0, N1 - 1]  # the waypoints no step moves
         key = (N1, query, near)
         if self._ends is None or self._ends[0] != key:
             self._ends = (key, world.distances_from_frames(frames[ends], query, True, self.self_collision, near))
         fixed = self._ends[1]
-        moving = world.distances_from_frames(frames[1:N1 if self.free_goal else N1 - 1], query, True,
-                                             self.self_collision, near)
+        inner = frames[1:N1 if self.free_goal else N1 - 1]
+        mids = None
+        if midpoint_frames is None:
+            moving = world.distances_from_frames(inner, query, True, self.self_collision, near)
+        else:  # world pairs at the moving waypoints; self pairs there and at the midpoints, in one query
+            moving = world.distances_from_frames(inner, query, True, False)
+            both = world.distances_from_frames(np.concatenate([inner, midpoint_frames]), near, world=False,
+                                               self_collision=True)
+            at_waypoint = both.config < len(inner)
+            mids = both.select(~at_waypoint)
+            mids.config = mids.config - len(inner)
+            moving = ContactSet.concatenate([moving, both.select(at_waypoint)])
         moving.config = moving.config + 1
         parts = [fixed.select(fixed.config == 0), moving]
         if not self.free_goal:
@@ -619,7 +634,7 @@ class CollisionPenalty(HingePenalty):
         merged = ContactSet.concatenate(parts)
         # The order one query over all waypoints gives: world rows, then self rows, each by waypoint.
         order = np.lexsort((merged.config, merged.obstacle < 0))
-        return merged.select(order)
+        return merged.select(order), mids
 
     def _rows(self, trajectory, discrete_only: bool = False):
         """Residuals h = d_required - sd and, lazily, their gradients; `discrete_only`: the

@@ -205,11 +205,18 @@ def test_discrete_query_with_the_fixed_endpoints_computed_once_is_the_single_que
         if free_goal:
             traj[-1] += rng.normal(size=7) * 0.1 * trial
         frames = panda_world.robot.kinematics(traj).frames
+        mid_frames = panda_world.robot.kinematics(0.5 * (traj[1:] + traj[:-1])).frames
         want = panda_world.distances_from_frames(frames, 0.055, True, True, 0.025)
-        got = term._discrete(frames, 0.055, 0.025)
-        assert np.any(want.config == 0) and np.any(want.config == M - 1)
+        want_mids = panda_world.distances_from_frames(mid_frames, 0.025, world=False, self_collision=True)
+        got, none = term._discrete(frames, 0.055, 0.025)
+        # with the midpoints' self pairs: those of the waypoints and the midpoints in one query
+        got_too, mids = term._discrete(frames, 0.055, 0.025, mid_frames)
+        assert none is None and np.any(want.config == 0) and np.any(want.config == M - 1)
+        assert len(want_mids) and len(want.select(want.obstacle < 0))
         for name in ("config", "body", "other_body", "obstacle", "distance", "point", "other_point", "normal"):
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+            np.testing.assert_array_equal(getattr(got_too, name), getattr(want, name))
+            np.testing.assert_array_equal(getattr(mids, name), getattr(want_mids, name))
 
 
 def test_endpoint_relaxation_never_asks_a_segment_for_more_than_its_nearer_end():
