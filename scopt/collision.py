@@ -349,10 +349,10 @@ class CollisionWorld:
         self.exact_calls = 0  # running count of exact FCL distance calls
         self._self_lever_arms: dict = {}  # self pair -> its lever arms (`_self_arms`)
         # Per self pair, the direction from its second body to its first at its last separated
-        # exact answer, in the first body's frame (nan: none yet), and the first body's lowest
-        # vertex along it: a separating axis to try first (`_remembered_separation`).
-        self._self_axis = np.full((len(self.self_pairs), 3), np.nan)
-        self._self_axis_low = np.zeros(len(self.self_pairs))
+        # exact answer, in the first body's frame, and the first body's lowest vertex along it
+        # (a row of 4; nan: none yet): a separating axis to try first (`_remembered_separation`).
+        # Written and read a whole row at a time, so an axis never meets another's bound.
+        self._self_axis = np.full((len(self.self_pairs), 4), np.nan)
         self._state_memo: dict = {}  # single configurations' queries (`_single_state`)
         # Sensor obstacles are queried one nearest box per body each (`scopt.cloud_collision`).
         self._cloud = None
@@ -622,13 +622,14 @@ class CollisionWorld:
         link7, about 2.2 cm apart at most joint 6 angles) is rarely told apart by the
         bounding spheres, but stays separated along the same direction."""
         out = np.full(len(m), -np.inf)
-        k = np.nonzero(~np.isnan(self._self_axis[p, 0]))[0]
+        remembered = self._self_axis[p]  # one read: axis and bound together
+        k = np.nonzero(~np.isnan(remembered[:, 0]))[0]
         if not len(k):
             return out
-        m, p = m[k], p[k]
+        m, p, remembered = m[k], p[k], remembered[k]
         a, c = self.self_pairs[p, 0], self.self_pairs[p, 1]
-        u = np.einsum("kij,kj->ki", rotations[m, a], self._self_axis[p])  # world
-        low_a = self._self_axis_low[p] + np.einsum("ki,ki->k", u, translations[m, a])
+        u = np.einsum("kij,kj->ki", rotations[m, a], remembered[:, :3])  # world
+        low_a = remembered[:, 3] + np.einsum("ki,ki->k", u, translations[m, a])
         _, high_c = self._vertex_ranges(c, np.einsum("kji,kj->ki", rotations[m, c], u), want=(False, True))
         out[k] = low_a - high_c - np.einsum("ki,ki->k", u, translations[m, c])
         return out
@@ -648,8 +649,7 @@ class CollisionWorld:
             return
         a = self.self_pairs[p, 0]
         axis = np.einsum("kji,kj->ki", rotations[m, a], gap / length[:, None])  # in the first body's frame
-        self._self_axis[p] = axis
-        self._self_axis_low[p] = self._vertex_ranges(a, axis, want=(True, False))[0]
+        self._self_axis[p] = np.column_stack([axis, self._vertex_ranges(a, axis, want=(True, False))[0]])
 
     def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
         """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)
