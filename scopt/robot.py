@@ -8,6 +8,7 @@ Positions are joint values in rad (revolute, continuous) or m (prismatic), order
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -411,34 +412,52 @@ def _axis_angle_transforms(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     frame axis needs 5 of the 9 products): the same bits as the full formula, 0.7 of the
     time. (Turning two columns of the parent frame instead changes the last bits, and
     planar scenes then meet FCL's EPA in exact ties it breaks differently from process to
-    process.)"""
-    x, y, z = (float(v) for v in axis)
+    process.) Which entries need which terms is worked out once per axis (`_rotation_recipe`)."""
     c, s = np.cos(angles), np.sin(angles)
     C = 1 - c
-    M = len(angles)
-    T = np.zeros((M, 4, 4))
+    T = np.zeros((len(angles), 4, 4))
+    for i, j, kind, a, b in _rotation_recipe(np.asarray(axis, dtype=float).tobytes()):
+        if kind == 0:  # diagonal, +0.0 coefficient
+            T[:, i, j] = c + 0.0
+        elif kind == 1:  # diagonal
+            T[:, i, j] = c + a * C
+        elif kind == 2:  # off-diagonal, +0.0 coefficient: 0.0 + b s
+            T[:, i, j] = 0.0 + b * s
+        elif kind == 3:  # 0.0 - b s
+            T[:, i, j] = 0.0 - b * s
+        elif kind == 4:
+            T[:, i, j] = a * C + b * s
+        else:
+            T[:, i, j] = a * C - b * s
+    T[:, 3, 3] = 1.0
+    return T
+
+
+@functools.lru_cache(maxsize=256)
+def _rotation_recipe(axis: bytes) -> tuple:
+    """The entries of `_axis_angle_transforms` for the axis (its 3 float64 as bytes: the sign of
+    a zero matters, and -0.0 == 0.0 as a float key): (row, column, kind, a, b) per entry that
+    is not +0.0 for every angle; kind 0/1 a diagonal c (+ a C), 2-5 an off-diagonal 0.0 + b s,
+    0.0 - b s, a C + b s, a C - b s."""
+    x, y, z = (float(v) for v in np.frombuffer(axis, dtype=float))
 
     def vanishes(k: float) -> bool:  # +0.0: k C is +0.0 for every C >= 0
         return k == 0.0 and math.copysign(1.0, k) > 0
 
-    def diagonal(k):
-        return c + 0.0 if vanishes(k) else c + k * C
+    def diagonal(i, k):
+        return (i, i, 0, 0.0, 0.0) if vanishes(k) else (i, i, 1, k, 0.0)
 
-    def off(a, b, sign):
+    def off(i, j, a, b, sign):
         if vanishes(a):
             if b == 0.0:
                 return None  # +0.0 -+ (+-0.0) is +0.0: the zeros already there
-            return 0.0 + b * s if sign > 0 else 0.0 - b * s
-        return a * C + b * s if sign > 0 else a * C - b * s
+            return (i, j, 2, 0.0, b) if sign > 0 else (i, j, 3, 0.0, b)
+        return (i, j, 4, a, b) if sign > 0 else (i, j, 5, a, b)
 
-    entries = {(0, 0): diagonal(x * x), (0, 1): off(x * y, z, -1), (0, 2): off(x * z, y, 1),
-               (1, 0): off(y * x, z, 1), (1, 1): diagonal(y * y), (1, 2): off(y * z, x, -1),
-               (2, 0): off(z * x, y, -1), (2, 1): off(z * y, x, 1), (2, 2): diagonal(z * z)}
-    for (i, j), value in entries.items():
-        if value is not None:
-            T[:, i, j] = value
-    T[:, 3, 3] = 1.0
-    return T
+    entries = [diagonal(0, x * x), off(0, 1, x * y, z, -1), off(0, 2, x * z, y, 1),
+               off(1, 0, y * x, z, 1), diagonal(1, y * y), off(1, 2, y * z, x, -1),
+               off(2, 0, z * x, y, -1), off(2, 1, z * y, x, 1), diagonal(2, z * z)]
+    return tuple(e for e in entries if e is not None)
 
 
 def make_collision_body(link: str, link_index: int, shape: Shape, origin: np.ndarray) -> CollisionBody:

@@ -197,8 +197,10 @@ def test_jacobian_cross_product_is_numpys_bit_for_bit():
 
 
 
-@pytest.mark.parametrize("axis", [(1, 0, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.6, 0.0, 0.8), (0.48, 0.6, 0.64)])
+@pytest.mark.parametrize("axis", [(1, 0, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.6, 0.0, 0.8), (0.48, 0.6, 0.64),
+                                  (-0.0, 0.0, 1.0), (0.0, -0.0, -1.0), (-0.0, -0.0, 1.0)])
 def test_axis_angle_transforms_are_the_full_formula_bit_for_bit(axis):
+    # (Signed zeros in the axis too: each axis's recipe is kept by its bytes, -0.0 == 0.0 as a float.)
     # The joint rotations leave out products with a +0.0 coefficient; the result must be the
     # full Rodrigues formula's, every bit (signed zeros included): planar scenes meet FCL's
     # EPA in exact ties, and a last-bit change there made plans differ between processes.
