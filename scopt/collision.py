@@ -20,7 +20,7 @@ from scipy.optimize import nnls
 
 from .distance_backend import get_backend
 from .errors import ModelError, UnknownNameError
-from .geometry import Box, Shape, Sphere, hull_triangles, hull_vertex_subset, pose_matrix
+from .geometry import Box, Shape, Sphere, hull_triangles, hull_vertex_subset, pose_matrix, reserve_hull_staging
 
 #: m: static pairs farther apart than this (bounding volumes) are not measured nor listed
 _STATIC_QUERY = 0.1
@@ -337,6 +337,7 @@ class CollisionWorld:
         self._hull_models = [np.asarray(_hull_vertices(b) if not isinstance(b.shape, Sphere) else b.hull_points, float)
                              for b in bodies]
         self._swept_models = [() if isinstance(b.shape, Sphere) else m for b, m in zip(bodies, self._hull_models)]
+        reserve_hull_staging(2 * max((len(m) for m in self._swept_models), default=0))
         # Per body: which of the swept model's 2V points (both poses) FCL gets, and how far that
         # hull may lie inside the whole one (subtracted from its answers; `SWEPT_MODEL_TOLERANCE`).
         self._swept_fcl = []

@@ -675,12 +675,16 @@ class _StagingBuffer(threading.local):
         self.points = np.empty((0, 3))
         self.rows: list = []
 
-    def rows_holding(self, points: np.ndarray) -> list:
-        """Holders of the buffer's first len(points) rows, which now hold `points`."""
-        n = len(points)
+    def reserve(self, n: int) -> None:
+        """Room for hulls of n points without growing the buffer during a plan."""
         if n > len(self.rows):
             self.points = np.empty((max(n, 2 * len(self.rows), 256), 3))
             self.rows = [_RowHolder(memoryview(row)) for row in self.points]
+
+    def rows_holding(self, points: np.ndarray) -> list:
+        """Holders of the buffer's first len(points) rows, which now hold `points`."""
+        n = len(points)
+        self.reserve(n)
         self.points[:n] = points
         return self.rows[:n]
 
@@ -696,6 +700,14 @@ class _RowHolder:
 
 _STAGING = _StagingBuffer()
 _STAGING_OK: bool | None = None
+
+
+def reserve_hull_staging(points: int) -> None:
+    """Check the staged build (`_staging_works`) and make this thread's staging buffer hold
+    hulls of `points` points, so that neither happens inside a plan (a world calls this for
+    its bodies' swept hulls: about 5 ms on the Panda otherwise, in its first plan)."""
+    if _staging_works():
+        _STAGING.reserve(points)
 
 
 def _staging_works() -> bool:
