@@ -1420,17 +1420,6 @@ class _SweptHull:
         return _carried(point, *(self.poses if side == 0 else self.poses[::-1]))
 
 
-def _runs(sorted_values: np.ndarray) -> tuple:
-    """(distinct values, index of each entry's value) of a non-decreasing integer array:
-    `np.unique(..., return_inverse=True)` without its sort."""
-    if not len(sorted_values):
-        return sorted_values, np.zeros(0, dtype=np.int64)
-    start = np.empty(len(sorted_values), dtype=bool)
-    start[0] = True
-    np.not_equal(sorted_values[1:], sorted_values[:-1], out=start[1:])
-    return sorted_values[start], np.cumsum(start) - 1
-
-
 def _stacked_points(stacked: dict, s: int, b: int):
     """Body b's hull points (2V, 3) over segment s from `stacked` (body -> (segments, points)),
     or None when they were not computed."""
