@@ -291,6 +291,11 @@ class CloudQueries:
         out.obstacle[world_rows] = self.to_base[out.obstacle[world_rows]]
         return out
 
+    def forget(self) -> None:
+        """Empty the base world's memory and this cloud's pose cache (`CollisionWorld.forget`)."""
+        self.base.forget()
+        self._dop_cache = (None, None)
+
     def _base_call(self, method, *args, **kwargs):
         before = self.base.exact_calls
         out = getattr(self.base, method)(*args, **kwargs)

@@ -375,8 +375,7 @@ class CollisionWorld:
         self._state_memo.clear()
         self._self_axis[:] = np.nan
         if self._cloud is not None:
-            self._cloud.base.forget()
-            self._cloud._dop_cache = (None, None)
+            self._cloud.forget()
 
     def with_obstacles(self, obstacles) -> CollisionWorld:
         """The same robot, links, self-collision setting and allowed pairs among other obstacles."""
@@ -500,7 +499,7 @@ class CollisionWorld:
             general = ~self._analytic[b_c, o_c]
             if np.any(general):  # GJK pairs: a separating axis of the obstacle's box first
                 keep = np.ones(len(m_c), dtype=bool)
-                keep[general] = self._box_separation(rotations, translations, m_c[general], b_c[general],
+                keep[general] = self._box_separation(rotations, translations, (m_c[general],), b_c[general],
                                                      o_c[general]) < query_distance
                 m_c, b_c, o_c = m_c[keep], b_c[keep], o_c[keep]
             fits = self._fits_inside(centres[m_c, b_c], self._body_radius[b_c], o_c).tolist()  # may be engulfed
@@ -652,17 +651,20 @@ class CollisionWorld:
         axis = np.einsum("kji,kj->ki", rotations[m, a], gap / length[:, None])  # in the first body's frame
         self._self_axis[p] = np.column_stack([axis, self._vertex_ranges(a, axis, want=(True, False))[0]])
 
-    def _box_separation(self, rotations, translations, m, b, o) -> np.ndarray:
-        """Lower bounds (K,) on the distance of body b[k] at waypoint m[k] (poses as (M, B, 3, 3)
-        rotations and (M, B, 3) translations) to obstacle o[k]: the gap between the body's hull
-        vertices and the obstacle's bounding box along the box's axes (a separating axis), m."""
-        Ro, to = self._obs_pose[o, :3, :3], self._obs_pose[o, :3, 3]
-        A = Ro.transpose(0, 2, 1) @ rotations[m, b]  # (K, 3, 3): body frame -> obstacle frame
-        c = np.einsum("kji,kj->ki", Ro, translations[m, b] - to)  # body origin in the obstacle frame
-        # Row i of A is obstacle axis i in the body frame: the body's extent along it is the
-        # range of vertices . A_i, one matrix product per body over all its candidates.
+    def _box_separation(self, rotations, translations, states, b, o) -> np.ndarray:
+        """Lower bounds (K,) on the distance to obstacle o[k] of body b[k] at the states `states`
+        (a tuple of index arrays (K,): one waypoint, or a segment's two ends for its swept
+        hull; poses as (M, B, 3, 3) rotations and (M, B, 3) translations): the gap between the
+        body's hull vertices at those poses and the obstacle's bounding box along the box's
+        axes (a separating axis), m."""
+        Rt, to = self._obs_pose[o, :3, :3].transpose(0, 2, 1), self._obs_pose[o, :3, 3]
+        # Row i of Rt R is obstacle axis i in the body frame: the body's extent along it is the
+        # range of vertices . (Rt R)_i, one matrix product per body over all its candidates.
+        A = np.stack([Rt @ rotations[m, b] for m in states], axis=1)  # (K, S, 3, 3)
+        c = np.stack([np.einsum("kij,kj->ki", Rt, translations[m, b] - to) for m in states], axis=1)  # origins
         low, high = self._vertex_ranges(b, A.reshape(-1, 3))
-        low, high = low.reshape(-1, 3) + c, high.reshape(-1, 3) + c
+        low = (low.reshape(c.shape) + c).min(axis=1)
+        high = (high.reshape(c.shape) + c).max(axis=1)
         lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
         return np.maximum(lo - high, low - hi).max(axis=1)
 
@@ -888,20 +890,12 @@ class CollisionWorld:
         # The separation of each candidate's swept hull (a polytope body's hull vertices at both
         # ends of its segment) from the obstacle's box along the box's own axes: a lower bound
         # on the hull's distance that needs neither the hull's points nor FCL (tight for boards,
-        # walls). Along a world direction a, the vertices at pose (R, t) span a.t plus the
-        # range of (R^T a).v over the body's vertices v (`_vertex_ranges`).
+        # walls; `_box_separation`).
         keep = np.ones(len(cand), dtype=bool)
         sel = np.nonzero(~self._sphere_body[cb] & moved[cs, cb])[0]
         if len(sel):
             s, b, o = cs[sel], cb[sel], co[sel]
-            Rt = self._obs_pose[o, :3, :3].transpose(0, 2, 1)  # rows: the box's axes, world frame
-            ends = (poses[s, b], poses[s + 1, b])
-            rows = np.stack([Rt @ T[:, :3, :3] for T in ends], axis=1)  # (K, 2, 3, 3): the axes in the body frame
-            low, high = self._vertex_ranges(b, rows.reshape(-1, 3))
-            shift = np.stack([np.einsum("kij,kj->ki", Rt, T[:, :3, 3]) for T in ends], axis=1) - self._obs_offset[o][:, None]
-            low, high = low.reshape(-1, 2, 3) + shift, high.reshape(-1, 2, 3) + shift  # box-frame coordinates
-            lo, hi = self._obs_bounds[o, 0], self._obs_bounds[o, 1]
-            separation = np.maximum(lo - high.max(axis=1), low.min(axis=1) - hi).max(axis=1)
+            separation = self._box_separation(poses[..., :3, :3], poses[..., :3, 3], (s, s + 1), b, o)
             keep[sel] = separation - self._hull_excess[b] < query_distance
             sel = sel[keep[sel]]
             if len(sel):  # then along the line from the box to the body (diagonal to a box)
