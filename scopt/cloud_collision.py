@@ -23,8 +23,9 @@ The nearest box is found by branch and bound, per (configuration, body, cloud):
    the distance to the box of the body point attaining that extent;
 3. exact FCL calls: first the candidate of least upper bound, then, lowest lower bound
    first, every candidate whose bound is below the best distance d found less
-   `NEAREST_TOLERANCE` + `NEAREST_RELATIVE` |d| (exact near contact, where the QP's hinge
-   acts; looser for the look-ahead rows and deep penetrations), and every one not above
+   `nearest_tolerance(d, exact_at)` (0.1 mm at the distance `exact_at` the caller names,
+   its safety margin where the QP's hinge acts, and a tenth of the distance from it more:
+   looser for the look-ahead rows and deep penetrations), and every one not above
    zero while d is positive, so that the sign is always exact: the dense validation's
    certificate rests on it. A key is beyond the query distance once no bound is below the
    distance whose answer could reach it within that tolerance. Each separated answer that
@@ -62,13 +63,34 @@ from .collision import (
 from .errors import ModelError
 from .geometry import Sphere
 
-#: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE |d| of the true
-#: smallest signed distance over the boxes (never below it; the sign always exact): exact
-#: near contact, where the hinge of the QP acts, looser for the rows that only look ahead
-#: and for deep penetrations (a depth to a tenth: measured to the 0.1 mm, a body deep in a
-#: surface of many boxes took 5.4 FCL calls a row)
+#: m: a nearest-box answer d is within NEAREST_TOLERANCE + NEAREST_RELATIVE |d - exact_at|
+#: of the true smallest signed distance over the boxes (`nearest_tolerance`; never below it;
+#: the sign always exact): exact at the distance the caller names (the optimizer's safety
+#: margin, where its hinge acts), looser for the rows that only look ahead and for deep
+#: penetrations (a depth to a tenth: measured to the 0.1 mm, a body deep in a surface of many
+#: boxes took 5.4 FCL calls a row)
 NEAREST_TOLERANCE = 1e-4
 NEAREST_RELATIVE = 0.1
+
+
+def nearest_tolerance(d, exact_at: float = 0.0):
+    """How far (m) a nearest-box answer d (m, scalar or array) may lie above the true smallest
+    distance: 0.1 mm at `exact_at` (m) and a tenth of the distance from it more. Centred on
+    0, a row at a 1 cm margin would be known to 1.1 mm only: the merit of two nearby
+    trajectories then differs by that noise times the penalty, and the SQP rejects good
+    steps near a feasible optimum whose gain is smaller."""
+    return NEAREST_TOLERANCE + NEAREST_RELATIVE * np.abs(d - exact_at)
+
+
+def nearest_reach(limit: float, exact_at: float = 0.0) -> float:
+    """The smallest true distance x (m) whose answer could reach a positive query distance
+    `limit` within the tolerance: x + nearest_tolerance(x, exact_at) = limit. A key with
+    every bound at or above it is beyond the query. Not above zero: the limit itself."""
+    if limit <= 0:
+        return limit
+    if limit >= exact_at + NEAREST_TOLERANCE:
+        return (limit - NEAREST_TOLERANCE + NEAREST_RELATIVE * exact_at) / (1.0 + NEAREST_RELATIVE)
+    return (limit - NEAREST_TOLERANCE - NEAREST_RELATIVE * exact_at) / (1.0 - NEAREST_RELATIVE)
 #: m: side of the cells whose boxes (by centre) form one cluster of the prefilter
 CLUSTER_CELL = 0.15
 #: m: side of the cells that split each cluster into the prefilter's second level
@@ -384,13 +406,13 @@ class CloudQueries:
         return _Planes(grp.centre[k], grp.half[k], grp.R)
 
     @staticmethod
-    def _search(key, bound, exact, first=None, limit=np.inf, plane=None):
+    def _search(key, bound, exact, first=None, limit=np.inf, plane=None, exact_at=0.0):
         """Branch and bound over candidates grouped by `key` (C,) with lower bounds `bound`
         (C,) on their distances: `exact(i)` -> (distance, ...) of candidate i. Per key, the
         candidates are measured lowest bound first while a bound is below the best distance d
-        found less NEAREST_TOLERANCE + NEAREST_RELATIVE |d|, or not above zero while d is
+        found less `nearest_tolerance(d, exact_at)`, or not above zero while d is
         positive (so that the sign is exact), or, while d is not below `limit` (the query
-        distance), below the distance (limit - NEAREST_TOLERANCE) / (1 + NEAREST_RELATIVE)
+        distance), below the distance `nearest_reach(limit, exact_at)`
         whose answer could reach the limit (so that every key nearer than that is reported:
         one left out is within the tolerance of the limit); candidates marked
         `first` (C,) bool go before the others of their key. Returns {key: (distance, i, result)}, each key's nearest.
@@ -417,7 +439,7 @@ class CloudQueries:
                 rest[j0:j1] = np.minimum.accumulate(bound[j0:j1][::-1])[::-1]
         # A key is beyond a positive limit once no bound is below the nearest distance whose
         # answer, within the tolerance, could reach the limit.
-        reach = (limit - NEAREST_TOLERANCE) / (1.0 + NEAREST_RELATIVE) if limit > 0 else limit
+        reach = nearest_reach(limit, exact_at)
         if plane is not None:
             plane = plane.sorted(order)
         ptr = starts.copy()
@@ -428,14 +450,14 @@ class CloudQueries:
             active = active[ptr[active] < ends[active]]
             lb, b = rest[ptr[active]], best[active]
             with np.errstate(invalid="ignore"):  # inf - inf before a key's first call
-                below = lb < np.where(np.isinf(b), np.inf, b - NEAREST_TOLERANCE - NEAREST_RELATIVE * np.abs(b))
+                below = lb < np.where(np.isinf(b), np.inf, b - nearest_tolerance(b, exact_at))
             active = active[below | ((b > 0) & (lb <= 0)) | ((b >= limit) & (lb < reach))]
             for a in active.tolist():
                 j = int(ptr[a])
                 d = best[a]
                 if plane is not None and d < np.inf:  # the candidate's own bound, raised by a plane
                     lb = bound[j]
-                    if not (lb < d - NEAREST_TOLERANCE - NEAREST_RELATIVE * abs(d) or (d > 0 and lb <= 0)
+                    if not (lb < d - NEAREST_TOLERANCE - NEAREST_RELATIVE * abs(d - exact_at) or (d > 0 and lb <= 0)
                             or (d >= limit and lb < reach)):
                         continue
                 i = int(order[j])
@@ -454,14 +476,15 @@ class CloudQueries:
     # ----------------------------------------------------------------- discrete
 
     def distances(self, frames, query_distance, world, self_collision, self_query_distance=None,
-                  path_positions=None, confirm_below=0.0):
+                  path_positions=None, confirm_below=0.0, exact_at=0.0):
         """`CollisionWorld.distances_from_frames` of the outer world."""
 
         base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision,
                                self_query_distance, path_positions, confirm_below)
         if not world or not self.groups:
             return base
-        cloud = self._nearest(self.world.body_poses(frames), query_distance, confirm_below=confirm_below)
+        cloud = self._nearest(self.world.body_poses(frames), query_distance, confirm_below=confirm_below,
+                              exact_at=exact_at)
         return ContactSet.concatenate([base, cloud])
 
     def static_distances(self, poses, query_distance) -> dict:
@@ -474,10 +497,11 @@ class CloudQueries:
             found[name] = min(found.get(name, np.inf), d)
         return found
 
-    def _nearest(self, poses, query_distance, static=False, confirm_below=0.0):
+    def _nearest(self, poses, query_distance, static=False, confirm_below=0.0, exact_at=0.0):
         """The nearest box of each cloud to each checked body (with `static`, each static
-        body) at each waypoint, within `query_distance`: a ContactSet. GJK answers between 0
-        and `confirm_below` (m) are measured again in the other order, the smaller kept
+        body) at each waypoint, within `query_distance`: a ContactSet, each answer within
+        `nearest_tolerance(d, exact_at)`. GJK answers between 0 and `confirm_below` (m) are
+        measured again in the other order, the smaller kept
         (`CollisionWorld.distances_from_frames`)."""
 
         W = self.world
@@ -535,7 +559,7 @@ class CloudQueries:
 
             plane = self._plane_bounds(grp, k)
             for d, i, (_, pa, pb, n) in self._search(key, bound, exact, _least(key, upper), query_distance,
-                                                     plane).values():
+                                                     plane, exact_at).values():
                 if d < query_distance:
                     rows.append((int(m[i]), int(b[i]), int(o[i]), d, pa, pb, n,
                                  centres[m[i], b[i]] - W._obs_pose[o[i], :3, 3]))
@@ -552,7 +576,7 @@ class CloudQueries:
 
     # ----------------------------------------------------------------- swept
 
-    def swept(self, frames, query_distance, discrete=None, midpoints=None):
+    def swept(self, frames, query_distance, discrete=None, midpoints=None, exact_at=0.0):
         """`CollisionWorld.swept_distances_from_frames` of the outer world."""
         base_discrete = None if discrete is None else (self._to_base(discrete[0]), discrete[1])
         base_mid = None if midpoints is None else (midpoints[0], self._to_base(midpoints[1]), midpoints[2])
@@ -560,12 +584,13 @@ class CloudQueries:
         poses = self.world.body_poses(frames)
         if poses.shape[0] < 2 or not self.groups:
             return base
-        cloud = self._nearest_swept(poses, query_distance, discrete)
+        cloud = self._nearest_swept(poses, query_distance, discrete, exact_at)
         return ContactSet.concatenate([base, cloud], swept=True)
 
-    def _nearest_swept(self, poses, query_distance, discrete):
+    def _nearest_swept(self, poses, query_distance, discrete, exact_at=0.0):
         """The nearest box of each cloud to each checked body's swept hull on each
-        segment, within `query_distance`: a swept ContactSet."""
+        segment, within `query_distance`: a swept ContactSet, each answer within
+        `nearest_tolerance(d, exact_at)`."""
 
         W = self.world
         centres = W._sphere_centres(poses)
@@ -652,7 +677,8 @@ class CloudQueries:
                 return self._swept_exact(grp, hulls, poses, si, bi, oi, int(k[i]), centres)
 
             plane = self._plane_bounds(grp, k)
-            for d, i, (_, pa, pb, n, split) in self._search(key, bound, exact, first, query_distance, plane).values():
+            for d, i, (_, pa, pb, n, split) in self._search(key, bound, exact, first, query_distance, plane,
+                                                            exact_at).values():
                 if d >= query_distance:
                     continue
                 alpha, w0, w1 = split()

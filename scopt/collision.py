@@ -431,18 +431,19 @@ class CollisionWorld:
         return np.where(group >= 0, -2 - group, obstacle)
 
     def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True,
-                  along_path: bool = False, confirm_below: float = 0.0) -> ContactSet:
+                  along_path: bool = False, confirm_below: float = 0.0, exact_at: float = 0.0) -> ContactSet:
         """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n).
         `along_path`: the configurations are successive states of a path, close together
         (the dense check's); the same rows, fewer exact calls. `confirm_below` (m): FCL answers
-        between 0 and this are measured again with the two objects swapped, the smaller kept
-        (see `distances_from_frames`)."""
+        between 0 and this are measured again with the two objects swapped, the smaller kept;
+        `exact_at` (m): where a sensor obstacle's answers are tightest (see `distances_from_frames`)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
         if len(q) == 1 and self._cloud is None and not confirm_below:
             return self._single_state(q, float(query_distance), world, self_collision)
         frames = self.robot.kinematics(q).frames
         return self.distances_from_frames(frames, query_distance, world, self_collision,
-                                          path_positions=q if along_path else None, confirm_below=confirm_below)
+                                          path_positions=q if along_path else None, confirm_below=confirm_below,
+                                          exact_at=exact_at)
 
     def _single_state(self, q, query_distance: float, world: bool, self_collision: bool) -> ContactSet:
         """`distances` of one configuration q (1, n), remembered: a plan asks about its start
@@ -460,7 +461,8 @@ class CollisionWorld:
         return hit[1].select(hit[1].distance < query_distance)  # a copy: callers may rebind its fields
 
     def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True,
-                              self_query_distance=None, path_positions=None, confirm_below=0.0) -> ContactSet:
+                              self_query_distance=None, path_positions=None, confirm_below=0.0,
+                              exact_at=0.0) -> ContactSet:
         """As `distances`, from precomputed link frames (M, L, 4, 4); self pairs within
         `self_query_distance` (m; default `query_distance`).
 
@@ -477,10 +479,13 @@ class CollisionWorld:
         is at stake, one answer is not enough (the dense check passes its query distance).
 
         A sensor obstacle (point cloud, octree) gives one row per waypoint and body: its
-        nearest box (`scopt.cloud_collision`)."""
+        nearest box (`scopt.cloud_collision`), its distance within
+        `cloud_collision.nearest_tolerance(d, exact_at)` of the true one (0.1 mm at `exact_at`,
+        m: an optimizer passes its safety margin, where its hinge acts; the sign always exact).
+        Other obstacles' answers are exact whatever `exact_at`."""
         if self._cloud is not None:
             return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance,
-                                         path_positions, confirm_below)
+                                         path_positions, confirm_below, exact_at)
         self_query = query_distance if self_query_distance is None else self_query_distance
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
@@ -836,18 +841,20 @@ class CollisionWorld:
         box_hi = np.maximum.reduceat(hi[members], starts[:-1], axis=0)
         return members, starts, box_lo, box_hi
 
-    def swept_distances(self, positions, query_distance: float = np.inf) -> ContactSet:
+    def swept_distances(self, positions, query_distance: float = np.inf, exact_at: float = 0.0) -> ContactSet:
         """Robot-vs-world pairs for each segment q_k -> q_{k+1} of positions (M, n).
 
         Each body is replaced by the convex hull of its geometry at both ends of the segment
         (a sphere by the exact capsule). `alpha` splits the witness point between the two
-        waypoints, so an optimizer can split the gradient between them.
+        waypoints, so an optimizer can split the gradient between them. `exact_at`: see
+        `distances_from_frames`.
         """
         q = np.atleast_2d(np.asarray(positions, dtype=float))
         frames = self.robot.kinematics(q).frames
-        return self.swept_distances_from_frames(frames, query_distance)
+        return self.swept_distances_from_frames(frames, query_distance, exact_at=exact_at)
 
-    def swept_distances_from_frames(self, frames, query_distance=np.inf, discrete=None, midpoints=None) -> ContactSet:
+    def swept_distances_from_frames(self, frames, query_distance=np.inf, discrete=None, midpoints=None,
+                                    exact_at=0.0) -> ContactSet:
         """As `swept_distances`, from precomputed link frames (M, L, 4, 4).
 
         Optional discrete results sharpen the prefilter so that most hulls need not be built:
@@ -856,10 +863,11 @@ class CollisionWorld:
         ContactSet, its query distance). The swept hull of a body lies within D of the body
         at either end and within D_m of it at the midpoint (D, D_m: largest displacements of
         its hull points), so its distance is at least max(d_k - D, d_{k+1} - D, d_mid - D_m).
-        A sensor obstacle gives one row per segment and body: its nearest box.
+        A sensor obstacle gives one row per segment and body: its nearest box, within
+        `cloud_collision.nearest_tolerance(d, exact_at)` (see `distances_from_frames`).
         """
         if self._cloud is not None:
-            return self._cloud.swept(frames, query_distance, discrete, midpoints)
+            return self._cloud.swept(frames, query_distance, discrete, midpoints, exact_at)
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)
         M = poses.shape[0]

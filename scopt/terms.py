@@ -568,7 +568,8 @@ class CollisionPenalty(HingePenalty):
         # collision_eval cases, the same rows.)
         t0 = time.perf_counter()
         swept = self.world.swept_distances_from_frames(kin.frames[:len(trajectory)], self.margin + self.near_buffer,
-                                                       discrete=(d_all, self.margin + self.buffer))
+                                                       discrete=(d_all, self.margin + self.buffer),
+                                                       exact_at=self.margin)
         self.query_timings["swept_s"] += time.perf_counter() - t0
         parts.insert(1, ("swept", swept))
         return kin, parts
@@ -603,22 +604,24 @@ class CollisionPenalty(HingePenalty):
         would repeat; the self pairs of the moving waypoints and the midpoints are one query
         (a query's fixed cost is a third of the midpoints' own)."""
         world, N1 = self.world, len(frames)
+        at = self.margin  # a sensor obstacle's answers are tightest where the hinge acts
         if N1 < 4:
-            whole = world.distances_from_frames(frames, query, True, self.self_collision, near)
+            whole = world.distances_from_frames(frames, query, True, self.self_collision, near, exact_at=at)
             mids = (world.distances_from_frames(midpoint_frames, near, world=False, self_collision=True)
                     if midpoint_frames is not None else None)
             return whole, mids
         ends = [0] if self.free_goal else [0, N1 - 1]  # the waypoints no step moves
         key = (N1, query, near)
         if self._ends is None or self._ends[0] != key:
-            self._ends = (key, world.distances_from_frames(frames[ends], query, True, self.self_collision, near))
+            self._ends = (key, world.distances_from_frames(frames[ends], query, True, self.self_collision, near,
+                                                           exact_at=at))
         fixed = self._ends[1]
         inner = frames[1:N1 if self.free_goal else N1 - 1]
         mids = None
         if midpoint_frames is None:
-            moving = world.distances_from_frames(inner, query, True, self.self_collision, near)
+            moving = world.distances_from_frames(inner, query, True, self.self_collision, near, exact_at=at)
         else:  # world pairs at the moving waypoints; self pairs there and at the midpoints, in one query
-            moving = world.distances_from_frames(inner, query, True, False)
+            moving = world.distances_from_frames(inner, query, True, False, exact_at=at)
             both = world.distances_from_frames(np.concatenate([inner, midpoint_frames]), near, world=False,
                                                self_collision=True)
             at_waypoint = both.config < len(inner)

@@ -8,7 +8,7 @@ from test_point_cloud import box_surface_points
 
 import scopt
 from scopt import CollisionWorld, Obstacle, PointCloud, cloud_collision
-from scopt.cloud_collision import NEAREST_RELATIVE, NEAREST_TOLERANCE
+from scopt.cloud_collision import NEAREST_RELATIVE, NEAREST_TOLERANCE, nearest_reach, nearest_tolerance
 from scopt.terms import distance_gradients
 
 READY = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
@@ -54,44 +54,72 @@ def smallest(contacts, keys):
     return {k: out[k] for k in out if keys is None or k in keys}
 
 
-def assert_same_keys_but_at_the_limit(got, want, query, slack=1e-6):
+def assert_same_keys_but_at_the_limit(got, want, query, slack=1e-6, exact_at=0.0):
     """The (waypoint, body) keys reported are the ones every box reports, but for keys whose
     distance is within the tolerance of the query distance (they may be left out)."""
     assert set(got) <= set(want)
-    reach = (query - NEAREST_TOLERANCE) / (1 + NEAREST_RELATIVE)
+    reach = nearest_reach(query, exact_at)
     assert all(want[key] >= reach - slack for key in set(want) - set(got))
 
 
-def test_nearest_box_is_the_smallest_distance_over_every_box(worlds):
+@pytest.mark.parametrize("exact_at", [0.0, 0.01])
+def test_nearest_box_is_the_smallest_distance_over_every_box(worlds, exact_at):
     world, every_box = worlds
     q = configurations(60, 1)
     query = 0.05
-    nearest = world.distances(q, query_distance=query, self_collision=False)
+    nearest = world.distances(q, query_distance=query, self_collision=False, exact_at=exact_at)
     brute = every_box.distances(q, query_distance=query, self_collision=False)
     got, want = smallest(nearest, None), smallest(brute, None)
     assert len(want) > 50 and min(want.values()) < 0 < max(want.values())  # near, touching and inside
-    assert_same_keys_but_at_the_limit(got, want, query)
+    assert_same_keys_but_at_the_limit(got, want, query, exact_at=exact_at)
     for key, d in want.items():  # never below the smallest, within the tolerance above it, the sign exact
         if key in got:
-            assert d - 1e-6 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * abs(d) + 1e-6
+            assert d - 1e-6 <= got[key] <= d + nearest_tolerance(got[key], exact_at) + 1e-6
             assert (got[key] > 0) == (d > 0)
     # One row per waypoint, body and cloud, where every box gives one per box.
     assert len(nearest) == len(got) < len(brute) / 3
 
 
-def test_swept_nearest_box_is_the_smallest_swept_distance_over_every_box(worlds):
+def test_nearest_box_is_tightest_at_the_distance_the_optimizer_asks(worlds):
+    """`exact_at` (the SQP passes its safety margin, where its hinge acts): answers near it are
+    within 0.1 mm and a tenth of their distance from it. Centred on contact, a row 1 cm away
+    may be off by 0.5 mm here, which the merit of two nearby trajectories sees as noise."""
+    world, every_box = worlds
+    q = configurations(400, 5, spread=0.4)
+    want = smallest(every_box.distances(q, query_distance=0.03, self_collision=False), None)
+    got = smallest(world.distances(q, query_distance=0.03, self_collision=False, exact_at=0.01), None)
+    near = [key for key in got if abs(want[key] - 0.01) < 0.003]
+    assert len(near) >= 20
+    assert max(got[key] - want[key] for key in near) <= NEAREST_TOLERANCE + NEAREST_RELATIVE * 0.003 + 1e-6
+    assert all(want[key] - 1e-6 <= got[key] <= want[key] + nearest_tolerance(got[key], 0.01) + 1e-6 for key in got)
+
+
+@pytest.mark.parametrize("limit,exact_at", [(0.05, 0.0), (0.05, 0.01), (0.012, 0.01), (0.01005, 0.01), (0.005, 0.01),
+                                            (-0.01, 0.01)])
+def test_nearest_reach_is_where_an_answer_can_reach_the_limit(limit, exact_at):
+    """x + nearest_tolerance(x) = limit for a positive limit (the limit itself otherwise)."""
+    x = nearest_reach(limit, exact_at)
+    if limit > 0:
+        assert x + nearest_tolerance(x, exact_at) == pytest.approx(limit, abs=1e-12)
+        assert x < limit
+    else:
+        assert x == limit
+
+
+@pytest.mark.parametrize("exact_at", [0.0, 0.01])
+def test_swept_nearest_box_is_the_smallest_swept_distance_over_every_box(worlds, exact_at):
     world, every_box = worlds
     q = configurations(30, 2, spread=0.4)
     q = np.repeat(q, 2, axis=0)
     q[1::2] += np.random.default_rng(3).normal(0, 0.08, (30, 7))  # 30 short segments (and 29 long ones)
     query = 0.03
-    got = smallest(world.swept_distances(q, query), None)
+    got = smallest(world.swept_distances(q, query, exact_at=exact_at), None)
     want = smallest(every_box.swept_distances(q, query), None)
     assert len(want) > 20
-    assert_same_keys_but_at_the_limit(got, want, query, slack=2e-5)
+    assert_same_keys_but_at_the_limit(got, want, query, slack=2e-5, exact_at=exact_at)
     for key, d in want.items():  # GJK's tolerance on the hulls: 2e-5 m
         if key in got:
-            assert d - 2e-5 <= got[key] <= d + NEAREST_TOLERANCE + NEAREST_RELATIVE * abs(d) + 2e-5
+            assert d - 2e-5 <= got[key] <= d + nearest_tolerance(got[key], exact_at) + 2e-5
 
 
 def test_nearest_distance_gradient_on_an_arm_matches_finite_differences(worlds, panda, monkeypatch):

@@ -353,7 +353,8 @@ class ChompObjective:
         M, n = R.shape
         kin = self.robot.kinematics(R)
         contacts = self.world.distances_from_frames(kin.frames[1:-1], self.query_distance,
-                                                    world=True, self_collision=self.self_collision)
+                                                    world=True, self_collision=self.self_collision,
+                                                    exact_at=self.margin)
         contacts.config = contacts.config + 1  # index into R
         violation = np.maximum(0.0, self.required_clearance(contacts) - contacts.distance)
         if not len(contacts):
