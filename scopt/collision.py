@@ -16,7 +16,6 @@ import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import nnls
 
 from .distance_backend import get_backend
 from .errors import ModelError, UnknownNameError
@@ -1455,6 +1454,8 @@ def _convex_weights(points: np.ndarray, target: np.ndarray):
         A = np.vstack([D / scale, np.ones((1, K))])
         b = np.zeros(4)
         b[3] = 1.0
+        from scipy.optimize import nnls  # here: scipy.optimize is half of `import scopt`
+
         lam = nnls(A, b)[0]
         total = lam.sum()
         lam = lam / total if total > 1e-12 else np.full(K, 1.0 / K)

@@ -797,6 +797,24 @@ def read_mesh_file(path: str | Path, scale=(1.0, 1.0, 1.0)):
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
+def load_shipped_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
+    """Convex hull of one of scopt's own prepared OBJ files (`scopt/robots/*/meshes`): their
+    vertex lines read directly, the same vertices in the same order as trimesh gives them, so
+    that loading a shipped robot does not import trimesh (0.7 s, most of a `scopt plan`'s
+    start-up). Any other file, or one this reading cannot parse, goes to `load_convex_mesh`."""
+    try:
+        with open(path, encoding="ascii") as fh:
+            vertices = np.array([[float(x) for x in line.split()[1:4]] for line in fh if line.startswith("v ")])
+    except (OSError, UnicodeDecodeError, ValueError):
+        return load_convex_mesh(path, scale)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 4:
+        return load_convex_mesh(path, scale)
+    try:
+        return ConvexMesh.from_points(vertices * np.asarray(scale, dtype=float), source=str(path))
+    except ValueError as exc:
+        raise SceneError(f"mesh is not usable as a convex body: {exc}", path=str(path)) from None
+
+
 def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
     """Convex hull of the mesh file at `path` (.obj, .stl, .dae, ... as trimesh reads them).
 

@@ -33,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection, cKDTree
 
 _LOG = logging.getLogger(__name__)
@@ -306,6 +305,7 @@ def contains(h, points, tol=1e-7, first=32, chunk=2048):
 
 def convex_from_halfspaces(A, b):
     """Convex polytope {x : A x <= b} as a trimesh, None if (nearly) empty."""
+    from scipy.optimize import linprog  # here: scipy.optimize is half of `import scopt`
     from scipy.spatial import QhullError
 
     norm = np.linalg.norm(A, axis=1)

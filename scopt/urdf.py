@@ -197,8 +197,7 @@ def _geometry(geom, resolve, path: str, field: str) -> tuple:
 
 def _mesh_pieces(attributes: dict, resolve, path: str, field: str) -> tuple:
     """(ConvexMesh pieces, MeshConversion) of a URDF <mesh> element's attributes."""
-    from .geometry import ConvexMesh, load_convex_mesh
-    from .meshes import convex_pieces
+    from .geometry import ConvexMesh, load_shipped_convex_mesh
 
     if not attributes.get("filename"):
         raise RobotModelError("<mesh> needs the attribute 'filename'", path=path, field=field)
@@ -211,7 +210,9 @@ def _mesh_pieces(attributes: dict, resolve, path: str, field: str) -> tuple:
                               f"{attributes.get('scale')!r})", path=path, field=field)
     mesh_file = resolve(attributes["filename"], f"{field}[@filename]")
     if ROBOTS_DIR.resolve() in Path(mesh_file).resolve().parents:  # shipped: prepared convex pieces
-        return [load_convex_mesh(mesh_file, scale=scale)], None
+        return [load_shipped_convex_mesh(mesh_file, scale=scale)], None
+    from .meshes import convex_pieces  # trimesh: only for meshes scopt did not prepare
+
     try:
         conversion = convex_pieces(check_input_file(mesh_file, "mesh"), scale)
         return [ConvexMesh.from_points(v, source=str(mesh_file)) for v in conversion.pieces], conversion
@@ -223,8 +224,6 @@ def _prepare_meshes(link_elems: dict, order: list, resolve, path: str) -> None:
     """Convert the robot's meshes that are not in the cache over the CPUs (`scopt.meshes.prepare`)
     before the sequential pass reads them; references that do not resolve are left to that pass,
     which reports them with their field."""
-    from .meshes import prepare
-
     items = []
     for lname in order:
         for ci, ce in enumerate(link_elems[lname].findall("collision")):
@@ -239,7 +238,10 @@ def _prepare_meshes(link_elems: dict, order: list, resolve, path: str) -> None:
                 continue
             if len(scale) == 3 and ROBOTS_DIR.resolve() not in mesh_file.resolve().parents:
                 items.append((mesh_file, scale))
-    prepare(items)
+    if items:  # (scopt.meshes imports trimesh: not for a robot of shipped meshes only)
+        from .meshes import prepare
+
+        prepare(items)
 
 
 def parse_urdf(urdf_path: str | Path, srdf_path: str | Path | None = None, group: str | None = None,

@@ -244,3 +244,38 @@ def test_staged_convex_is_the_plain_convex_in_every_thread():
     corners = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]
     assert np.array_equal(_answers(fcl_convex_points(np.array(corners)), probes),
                           _answers(fcl.Convex(np.array(corners, dtype=float), 0, []), probes))
+
+
+def test_shipped_meshes_read_without_trimesh_give_trimesh_hulls():
+    """A shipped robot's prepared OBJ files are read directly (no trimesh import, most of a
+    `scopt plan`'s start-up): the same hull vertices, in the same order, as through trimesh."""
+    from pathlib import Path
+
+    from scopt.geometry import load_convex_mesh, load_shipped_convex_mesh
+
+    files = sorted(Path(scopt.__file__).parent.glob("robots/*/meshes/*.obj"))
+    assert len(files) >= 15
+    for f in files:
+        for scale in ((1.0, 1.0, 1.0), (1.0, 2.0, 0.5)):
+            fast, slow = load_shipped_convex_mesh(f, scale), load_convex_mesh(f, scale)
+            assert np.array_equal(fast.vertices, slow.vertices), f.name
+
+
+def test_loading_the_shipped_panda_does_not_import_trimesh():
+    import subprocess
+    import sys
+
+    code = "import sys, scopt; scopt.load_robot('panda'); print('trimesh' in sys.modules, 'scipy.optimize' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False"]
+
+
+def test_a_shipped_mesh_that_does_not_parse_goes_through_trimesh(tmp_path):
+    """Not in scopt's own format (no vertex lines): the general reader answers, with its errors."""
+    from scopt.errors import SceneError
+    from scopt.geometry import load_shipped_convex_mesh
+
+    bad = tmp_path / "bad.obj"
+    bad.write_text("o nothing here\n")
+    with pytest.raises(SceneError, match="bad.obj"):
+        load_shipped_convex_mesh(bad)
