@@ -456,7 +456,7 @@ class CloudQueries:
                 j = int(ptr[a])
                 d = best[a]
                 if plane is not None and d < np.inf:  # the candidate's own bound, raised by a plane
-                    lb = bound[j]
+                    lb = bound[j]  # (nearest_tolerance written out: once per candidate)
                     if not (lb < d - NEAREST_TOLERANCE - NEAREST_RELATIVE * abs(d - exact_at) or (d > 0 and lb <= 0)
                             or (d >= limit and lb < reach)):
                         continue

@@ -954,6 +954,15 @@ class CollisionWorld:
         rows.sort(key=lambda r: r[0])
         return _rows_to_set([r for _, r in rows], swept=True)
 
+    def _lowest_along(self, ends, b, u) -> np.ndarray:
+        """(K, E): the least u[k] . p (world, u unit) over body b[k]'s hull vertices p at each
+        of the poses `ends` (a list of E arrays (K, 4, 4)): u.t + min_v (R^T u).v, one product
+        per body (`_vertex_ranges`), no hull points made."""
+        rows = np.stack([np.einsum("kji,kj->ki", T[:, :3, :3], u) for T in ends], axis=1)  # in the body's frame
+        low = self._vertex_ranges(b, rows.reshape(-1, 3), want=(True, False))[0].reshape(len(u), -1)
+        low += np.stack([np.einsum("ki,ki->k", u, T[:, :3, 3]) for T in ends], axis=1)
+        return low
+
     def _line_separation(self, poses, centres, states, b, o) -> np.ndarray:
         """Lower bounds (K,) on the distance to obstacle o[k] of body b[k] at the states
         `states` (a tuple of index arrays (K,): a segment's two ends for its swept hull, or one
@@ -976,10 +985,7 @@ class CollisionWorld:
             return bound
         b, o = b[k], o[k]
         u = np.einsum("kij,kj->ki", To[k, :3, :3], out[k] / length[k, None])  # world, from the box to the body
-        ends = [poses[m[k], b] for m in states]
-        rows = np.stack([np.einsum("kji,kj->ki", T[:, :3, :3], u) for T in ends], axis=1)  # in the body's frame
-        low = self._vertex_ranges(b, rows.reshape(-1, 3), want=(True, False))[0].reshape(len(k), -1)
-        low += np.stack([np.einsum("ki,ki->k", u, T[:, :3, 3]) for T in ends], axis=1)
+        low = self._lowest_along([poses[m[k], b] for m in states], b, u)
         support = np.empty(len(k))
         for obstacle in np.unique(o).tolist():
             at = np.nonzero(o == obstacle)[0]
@@ -1040,12 +1046,9 @@ class CollisionWorld:
             if sel.any():
                 normal[sel] = contacts.normal[entries[sel, 3]]
         E = len(entries)
-        # min_p n.p over the body's vertices at each end of the segment: n.t + min_v (R^T n).v
+        # min_p n.p over the body's vertices at each end of the segment
         s, b = entries[:, 0], entries[:, 1]
-        ends = (poses[s, b], poses[s + 1, b])
-        rows = np.stack([np.einsum("kji,kj->ki", T[:, :3, :3], normal) for T in ends], axis=1)  # (E, 2, 3)
-        heights = self._vertex_ranges(b, rows.reshape(-1, 3), want=(True, False))[0].reshape(E, 2)
-        heights += np.stack([np.einsum("ki,ki->k", normal, T[:, :3, 3]) for T in ends], axis=1)
+        heights = self._lowest_along([poses[s, b], poses[s + 1, b]], b, normal)
         first, second = heights[:, 0], heights[:, 1]
         lowest = np.minimum(first, second)
         side = entries[:, 4]
@@ -1075,9 +1078,7 @@ class CollisionWorld:
                 s, b = cs[j], cb[j]
                 here, there = poses[s + side, b], poses[s + 1 - side, b]  # the contact's end, the other end
                 pa = contacts.point[i]
-                # the same body point at the other end: R' R^T (p - t) + t'
-                local = np.einsum("kji,kj->ki", here[:, :3, :3], pa - here[:, :3, 3])
-                moved_to = np.einsum("kij,kj->ki", there[:, :3, :3], local) + there[:, :3, 3]
+                moved_to = _carried_many(pa, here, there)  # the same body point at the other end
                 for k, (jk, ik, sk) in enumerate(zip(j.tolist(), i.tolist(), side.tolist())):
                     w0, w1 = (pa[k], moved_to[k]) if sk == 0 else (moved_to[k], pa[k])
                     certified.append((jk, (int(s[k]), int(b[k]), -1, int(co[jk]), contacts.distance[ik], w0,
@@ -1434,6 +1435,12 @@ def _stacked_points(stacked: dict, s: int, b: int):
 def _carried(point: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
     """Where the body point at world `point` with the body at pose Ta (4, 4) is with it at Tb."""
     return Tb[:3, :3] @ (Ta[:3, :3].T @ (point - Ta[:3, 3])) + Tb[:3, 3]
+
+
+def _carried_many(points: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
+    """`_carried` of K points (K, 3) with poses Ta, Tb (K, 4, 4): R_b R_a^T (p - t_a) + t_b."""
+    local = np.einsum("kji,kj->ki", Ta[:, :3, :3], points - Ta[:, :3, 3])
+    return np.einsum("kij,kj->ki", Tb[:, :3, :3], local) + Tb[:, :3, 3]
 
 
 def _convex_weights(points: np.ndarray, target: np.ndarray):

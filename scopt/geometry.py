@@ -809,10 +809,7 @@ def load_shipped_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexM
         return load_convex_mesh(path, scale)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 4:
         return load_convex_mesh(path, scale)
-    try:
-        return ConvexMesh.from_points(vertices * np.asarray(scale, dtype=float), source=str(path))
-    except ValueError as exc:
-        raise SceneError(f"mesh is not usable as a convex body: {exc}", path=str(path)) from None
+    return _convex_mesh_of(vertices * np.asarray(scale, dtype=float), path)
 
 
 def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
@@ -820,7 +817,11 @@ def load_convex_mesh(path: str | Path, scale=(1.0, 1.0, 1.0)) -> ConvexMesh:
 
     Raises SceneError naming the file when it cannot be read or has no volume.
     """
-    vertices = read_mesh_file(path, scale).vertices
+    return _convex_mesh_of(read_mesh_file(path, scale).vertices, path)
+
+
+def _convex_mesh_of(vertices: np.ndarray, path: str | Path) -> ConvexMesh:
+    """The convex hull of a mesh file's (scaled) vertices; SceneError naming the file when it has no volume."""
     try:
         return ConvexMesh.from_points(vertices, source=str(path))
     except ValueError as exc:
