@@ -107,8 +107,15 @@ def get_optimizer(name: str) -> type:
     return _REGISTRY[name]
 
 
+_BUILTIN_LOADED = False
+
+
 def _load_builtin() -> None:
-    """Import every module of this package once, so each registers its optimizer."""
+    """Import every module of this package once, so each registers its optimizer (listing
+    the package's files costs 0.1-0.2 ms, and a plan asks twice)."""
+    global _BUILTIN_LOADED
+    if _BUILTIN_LOADED:
+        return
     import importlib
     import pkgutil
 
@@ -117,3 +124,4 @@ def _load_builtin() -> None:
     for info in pkgutil.iter_modules(optimizers.__path__):
         if info.name != "base":
             importlib.import_module(f"{optimizers.__name__}.{info.name}")
+    _BUILTIN_LOADED = True
