@@ -4,13 +4,14 @@
                                       [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
                                       [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
                                       [--camera-distance 1.6] [--elevation 1.3,0.3,1.3] [--spread 100]
-                                      [--fov 60] [--pixels 400x300] [--wrist 0.4] [--repeat 1]
+                                      [--fov 87] [--pixels 848x480] [--wrist 0.4] [--repeat 1]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
-For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, 400 x 300
-pixels, 60 degrees, 1.6 m from the obstacles' centroid on a 100 degree arc facing the robot:
-the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
+For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, each a
+RealSense D435 in its 848 x 480 depth mode, 87 degrees: `scopt.sensors.REALSENSE_D435`;
+`--fov`, `--pixels` change them), 1.6 m from the obstacles' centroid on a 100 degree arc
+facing the robot: the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
 undersides of tables are seen; `--camera-distance`, `--elevation` (one height per camera),
 `--spread` change them; `--wrist D` adds a fourth, a wrist camera D m back from the grasp
 along its approach axis, looking at it) see the obstacles (a map made with the robot out of the way;
@@ -48,7 +49,7 @@ from scopt.options import parse_option_assignments  # noqa: E402
 from scopt.problem import Problem  # noqa: E402
 from scopt.scenes import load_scene  # noqa: E402
 from scopt.sensors import (  # noqa: E402
-    DepthCamera, cameras_around, simulate_cloud, simulate_scan, thin_cloud, unknown_points, unseen_points)
+    REALSENSE_D435, DepthCamera, cameras_around, simulate_cloud, simulate_scan, thin_cloud, unknown_points, unseen_points)
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 from mbm import find_problems  # noqa: E402
@@ -56,6 +57,9 @@ from mbm import find_problems  # noqa: E402
 #: unobserved cells within this many cells (of the resolution) of an observed obstacle cell are
 #: occupied (the `--unknown near` rule)
 UNSEEN_CELLS = 1
+#: the cameras' horizontal field of view (degrees) and pixels: a RealSense D435's depth mode
+D435_FOV = float(np.degrees(REALSENSE_D435["fov"]))
+D435_PIXELS = (REALSENSE_D435["width"], REALSENSE_D435["height"])
 #: how unobserved space counts (`--unknown`): occupied inside the seen obstacles' extent, occupied
 #: only next to an obstacle cell, or free
 UNKNOWN_RULES = ("occupied", "near", "free")
@@ -67,7 +71,7 @@ ROBOT_SHADOW_RULES = ("occupied", "free", "near")
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
                  robot_shadow="occupied", sample=None, unknown_depth=None, robot_in_view=False,
-                 distance=1.6, wrist=None, fov=60.0, pixels=(400, 300)) -> PointCloud:
+                 distance=1.6, wrist=None, fov=D435_FOV, pixels=D435_PIXELS) -> PointCloud:
     """The simulated depth cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud. Cameras: one per `elevation` (m above the obstacles'
     centroid) on an arc of `spread` degrees, `distance` (m) from the centroid horizontally,
@@ -302,8 +306,8 @@ def main(argv=None) -> int:
                         help="the arc cameras' heights above where they look, m, comma-separated, one per camera")
     parser.add_argument("--wrist", type=float, default=None,
                         help="a wrist camera this far (m) back from the tool at the goal along its approach axis")
-    parser.add_argument("--fov", type=float, default=60.0, help="the cameras' horizontal field of view, degrees")
-    parser.add_argument("--pixels", type=lambda v: tuple(int(x) for x in v.split("x")), default=(400, 300),
+    parser.add_argument("--fov", type=float, default=D435_FOV, help="the cameras' horizontal field of view, degrees")
+    parser.add_argument("--pixels", type=lambda v: tuple(int(x) for x in v.split("x")), default=D435_PIXELS,
                         help="the cameras' image size, WIDTHxHEIGHT")
     parser.add_argument("--spread", type=float, default=100.0, help="the cameras' arc, degrees")
     parser.add_argument("--json", type=Path, default=None)

@@ -3,8 +3,8 @@
     python examples/point_cloud.py [--noise 0.002] [--unknown free]
 
 The cluttered table of scenes/panda_tabletop.yaml is seen by three simulated depth cameras
-(ray casting against its boxes, cylinders and sphere, and against the robot at its start);
-the points become a `scopt.PointCloud` (1 cm cells merged into boxes), the robot's own
+(RealSense D435s in their 848 x 480 depth mode; ray casting against its boxes, cylinders
+and sphere, and against the robot at its start); the points become a `scopt.PointCloud` (1 cm cells merged into boxes), the robot's own
 points are filtered out, and the plan is made against the cloud alone. What no camera saw
 inside the extent of the seen obstacles counts as occupied (`scopt.sensors.unknown_points`;
 `--unknown free` leaves it free, as MoveIt does), except where the robot stands at the
@@ -20,7 +20,7 @@ import scopt
 import numpy as np
 
 from scopt.point_cloud import robot_mask
-from scopt.sensors import cameras_around, simulate_scan, thin_cloud, unknown_points
+from scopt.sensors import REALSENSE_D435, cameras_around, simulate_scan, thin_cloud, unknown_points
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -39,7 +39,7 @@ def main() -> None:
     seen = [(o.shape, o.pose) for o in truth.world.obstacles]
     seen += [(b.shape, frames[b.link_index] @ b.origin) for b in robot.collision_bodies]
     table = next(o for o in truth.world.obstacles if o.name == "table")
-    cameras = cameras_around(table.pose[:3, 3], 3, width=400, height=300)
+    cameras = cameras_around(table.pose[:3, 3], 3, **REALSENSE_D435)  # 848 x 480 pixels, 87 degrees
     scan = simulate_scan(seen, cameras, noise=args.noise, seed=0)  # every pixel's ray, returned or not
     points = thin_cloud(scan.hits, 0.005)
     padding = 0.03

@@ -18,6 +18,14 @@ from .errors import ModelError
 from .geometry import Box, Cylinder, Sphere, hull_triangles
 
 
+#: The field of view and resolution of an Intel RealSense D435 in its 848 x 480 depth mode
+#: (87 degrees horizontal, 56.5 vertical with square pixels; the datasheet gives 87 x 58 +- 3
+#: degrees), the depth camera most robot cells carry: `DepthCamera.looking_at(p, t,
+#: **REALSENSE_D435)`. Its range limits and noise are not modelled (the camera's defaults,
+#: `simulate_scan(noise=)`).
+REALSENSE_D435 = {"width": 848, "height": 480, "fov": float(np.radians(87.0))}
+
+
 @dataclass(frozen=True)
 class DepthCamera:
     """A pinhole depth camera: `pose` (4, 4) of its optical frame in the world (z forward,

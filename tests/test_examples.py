@@ -93,3 +93,12 @@ def test_your_robot_plans_for_the_example_robot_data_ur5(tmp_path):
     assert stdout.count("straight line INVALID; planned: valid") == 2, stdout
     data = json.loads(out.read_text())
     assert data["success"] and data["joint_names"][0] == "shoulder_pan_joint"
+
+
+def test_point_cloud_plans_around_what_the_cameras_saw_and_the_truth_agrees(tmp_path):
+    needs_panda()
+    stdout = run_example("point_cloud.py", cwd=tmp_path)
+    assert "unknown cells counted as occupied" in stdout
+    assert "plan against the cloud: valid" in stdout
+    assert "the same path against the true primitives: valid" in stdout
+    assert list(tmp_path.iterdir()) == []

@@ -47,6 +47,22 @@ def test_cameras_around_face_the_robot_and_take_heights():
     np.testing.assert_allclose([c.pose[2, 3] for c in cams], [1.2, 0.4, 1.2])
 
 
+def test_realsense_d435_preset_spans_the_datasheet_field_of_view():
+    from scopt.sensors import REALSENSE_D435
+
+    cam = DepthCamera.looking_at([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], **REALSENSE_D435)
+    rays = cam.ray_directions().reshape(cam.height, cam.width, 3)
+
+    def angle(u, v):
+        return np.degrees(np.arccos(np.clip(u @ v, -1.0, 1.0)))
+
+    pixel = 87.0 / 848  # the outer rays go through pixel centres, half a pixel in from each edge
+    mid_row, mid_col = rays[cam.height // 2], rays[:, cam.width // 2]
+    assert abs(angle(mid_row[0], mid_row[-1]) - (87.0 - pixel)) < 0.05
+    assert 55.0 <= angle(mid_col[0], mid_col[-1]) <= 61.0  # the datasheet's 58 +- 3 degrees
+    np.testing.assert_allclose(rays[cam.height // 2, cam.width // 2], [1.0, 0.0, 0.0], atol=2e-3)
+
+
 def test_unseen_cells_next_to_what_a_camera_saw_are_filled_and_observed_free_space_is_not():
     # One camera sees a box from the -x side: the cells behind the seen faces (inside the box)
     # and just past the silhouette are unobserved and next to occupied cells; the space
