@@ -11,8 +11,8 @@
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, each a
 RealSense D435 in its 848 x 480 depth mode, 87 degrees: `scopt.sensors.REALSENSE_D435`;
 `--fov`, `--pixels` change them), 1.6 m from the obstacles' centroid on a 100 degree arc
-facing the robot: the outer two 1.3 m above the centroid, the middle one 0.3 m, so that both the tops and the
-undersides of tables are seen; `--camera-distance`, `--elevation` (one height per camera),
+facing the robot: the outer two 1.3 m above the centroid, the middle one 0.3 m, so that
+both the tops and the undersides of tables are seen; `--camera-distance`, `--elevation` (one height per camera),
 `--spread` change them; `--wrist D` adds a fourth, a wrist camera D m back from the grasp
 along its approach axis, looking at it) see the obstacles (a map made with the robot out of the way;
 `--robot-in-view`: the robot at its start too, which hides what is behind it); the cloud

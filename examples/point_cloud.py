@@ -4,8 +4,9 @@
 
 The cluttered table of scenes/panda_tabletop.yaml is seen by three simulated depth cameras
 (RealSense D435s in their 848 x 480 depth mode; ray casting against its boxes, cylinders
-and sphere, and against the robot at its start); the points become a `scopt.PointCloud` (1 cm cells merged into boxes), the robot's own
-points are filtered out, and the plan is made against the cloud alone. What no camera saw
+and sphere, and against the robot at its start); the points become a `scopt.PointCloud`
+(1 cm cells merged into boxes), the robot's own points are filtered out, and the plan is
+made against the cloud alone. What no camera saw
 inside the extent of the seen obstacles counts as occupied (`scopt.sensors.unknown_points`;
 `--unknown free` leaves it free, as MoveIt does), except where the robot stands at the
 start and the goal. The dense check then certifies the plan against the cloud and,

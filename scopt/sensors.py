@@ -20,7 +20,7 @@ from .geometry import Box, Cylinder, Sphere, hull_triangles
 
 #: The field of view and resolution of an Intel RealSense D435 in its 848 x 480 depth mode
 #: (87 degrees horizontal, 56.5 vertical with square pixels; the datasheet gives 87 x 58 +- 3
-#: degrees), the depth camera most robot cells carry: `DepthCamera.looking_at(p, t,
+#: degrees), a depth camera common on robot cells: `DepthCamera.looking_at(p, t,
 #: **REALSENSE_D435)`. Its range limits and noise are not modelled (the camera's defaults,
 #: `simulate_scan(noise=)`).
 REALSENSE_D435 = {"width": 848, "height": 480, "fov": float(np.radians(87.0))}
