@@ -47,6 +47,8 @@ two kinds of obstacle share nothing but the result. All lengths are meters.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .collision import (
@@ -814,13 +816,15 @@ class _Planes:
         return _Planes(self.centre[order], self.half[order], self.R)
 
     def between(self, j0: int, j1: int, pa, pb) -> np.ndarray:
-        """Bounds (j1 - j0,) for candidates j0:j1."""
+        """Bounds (j1 - j0,) for candidates j0:j1. (The plane's level n . pa is taken in the
+        world frame, where pa is: the same number as in the cloud's, one product fewer.)"""
         n = pa - pb
-        length = float(np.sqrt(n @ n))
-        if length < 1e-9:
+        squared = float(n @ n)
+        if squared < 1e-18:
             return np.full(j1 - j0, -np.inf)
+        length = math.sqrt(squared)
+        level = float(n @ pa) / length - PLANE_SLACK
         n = (n / length) @ self.R  # in the cloud's frame
-        level = float(n @ (pa @ self.R)) - PLANE_SLACK
         return level - (self.centre[j0:j1] @ n + self.half[j0:j1] @ np.abs(n))
 
     def __call__(self, idx, pa, pb) -> np.ndarray:
