@@ -5,7 +5,8 @@
                                       [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
                                       [--camera-distance 1.6] [--elevation 1.3,0.3,1.3] [--spread 100]
                                       [--fov 87] [--pixels 848x480] [--wrist 0.4] [--repeat 1]
-    python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives
+    python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives (the box)
+    python benchmarks/point_clouds.py --speed-check --scenarios all   # ... of problem 0001 of every scenario
     python benchmarks/point_clouds.py --octree-check     # fcl.OcTree against the merged boxes, per query
 
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, each a
@@ -214,24 +215,41 @@ def run_problem(scenario, scene, request, args) -> dict:
 
 
 def speed_check(args) -> int:
-    """A 100,000-point cloud of one problem (the cameras' obstacle points, drawn from a 4 mm
-    thinning, and the unknown fill of the scan), planned against its primitives and the cloud."""
-    problems = find_problems(args.data, ids={"0001"})
-    scenario, scene, request = next(p for p in problems if p[0].startswith("box"))
-    truth = load_scene(scene, request=request)
-    cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen, fit=args.fit,
-                         unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
-                         unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view, **camera_options(args))
-    sensed = cloud_problem(truth, cloud)
-    primitive, primitive_cpu = timed_plan(truth, args.repeat, args.options)
-    result, cloud_cpu = timed_plan(sensed, args.repeat, args.options)
-    ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
-    print(f"{scenario}/{scene.stem}: 100000 camera points ({len(cloud.points)} with the unknown fill), "
-          f"{len(cloud.boxes())} boxes; primitives "
-          f"{primitive.metrics['planning_time_s']:.2f} s ({primitive.success}), cloud "
-          f"{result.metrics['planning_time_s']:.2f} s ({result.success}), ratio {ratio:.2f} (target <= 3); "
-          f"CPU {primitive_cpu:.2f} s and {cloud_cpu:.2f} s, ratio {cloud_cpu / primitive_cpu:.2f}; "
-          f"QP solves {primitive.metrics.get('qp_solves_all_attempts')} and {result.metrics.get('qp_solves_all_attempts')}")
+    """100,000-point clouds (the cameras' obstacle points, drawn from a 4 mm thinning, and the
+    unknown fill of the scan), each planned against its primitives and against the cloud: by
+    default box_panda/0001 (the box, where no camera sees in: the hard case); `--scenarios`
+    and `--ids` choose others, e.g. `--scenarios all` for problem 0001 of every scenario."""
+    ids = set(args.ids.split(",")) if args.ids else {"0001"}
+    problems = find_problems(args.data, ids=ids)
+    wanted = args.scenarios or "box_panda"
+    if wanted != "all":
+        order = wanted.split(",")
+        problems = sorted((p for p in problems if p[0] in order), key=lambda p: order.index(p[0]))
+    ratios, cpu_ratios = [], []
+    for scenario, scene, request in problems:
+        truth = load_scene(scene, request=request)
+        cloud = sensed_cloud(truth, args.resolution, spacing=0.004, shadow=args.shadow, unseen=args.unseen,
+                             fit=args.fit, unknown=args.unknown, robot_shadow=args.robot_shadow, sample=100_000,
+                             unknown_depth=args.unknown_depth, robot_in_view=args.robot_in_view,
+                             **camera_options(args))
+        sensed = cloud_problem(truth, cloud)
+        primitive, primitive_cpu = timed_plan(truth, args.repeat, args.options)
+        result, cloud_cpu = timed_plan(sensed, args.repeat, args.options)
+        ratio = result.metrics["planning_time_s"] / primitive.metrics["planning_time_s"]
+        ratios.append(ratio)
+        cpu_ratios.append(cloud_cpu / primitive_cpu)
+        valid = result.success and scopt.validate(truth, result.positions).valid
+        print(f"{scenario}/{scene.stem}: 100000 camera points ({len(cloud.points)} with the unknown fill), "
+              f"{len(cloud.boxes())} boxes; primitives "
+              f"{primitive.metrics['planning_time_s']:.2f} s ({primitive.success}), cloud "
+              f"{result.metrics['planning_time_s']:.2f} s ({result.success}, "
+              f"{'valid' if valid else 'not valid'} against the primitives), ratio {ratio:.2f} (target <= 3); "
+              f"CPU {primitive_cpu:.2f} s and {cloud_cpu:.2f} s, ratio {cloud_cpu / primitive_cpu:.2f}; "
+              f"QP solves {primitive.metrics.get('qp_solves_all_attempts')} and "
+              f"{result.metrics.get('qp_solves_all_attempts')}", flush=True)
+    if len(ratios) > 1:
+        print(f"{len(ratios)} problems: median ratio {np.median(ratios):.2f} wall, {np.median(cpu_ratios):.2f} CPU "
+              f"(range {min(cpu_ratios):.2f}-{max(cpu_ratios):.2f} CPU)")
     return 0
 
 
@@ -281,7 +299,7 @@ def main(argv=None) -> int:
     parser.add_argument("--limit", type=int, default=None, help="first N problems of each scenario")
     parser.add_argument("--ids", default=None, help="only these problem numbers, comma-separated")
     parser.add_argument("--scenarios", default=None, help="only these scenarios (folder names), comma-separated, "
-                                                          "in this order")
+                                                          "in this order (with --speed-check: 'all' for every one)")
     parser.add_argument("--resolution", type=float, default=0.01)
     parser.add_argument("--noise", type=float, default=0.0, help="depth noise, standard deviation, m")
     parser.add_argument("--fit", default="cells", choices=("points", "cells"))
