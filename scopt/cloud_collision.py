@@ -478,7 +478,7 @@ class CloudQueries:
     # ----------------------------------------------------------------- discrete
 
     def distances(self, frames, query_distance, world, self_collision, self_query_distance=None,
-                  path_positions=None, confirm_below=0.0, exact_at=0.0):
+                  path_positions=None, confirm_below=0.0, exact_at=0.0, state_minimum=False):
         """`CollisionWorld.distances_from_frames` of the outer world."""
 
         base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision,
@@ -486,7 +486,7 @@ class CloudQueries:
         if not world or not self.groups:
             return base
         cloud = self._nearest(self.world.body_poses(frames), query_distance, confirm_below=confirm_below,
-                              exact_at=exact_at)
+                              exact_at=exact_at, state_minimum=state_minimum)
         return ContactSet.concatenate([base, cloud])
 
     def static_distances(self, poses, query_distance) -> dict:
@@ -499,12 +499,16 @@ class CloudQueries:
             found[name] = min(found.get(name, np.inf), d)
         return found
 
-    def _nearest(self, poses, query_distance, static=False, confirm_below=0.0, exact_at=0.0):
+    def _nearest(self, poses, query_distance, static=False, confirm_below=0.0, exact_at=0.0, state_minimum=False):
         """The nearest box of each cloud to each checked body (with `static`, each static
         body) at each waypoint, within `query_distance`: a ContactSet, each answer within
         `nearest_tolerance(d, exact_at)`. GJK answers between 0 and `confirm_below` (m) are
         measured again in the other order, the smaller kept
-        (`CollisionWorld.distances_from_frames`)."""
+        (`CollisionWorld.distances_from_frames`). With `state_minimum`, only each waypoint's
+        nearest (body, box) of each cloud, to the same tolerance and with the sign as exact: a
+        body's candidates are then measured only while their bounds are below the waypoint's
+        best answer, not the body's own (no witness-plane bounds: a plane bounds its own body's
+        boxes only)."""
 
         W = self.world
         centres = W._sphere_centres(poses)  # (M, B, 3)
@@ -535,8 +539,7 @@ class CloudQueries:
             bound = np.maximum(bound, separation)
             keep = bound < query_distance
             m, b, k, bound, upper = m[keep], b[keep], k[keep], bound[keep], upper[keep]
-            pair = m * B + b
-            key = pair
+            key = m if state_minimum else m * B + b
             o = grp.index[k]
             fits = W._fits_inside(centres[m, b], W._body_radius[b], o)
             posed = {}
@@ -559,7 +562,7 @@ class CloudQueries:
                 W.exact_calls += calls - 1
                 return d, np.array(pa), np.array(pb), None
 
-            plane = self._plane_bounds(grp, k)
+            plane = None if state_minimum else self._plane_bounds(grp, k)
             for d, i, (_, pa, pb, n) in self._search(key, bound, exact, _least(key, upper), query_distance,
                                                      plane, exact_at).values():
                 if d < query_distance:

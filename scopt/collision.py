@@ -430,19 +430,21 @@ class CollisionWorld:
         return np.where(group >= 0, -2 - group, obstacle)
 
     def distances(self, positions, query_distance: float = np.inf, world: bool = True, self_collision: bool = True,
-                  along_path: bool = False, confirm_below: float = 0.0, exact_at: float = 0.0) -> ContactSet:
+                  along_path: bool = False, confirm_below: float = 0.0, exact_at: float = 0.0,
+                  state_minimum: bool = False) -> ContactSet:
         """Pairs within `query_distance` (m) at each configuration: positions (n,) or (M, n).
         `along_path`: the configurations are successive states of a path, close together
         (the dense check's); the same rows, fewer exact calls. `confirm_below` (m): FCL answers
         between 0 and this are measured again with the two objects swapped, the smaller kept;
-        `exact_at` (m): where a sensor obstacle's answers are tightest (see `distances_from_frames`)."""
+        `exact_at` (m): where a sensor obstacle's answers are tightest; `state_minimum`: a sensor
+        obstacle's rows only for each configuration's nearest body (see `distances_from_frames`)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
         if len(q) == 1 and self._cloud is None and not confirm_below:
             return self._single_state(q, float(query_distance), world, self_collision)
         frames = self.robot.kinematics(q).frames
         return self.distances_from_frames(frames, query_distance, world, self_collision,
                                           path_positions=q if along_path else None, confirm_below=confirm_below,
-                                          exact_at=exact_at)
+                                          exact_at=exact_at, state_minimum=state_minimum)
 
     def _single_state(self, q, query_distance: float, world: bool, self_collision: bool) -> ContactSet:
         """`distances` of one configuration q (1, n), remembered: a plan asks about its start
@@ -461,7 +463,7 @@ class CollisionWorld:
 
     def distances_from_frames(self, frames, query_distance=np.inf, world=True, self_collision=True,
                               self_query_distance=None, path_positions=None, confirm_below=0.0,
-                              exact_at=0.0) -> ContactSet:
+                              exact_at=0.0, state_minimum=False) -> ContactSet:
         """As `distances`, from precomputed link frames (M, L, 4, 4); self pairs within
         `self_query_distance` (m; default `query_distance`).
 
@@ -481,10 +483,13 @@ class CollisionWorld:
         nearest box (`scopt.cloud_collision`), its distance within
         `cloud_collision.nearest_tolerance(d, exact_at)` of the true one (0.1 mm at `exact_at`,
         m: an optimizer passes its safety margin, where its hinge acts; the sign always exact).
-        Other obstacles' answers are exact whatever `exact_at`."""
+        Other obstacles' answers are exact whatever `exact_at`. With `state_minimum` (the dense
+        check's: it needs each state's smallest distance), a sensor obstacle gives only each
+        waypoint's nearest body, to the same tolerance: its other bodies' boxes need no exact
+        call once their bounds are above that answer. Other obstacles' rows are unchanged."""
         if self._cloud is not None:
             return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance,
-                                         path_positions, confirm_below, exact_at)
+                                         path_positions, confirm_below, exact_at, state_minimum)
         self_query = query_distance if self_query_distance is None else self_query_distance
         poses = self.body_poses(frames)
         centres = self._sphere_centres(poses)

@@ -150,7 +150,7 @@ def validate(problem, positions, resolution: float = 0.01, query_distance: float
     for start in range(0, len(states), chunk):
         block = states[start:start + chunk]
         contacts: ContactSet = world.distances(block, query_distance=query_distance, along_path=along_path,
-                                               confirm_below=query_distance)
+                                               confirm_below=query_distance, state_minimum=True)
         if len(contacts):
             np.minimum.at(clearance, start + contacts.config, contacts.distance)
             i = int(np.argmin(contacts.distance))

@@ -202,6 +202,37 @@ def test_dense_check_against_a_cloud_agrees_with_every_box(worlds, panda):
     assert verdicts == {True, False}
 
 
+@pytest.mark.parametrize("exact_at", [0.0, 0.01])
+def test_state_minimum_is_each_states_smallest_distance_over_every_box(worlds, exact_at):
+    # The dense check asks for each state's smallest distance only (state_minimum): one cloud row
+    # per state, its distance within the tolerance of the smallest over every body and box, the
+    # sign exact, and no state within reach of the query left out.
+    world, every_box = worlds
+    q = configurations(40, seed=11, spread=0.45)
+    query = 0.05
+    got = world.distances(q, query_distance=query, exact_at=exact_at, confirm_below=query, state_minimum=True)
+    want = every_box.distances(q, query_distance=query, confirm_below=query)
+    cloud_rows = got.obstacle >= 0
+    assert len(np.unique(got.config[cloud_rows])) == cloud_rows.sum()  # one row per state
+    truth = np.full(len(q), np.inf)
+    np.minimum.at(truth, want.config[want.obstacle >= 0], want.distance[want.obstacle >= 0])
+    answer = np.full(len(q), np.inf)
+    np.minimum.at(answer, got.config[cloud_rows], got.distance[cloud_rows])
+    reported = np.isfinite(answer)
+    assert reported.sum() >= 10 and (~reported).sum() >= 1  # the sample has both
+    assert np.all(truth[~reported] >= nearest_reach(query, exact_at) - 1e-6)
+    d, t = answer[reported], truth[reported]
+    assert np.all(d >= t - 1e-6) and np.all(d <= t + nearest_tolerance(t, exact_at) + 1e-6)
+    assert np.array_equal(d > 0, t > 0)
+    assert (t <= 0).any() and (t > 0).any()
+    # and the rows of the per-body query agree with it
+    per_body = world.distances(q, query_distance=query, exact_at=exact_at, confirm_below=query)
+    rows = per_body.obstacle >= 0
+    body_min = np.full(len(q), np.inf)
+    np.minimum.at(body_min, per_body.config[rows], per_body.distance[rows])
+    assert np.array_equal(np.isfinite(body_min), reported)
+
+
 def test_static_link_reports_its_nearest_box_once(panda):
     # The base (no planning joint moves it) stands 1 cm above a sensed floor: one static row
     # per link and cloud, the floor's nearest box, not one per box.
