@@ -482,7 +482,7 @@ class CloudQueries:
         """`CollisionWorld.distances_from_frames` of the outer world."""
 
         base = self._base_call("distances_from_frames", frames, query_distance, world, self_collision,
-                               self_query_distance, path_positions, confirm_below)
+                               self_query_distance, path_positions, confirm_below, state_minimum=state_minimum)
         if not world or not self.groups:
             return base
         cloud = self._nearest(self.world.body_poses(frames), query_distance, confirm_below=confirm_below,

@@ -483,10 +483,14 @@ class CollisionWorld:
         nearest box (`scopt.cloud_collision`), its distance within
         `cloud_collision.nearest_tolerance(d, exact_at)` of the true one (0.1 mm at `exact_at`,
         m: an optimizer passes its safety margin, where its hinge acts; the sign always exact).
-        Other obstacles' answers are exact whatever `exact_at`. With `state_minimum` (the dense
-        check's: it needs each state's smallest distance), a sensor obstacle gives only each
-        waypoint's nearest body, to the same tolerance: its other bodies' boxes need no exact
-        call once their bounds are above that answer. Other obstacles' rows are unchanged."""
+        Other obstacles' answers are exact whatever `exact_at`.
+
+        `state_minimum` (the dense check's: it needs each state's smallest distance, its sign and
+        its pair, not every pair's): at each waypoint the candidate pairs are measured lowest
+        lower bound first, and a pair whose bound is not below the smallest answer found at that
+        waypoint is left out (its distance cannot be smaller), world and self pairs alike; a
+        sensor obstacle gives only each waypoint's nearest body, to its tolerance. Each
+        waypoint's smallest distance is the same as without it."""
         if self._cloud is not None:
             return self._cloud.distances(frames, query_distance, world, self_collision, self_query_distance,
                                          path_positions, confirm_below, exact_at, state_minimum)
@@ -503,14 +507,24 @@ class CollisionWorld:
         body_fcl, obs_fcl = self._body_fcl, self._obs_fcl
         distance, set_pose = self.backend.distance, self.backend.set_pose
         exact = 0
+        best = np.full(M, np.inf) if state_minimum else None  # each waypoint's smallest answer so far
         if world and len(self.world_pairs):
             m_c, b_c, o_c = self._near_world_pairs(centres, query_distance)
             general = ~self._analytic[b_c, o_c]
+            lower = self._pair_gap(centres[m_c, b_c], self._body_radius[b_c], o_c) if state_minimum else None
             if np.any(general):  # GJK pairs: a separating axis of the obstacle's box first
                 keep = np.ones(len(m_c), dtype=bool)
-                keep[general] = self._box_separation(rotations, translations, (m_c[general],), b_c[general],
-                                                     o_c[general]) < query_distance
+                separation = self._box_separation(rotations, translations, (m_c[general],), b_c[general],
+                                                  o_c[general])
+                keep[general] = separation < query_distance
+                if state_minimum:
+                    lower[general] = np.maximum(lower[general], separation)
+                    lower = lower[keep]
                 m_c, b_c, o_c = m_c[keep], b_c[keep], o_c[keep]
+            if state_minimum:  # each waypoint's pairs lowest bound first
+                lower = _separated_bounds(lower)
+                order = np.lexsort((lower, m_c))
+                m_c, b_c, o_c, lower = m_c[order], b_c[order], o_c[order], lower[order].tolist()
             fits = self._fits_inside(centres[m_c, b_c], self._body_radius[b_c], o_c).tolist()  # may be engulfed
             analytic = self._analytic[b_c, o_c].tolist()
             exact += len(m_c)
@@ -519,6 +533,9 @@ class CollisionWorld:
                 travel = _cumulative(self._hull_motion(poses[:-1], poses[1:], centres[:-1], centres[1:])).tolist()
                 proven, O = {}, len(self.obstacles)
             for k, (m, b, o) in enumerate(zip(m_c.tolist(), b_c.tolist(), o_c.tolist())):
+                if state_minimum and lower[k] >= best[m]:
+                    exact -= 1  # no nearer than this waypoint's answer so far
+                    continue
                 if along:
                     key = b * O + o
                     last = proven.get(key)
@@ -541,6 +558,8 @@ class CollisionWorld:
                     exact += calls - 1
                 if along:
                     proven[key] = _answered(last, d + travel[m][b] - _MOTION_SLACK)
+                if state_minimum and d < best[m]:
+                    best[m] = d
                 if d < query_distance:
                     cfg.append(m), bod.append(b), oth.append(-1), obs.append(o), dist.append(d)
                     pa_l.append(pa), pb_l.append(pb)
@@ -549,13 +568,24 @@ class CollisionWorld:
             gap = (np.linalg.norm(centres[:, a_idx] - centres[:, c_idx], axis=2)
                    - self._body_radius[a_idx] - self._body_radius[c_idx])  # (M, pairs)
             m_sel, p_sel = np.nonzero(gap < self_query)
+            lower = gap[m_sel, p_sel] if state_minimum else None
             if len(m_sel) and np.isfinite(self_query):  # separating axes: the pair's last separating direction,
-                keep = self._remembered_separation(rotations, translations, m_sel, p_sel) < self_query
+                separation = self._remembered_separation(rotations, translations, m_sel, p_sel)
+                keep = separation < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
+                if state_minimum:
+                    lower = np.maximum(lower, separation)[keep]
             if len(m_sel):  # then the line between the bounding spheres' centres
-                keep = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
-                                               c_idx[p_sel]) < self_query
+                separation = self._centre_separation(rotations, translations, centres, m_sel, a_idx[p_sel],
+                                                     c_idx[p_sel])
+                keep = separation < self_query
                 m_sel, p_sel = m_sel[keep], p_sel[keep]
+                if state_minimum:
+                    lower = np.maximum(lower, separation)[keep]
+            if state_minimum and len(m_sel):  # each waypoint's pairs lowest bound first
+                lower = _separated_bounds(lower)
+                order = np.lexsort((lower, m_sel))
+                m_sel, p_sel, lower = m_sel[order], p_sel[order], lower[order].tolist()
             separated = []  # (pair, state, witness on a, witness on c) of the separated answers
             exact += len(m_sel)
             along = (path_positions is not None and _MOTION_BOUNDS and M > 1 and len(m_sel)
@@ -566,6 +596,9 @@ class CollisionWorld:
                 column = column.tolist()
             for k, (m, p, a, c) in enumerate(zip(m_sel.tolist(), p_sel.tolist(), a_idx[p_sel].tolist(),
                                                  c_idx[p_sel].tolist())):
+                if state_minimum and lower[k] >= best[m]:
+                    exact -= 1
+                    continue
                 if along:
                     u = column[k]
                     last = proven.get(p)
@@ -584,6 +617,8 @@ class CollisionWorld:
                     separated.append((p, m, pa, pc))
                 if along:
                     proven[p] = _answered(last, d + travel[m][u] - _MOTION_SLACK)
+                if state_minimum and d < best[m]:
+                    best[m] = d
                 if d < self_query:
                     cfg.append(m), bod.append(a), oth.append(c), obs.append(-1), dist.append(d)
                     pa_l.append(pa), pb_l.append(pc)
@@ -1241,6 +1276,14 @@ def _rotation_change(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     cancellation of sqrt(3 - trace) at small angles."""
     D = (Rb - Ra).reshape(Ra.shape[:-2] + (9,))
     return np.sqrt(0.5 * np.einsum("...i,...i->...", D, D))
+
+
+def _separated_bounds(lower: np.ndarray) -> np.ndarray:
+    """The positive lower bounds (K,) kept, the others -inf: a bound of zero or less (bounding
+    spheres or boxes that overlap) says nothing about how deep a pair penetrates, so such a
+    pair is never left out of a state's smallest distance (`distances_from_frames(...,
+    state_minimum=True)`)."""
+    return np.where(lower > 0.0, lower, -np.inf)
 
 
 def _confirmed_distance(distance, a, b, confirm_below: float) -> tuple:

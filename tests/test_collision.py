@@ -571,6 +571,45 @@ def test_motion_bounds_leave_a_dense_query_unchanged(panda_shelf, monkeypatch, s
     assert calls[0.02, True] < calls[0.02, False] and calls[0.1, True] < calls[0.1, False]
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("along", [False, True])
+def test_state_minimum_keeps_each_states_smallest_distance(panda_shelf, seed, along):
+    """The dense check's query (`state_minimum`): each state's smallest distance, its sign and
+    its pair the same as when every pair is measured (world and self pairs), with fewer FCL
+    calls; along a path (the motion bounds) too. The paths reach into the shelf."""
+    from scopt.validate import interpolate
+
+    world = panda_shelf
+    rng = np.random.default_rng(seed)
+    start = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.785])
+    waypoints = start + np.cumsum(rng.normal(size=(8, 7)) * 0.15, axis=0)
+    waypoints[4:] += np.array([0.6, 0.9, 0.0, 0.6, 0.0, 0.4, 0.0])
+    q = interpolate(waypoints, 0.003 if along else 0.01)[0]
+    for query in (0.02, 0.1):
+        got, calls = {}, {}
+        for on in (False, True):
+            world.forget()
+            before = world.exact_calls
+            got[on] = world.distances(q, query_distance=query, confirm_below=query, along_path=along, state_minimum=on)
+            calls[on] = world.exact_calls - before
+        smallest = {}
+        for on in (False, True):
+            c = got[on]
+            d = np.full(len(q), np.inf)
+            np.minimum.at(d, c.config, c.distance)
+            smallest[on] = d
+        np.testing.assert_array_equal(smallest[True], smallest[False])
+        every = got[False]
+        assert (every.distance < 0).any() and (every.distance > 0).any()
+        assert calls[True] < calls[False]
+        for m in np.unique(got[True].config).tolist():  # the pair of each state's smallest distance is one of its nearest
+            mine = got[True].config == m
+            i = np.nonzero(mine)[0][np.argmin(got[True].distance[mine])]
+            same = (every.config == m) & (every.distance == got[True].distance[i])
+            pairs = set(zip(every.body[same].tolist(), every.other_body[same].tolist(), every.obstacle[same].tolist()))
+            assert (int(got[True].body[i]), int(got[True].other_body[i]), int(got[True].obstacle[i])) in pairs
+
+
 def _inflating(world, frames, state, body, by):
     """The world's backend distance with every answer for `body` posed at `state` of `frames`,
     body first (the other order is untouched), made `by` m too large: an early GJK stop."""
