@@ -3,7 +3,7 @@
     python benchmarks/point_clouds.py [--data ../shared/data/mbm-dev] [--limit N] [--ids 0003,0007]
                                       [--resolution 0.01] [--noise 0.0] [--fit cells] [--unseen 0.01]
                                       [--scenarios box_panda,cage_panda] [--unknown occupied] [--json out.json]
-                                      [--camera-distance 1.6] [--elevation 1.3,0.3,1.3] [--spread 100]
+                                      [--camera-distance 1.2] [--elevation 1.3,0.3,1.3] [--spread 100]
                                       [--fov 87] [--pixels 848x480] [--wrist 0.4] [--repeat 1]
     python benchmarks/point_clouds.py --speed-check      # the 100,000-point cloud against its primitives (the box)
     python benchmarks/point_clouds.py --speed-check --scenarios all   # ... of problem 0001 of every scenario
@@ -11,7 +11,7 @@
 
 For each problem: three simulated depth cameras (`scopt.sensors.cameras_around`, each a
 RealSense D435 in its 848 x 480 depth mode, 87 degrees: `scopt.sensors.REALSENSE_D435`;
-`--fov`, `--pixels` change them), 1.6 m from the obstacles' centroid on a 100 degree arc
+`--fov`, `--pixels` change them), 1.2 m (`CAMERA_DISTANCE`) from the obstacles' centroid on a 100 degree arc
 facing the robot: the outer two 1.3 m above the centroid, the middle one 0.3 m, so that
 both the tops and the undersides of tables are seen; `--camera-distance`, `--elevation` (one height per camera),
 `--spread` change them; `--wrist D` adds a fourth, a wrist camera D m back from the grasp
@@ -61,6 +61,11 @@ UNSEEN_CELLS = 1
 #: the cameras' horizontal field of view (degrees) and pixels: a RealSense D435's depth mode
 D435_FOV = float(np.degrees(REALSENSE_D435["fov"]))
 D435_PIXELS = (REALSENSE_D435["width"], REALSENSE_D435["height"])
+#: m: the cameras' horizontal distance from the obstacles' centroid. Swept on the 70 mbm-dev
+#: problems (valid against the truth): 1.0 m 64/70 (too close to see the tables' extent), 1.2 m
+#: 70/70, 1.3 m 70/70, 1.4 m 69/70, 1.6 m 65/70 (too far and low to see into the lidded box);
+#: chosen on these problems (docs/point_clouds.md), so the hidden ones may sit differently.
+CAMERA_DISTANCE = 1.2
 #: how unobserved space counts (`--unknown`): occupied inside the seen obstacles' extent, occupied
 #: only next to an obstacle cell, or free
 UNKNOWN_RULES = ("occupied", "near", "free")
@@ -72,7 +77,7 @@ ROBOT_SHADOW_RULES = ("occupied", "free", "near")
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
                  robot_shadow="occupied", sample=None, unknown_depth=None, robot_in_view=False,
-                 distance=1.6, wrist=None, fov=D435_FOV, pixels=D435_PIXELS) -> PointCloud:
+                 distance=None, wrist=None, fov=D435_FOV, pixels=D435_PIXELS) -> PointCloud:
     """The simulated depth cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud. Cameras: one per `elevation` (m above the obstacles'
     centroid) on an arc of `spread` degrees, `distance` (m) from the centroid horizontally,
@@ -97,6 +102,7 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
     if unknown not in UNKNOWN_RULES or robot_shadow not in ROBOT_SHADOW_RULES:
         raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
+    distance = CAMERA_DISTANCE if distance is None else distance
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
     robot = []
     if robot_in_view:
@@ -318,7 +324,7 @@ def main(argv=None) -> int:
     parser.add_argument("--robot-in-view", action="store_true",
                         help="the cameras also see the robot at its start (then self-filtered), which hides what is "
                              "behind it (default: the obstacles only, a map made with the robot out of the way)")
-    parser.add_argument("--camera-distance", type=float, default=1.6, help="cameras' horizontal distance from "
+    parser.add_argument("--camera-distance", type=float, default=CAMERA_DISTANCE, help="cameras' horizontal distance from "
                                                                            "where they look, m")
     parser.add_argument("--elevation", type=lambda v: tuple(float(x) for x in v.split(",")), default=(1.3, 0.3, 1.3),
                         help="the arc cameras' heights above where they look, m, comma-separated, one per camera")
