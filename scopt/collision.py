@@ -436,8 +436,9 @@ class CollisionWorld:
         `along_path`: the configurations are successive states of a path, close together
         (the dense check's); the same rows, fewer exact calls. `confirm_below` (m): FCL answers
         between 0 and this are measured again with the two objects swapped, the smaller kept;
-        `exact_at` (m): where a sensor obstacle's answers are tightest; `state_minimum`: a sensor
-        obstacle's rows only for each configuration's nearest body (see `distances_from_frames`)."""
+        `exact_at` (m): where a sensor obstacle's answers are tightest; `state_minimum`: only each
+        configuration's smallest distance is kept as it is, pairs that cannot be nearer are left
+        out (see `distances_from_frames`)."""
         q = np.atleast_2d(np.asarray(positions, dtype=float))
         if len(q) == 1 and self._cloud is None and not confirm_below:
             return self._single_state(q, float(query_distance), world, self_collision)
