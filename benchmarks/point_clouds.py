@@ -77,7 +77,7 @@ ROBOT_SHADOW_RULES = ("occupied", "free", "near")
 def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", padding=0.01, spacing=0.005,
                  shadow=0.0, unseen=None, spread=100.0, elevation=(1.3, 0.3, 1.3), unknown="occupied",
                  robot_shadow="occupied", sample=None, unknown_depth=None, robot_in_view=False,
-                 distance=None, wrist=None, fov=D435_FOV, pixels=D435_PIXELS) -> PointCloud:
+                 distance=CAMERA_DISTANCE, wrist=None, fov=D435_FOV, pixels=D435_PIXELS) -> PointCloud:
     """The simulated depth cloud of a problem's obstacles (and its robot at the start, then
     self-filtered) as a PointCloud. Cameras: one per `elevation` (m above the obstacles'
     centroid) on an arc of `spread` degrees, `distance` (m) from the centroid horizontally,
@@ -102,7 +102,6 @@ def sensed_cloud(problem, resolution=0.01, noise=0.0, seed=0, fit="cells", paddi
     if unknown not in UNKNOWN_RULES or robot_shadow not in ROBOT_SHADOW_RULES:
         raise ValueError(f"unknown = {unknown!r} (one of {UNKNOWN_RULES}), robot_shadow = {robot_shadow!r}")
     unseen = UNSEEN_CELLS * resolution if unseen is None else unseen
-    distance = CAMERA_DISTANCE if distance is None else distance
     placed = [(o.shape, o.pose) for o in problem.world.obstacles]
     robot = []
     if robot_in_view:
@@ -162,6 +161,12 @@ def _outside_robot(problem, fill: np.ndarray, padding: float) -> np.ndarray:
     if problem.pose_goal is None:
         fill = fill[~robot_mask(problem.robot, problem.goal, fill, padding)]
     return fill
+
+
+def _in_scenarios(problems, names: str) -> list:
+    """The (scenario, scene, request) problems of the comma-separated scenario `names`, in that order."""
+    order = names.split(",")
+    return sorted((p for p in problems if p[0] in order), key=lambda p: order.index(p[0]))
 
 
 def cloud_problem(problem, cloud: PointCloud) -> Problem:
@@ -226,11 +231,10 @@ def speed_check(args) -> int:
     default box_panda/0001 (the box, where no camera sees in: the hard case); `--scenarios`
     and `--ids` choose others, e.g. `--scenarios all` for problem 0001 of every scenario."""
     ids = set(args.ids.split(",")) if args.ids else {"0001"}
-    problems = find_problems(args.data, ids=ids)
     wanted = args.scenarios or "box_panda"
+    problems = find_problems(args.data, ids=ids)
     if wanted != "all":
-        order = wanted.split(",")
-        problems = sorted((p for p in problems if p[0] in order), key=lambda p: order.index(p[0]))
+        problems = _in_scenarios(problems, wanted)
     ratios, cpu_ratios = [], []
     for scenario, scene, request in problems:
         truth = load_scene(scene, request=request)
@@ -355,8 +359,7 @@ def main(argv=None) -> int:
     rows = []
     problems = find_problems(args.data, args.limit, ids)
     if args.scenarios:
-        order = args.scenarios.split(",")
-        problems = sorted((p for p in problems if p[0] in order), key=lambda p: order.index(p[0]))
+        problems = _in_scenarios(problems, args.scenarios)
     for scenario, scene, request in problems:
         r = run_problem(scenario, scene, request, args)
         rows.append(r)
